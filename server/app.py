@@ -1,0 +1,60 @@
+"""The app factory: composes settings, storage, routers, error handling and middlewares.
+
+    create_app(settings, storage=None) -> FastAPI
+
+No import-time singletons: each call builds a new app. Without a `storage` the one named
+by `settings.database` is opened (and closed again at shutdown); a fresh database is
+seeded with the example documents.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from . import errors
+from .routers import libraries, meta, programs
+from .seed import seed
+from .settings import Settings
+from .storage import Storage, open_storage
+
+DESCRIPTION = """Programs and libraries with their full revision history.
+
+Every write names the revision it is based on (`base_revision`); a stale one is refused
+with 409 and the current revision number, so no update is ever lost. Programs are edited
+by logical operations applied to both views at once. A program that fails checking is a
+normal answer carrying diagnostics; refusals carry a structured error body. See
+docs/api.md.
+"""
+
+
+def create_app(settings: Settings | None = None, storage: Storage | None = None) -> FastAPI:
+    settings = settings or Settings()
+    owned = storage is None
+    store: Storage = storage if storage is not None else open_storage(settings.database)
+    seed(store, settings.examples_dir)
+
+    @asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        yield
+        if owned:
+            store.close()
+
+    app = FastAPI(
+        title="Dualflow",
+        version=meta.VERSION,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.storage = store
+    errors.install(app)
+    app.include_router(programs.router)
+    app.include_router(libraries.router)
+    app.include_router(meta.router)
+    # Outermost last: the size limit sees the request first, the last resort catches all.
+    app.add_middleware(errors.LastResort)
+    app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
+    return app

@@ -1,0 +1,57 @@
+"""Dependencies shared by the routers: the storage and settings of the running app, and
+the library loader that resolves imports from stored libraries first, then the shipped
+ones."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from blocks._io import loads
+from blocks._model import Document
+from blocks._workspace import LibraryLoader, package_libraries
+
+from ..settings import Settings
+from ..storage import NotFound, Storage
+
+
+def get_storage(request: Request) -> Storage:
+    storage: Storage = request.app.state.storage
+    return storage
+
+
+def get_settings(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def library_loader(storage: Storage) -> LibraryLoader:
+    """Imports resolve to the latest stored library of that name (and version, when one
+    is asked for), else to the library shipped with Dualflow. Each library is read once
+    per loader."""
+    cache: dict[tuple[str, str], Document | None] = {}
+
+    def load(name: str, version: str) -> Document | None:
+        key = (name, version)
+        if key not in cache:
+            doc: Document | None = None
+            try:
+                doc = loads(storage.get_revision("library", name).document)
+            except NotFound:
+                doc = None
+            if doc is None or (version and doc.version != version):
+                doc = package_libraries(name, version)
+            cache[key] = doc
+        return cache[key]
+
+    return load
+
+
+def get_loader(storage: Annotated[Storage, Depends(get_storage)]) -> LibraryLoader:
+    return library_loader(storage)
+
+
+StorageDep = Annotated[Storage, Depends(get_storage)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+LoaderDep = Annotated[LibraryLoader, Depends(get_loader)]

@@ -1,0 +1,167 @@
+"""Wire schemas: what travels over HTTP, kept apart from the document model and the
+storage records. Documents travel as plain JSON objects in the canonical form
+(`GET /api/schema` is their JSON Schema); they are validated by `blocks` so that a bad
+document is reported with the location of the offending element."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from blocks._diagnostics import Diagnostic
+from blocks._diff import Diff
+from blocks._ops import Operation
+
+# A stored document's name, as it appears in URLs: an identifier (libraries are referred
+# to as `lib.Name`, so no dots).
+NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]{0,63}$"
+DocName = Annotated[str, Field(pattern=NAME_PATTERN, min_length=1, max_length=64)]
+RevisionNumber = Annotated[int, Field(ge=1, le=2**53)]
+Author = Annotated[str, Field(max_length=200)]
+Comment = Annotated[str, Field(max_length=2000)]
+DocumentJSON = Annotated[
+    dict[str, Any],
+    Field(description="A Dualflow document in its JSON form (GET /api/schema)."),
+]
+
+
+class _Wire(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# --------------------------------------------------------------------------------------
+# Errors
+
+
+class ErrorDetail(_Wire):
+    location: str = Field(description="Where in the request: e.g. body/document/name.")
+    message: str
+
+
+class ErrorInfo(_Wire):
+    code: str = Field(description="Stable error code (docs/api.md).")
+    message: str
+    element: str | None = Field(
+        default=None, description="The element (id or location) concerned, if any."
+    )
+    rule: str | None = Field(default=None, description="The rule broken, if one applies.")
+    details: list[ErrorDetail] = []
+    current_revision: int | None = Field(
+        default=None, description="On 409: the latest revision, to re-read and retry on."
+    )
+
+
+class ErrorBody(_Wire):
+    error: ErrorInfo
+
+
+# --------------------------------------------------------------------------------------
+# Revisions and documents
+
+
+class RevisionInfo(_Wire):
+    revision: int
+    created_at: datetime
+    change: Literal["create", "operations", "import", "restore", "seed"]
+    author: str | None
+    comment: str | None
+    operation_count: int
+    restored_from: int | None
+
+
+class DocumentSummary(_Wire):
+    name: str
+    kind: Literal["program", "library"]
+    source: Literal["stored", "shipped"]
+    latest_revision: int = Field(description="0 for a library shipped with Dualflow.")
+    updated_at: datetime | None
+
+
+class RevisionDocument(_Wire):
+    """One revision of a document (a shipped library is revision 0)."""
+
+    name: str
+    kind: Literal["program", "library"]
+    source: Literal["stored", "shipped"]
+    revision: int
+    latest_revision: int
+    info: RevisionInfo | None
+    operations: list[dict[str, Any]] | None = Field(
+        description="The operations that made this revision (null: import, restore, create)."
+    )
+    document: DocumentJSON
+
+
+class WriteResult(_Wire):
+    """The answer to every write: the new revision, its document and its diagnostics (a
+    program that fails checking is stored and answered normally)."""
+
+    name: str
+    kind: Literal["program", "library"]
+    revision: int
+    info: RevisionInfo
+    document: DocumentJSON
+    diagnostics: list[Diagnostic]
+
+
+class OperationsResult(WriteResult):
+    diff: Diff
+    created: list[str] = Field(description="Ids of the elements the operations created.")
+
+
+class CheckResult(_Wire):
+    name: str
+    kind: Literal["program", "library"]
+    revision: int
+    errors: int
+    warnings: int
+    diagnostics: list[Diagnostic]
+
+
+# --------------------------------------------------------------------------------------
+# Requests
+
+
+class CreateRequest(_Wire):
+    """Create a document: from a whole `document` (import) or, with only a `name`, an
+    empty one."""
+
+    name: DocName | None = None
+    document: DocumentJSON | None = None
+    author: Author | None = None
+    comment: Comment | None = None
+
+    @model_validator(mode="after")
+    def _one_source(self) -> CreateRequest:
+        if self.name is None and self.document is None:
+            raise ValueError("give a name (an empty document) or a document")
+        return self
+
+
+class ImportRequest(_Wire):
+    """Replace the document by a whole new one, as a new revision."""
+
+    base_revision: RevisionNumber
+    document: DocumentJSON
+    author: Author | None = None
+    comment: Comment | None = None
+
+
+class OperationsRequest(_Wire):
+    base_revision: RevisionNumber
+    operations: Annotated[list[Operation], Field(min_length=1, max_length=10_000)]
+    author: Author | None = None
+    comment: Comment | None = None
+
+
+class RestoreRequest(_Wire):
+    base_revision: RevisionNumber
+    author: Author | None = None
+    comment: Comment | None = None
+
+
+class HealthInfo(_Wire):
+    status: Literal["ok"]
+    version: str

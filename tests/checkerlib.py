@@ -1,0 +1,331 @@
+"""Small documents for checker tests, built in a few lines.
+
+`program()` is an empty program with a handful of local declarations (so that tests do
+not depend on the standard library):
+
+- `Scale`  — primitive function: input `x: REAL`, output `y: REAL`, attribute
+  `k: REAL := 1.0`, events `done`.
+- `Pair`   — primitive function: input `p: Pt` (a record of `x`, `y: REAL`), output
+  `q: Pt`, events `done`.
+- `Hold`   — primitive function: input `x: REAL`, bidirectional output `state: REAL`.
+- `Stream` — primitive function: continuous input `x: REAL`, continuous output `y: REAL`.
+- `Move`   — primitive function: input `goal: ARRAY OF REAL`, continuous bidirectional
+  output `pos: ARRAY OF REAL`, events `done`, `failed`.
+- `Eval`   — the generic expression evaluator (primitive).
+- `Axis`   — primitive device type: continuous fields `pos` (in), `x` (out), `mode`
+  (inout, INTEGER), attribute `channel: INTEGER` (no default).
+- the record type `Pt`.
+
+The program's data-flow view is `df`, its control-flow view `cf`. Helpers add nodes and
+connections to the body (or to any data-flow view) and run one checker module.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from types import ModuleType
+from typing import Any
+
+from blocks._check import _codes
+from blocks._check._context import Context
+from blocks._diagnostics import Diagnostic
+from blocks._model import (
+    AttributeDecl,
+    Body,
+    CompositeImpl,
+    ConstantNode,
+    ControlFlowView,
+    DataFlowView,
+    DeviceNode,
+    DeviceTypeDecl,
+    Document,
+    Endpoint,
+    FieldDecl,
+    FunctionDecl,
+    GenericOutput,
+    GenericSpec,
+    InstanceNode,
+    PortDecl,
+    PortNode,
+    PrimitiveImpl,
+    RecordField,
+    RecordTypeDecl,
+    VariableNode,
+)
+from blocks._model import Connection as ConnectionModel
+from blocks._workspace import LibraryLoader, Workspace
+
+
+def port(
+    id: str,
+    name: str,
+    type: str = "REAL",
+    *,
+    flow: str = "discrete",
+    bidirectional: bool = False,
+) -> PortDecl:
+    return PortDecl(id=id, name=name, type=type, flow=flow, bidirectional=bidirectional)  # type: ignore[arg-type]
+
+
+def field(id: str, name: str, type: str = "REAL", direction: str = "inout") -> FieldDecl:
+    return FieldDecl(id=id, name=name, type=type, direction=direction)  # type: ignore[arg-type]
+
+
+def attribute(
+    id: str, name: str, type: str = "REAL", value: str | None = None, mode: str = "global"
+) -> AttributeDecl:
+    return AttributeDecl(id=id, name=name, type=type, value=value, mode=mode)  # type: ignore[arg-type]
+
+
+def primitive(symbol: str = "prim") -> PrimitiveImpl:
+    return PrimitiveImpl(symbol=symbol)
+
+
+def composite(view: str) -> CompositeImpl:
+    """An empty composite implementation with views `<view>.df` and `<view>.cf`."""
+    return CompositeImpl(
+        dataflow=DataFlowView(id=f"{view}.df"), controlflow=ControlFlowView(id=f"{view}.cf")
+    )
+
+
+def declarations() -> tuple[list[RecordTypeDecl], list[FunctionDecl], list[DeviceTypeDecl]]:
+    pt = RecordTypeDecl(
+        id="t.Pt",
+        name="Pt",
+        fields=[RecordField(name="x", type="REAL"), RecordField(name="y", type="REAL")],
+    )
+    functions = [
+        FunctionDecl(
+            id="f.Scale",
+            name="Scale",
+            inputs=[port("f.Scale.x", "x")],
+            outputs=[port("f.Scale.y", "y")],
+            attributes=[attribute("f.Scale.k", "k", "REAL", "1.0")],
+            implementation=primitive("scale"),
+        ),
+        FunctionDecl(
+            id="f.Pair",
+            name="Pair",
+            inputs=[port("f.Pair.p", "p", "Pt")],
+            outputs=[port("f.Pair.q", "q", "Pt")],
+            implementation=primitive("pair"),
+        ),
+        FunctionDecl(
+            id="f.Hold",
+            name="Hold",
+            inputs=[port("f.Hold.x", "x")],
+            outputs=[port("f.Hold.state", "state", bidirectional=True)],
+            implementation=primitive("hold"),
+        ),
+        FunctionDecl(
+            id="f.Stream",
+            name="Stream",
+            inputs=[port("f.Stream.x", "x", flow="continuous")],
+            outputs=[port("f.Stream.y", "y", flow="continuous")],
+            implementation=primitive("stream"),
+        ),
+        FunctionDecl(
+            id="f.Move",
+            name="Move",
+            inputs=[port("f.Move.goal", "goal", "ARRAY OF REAL")],
+            outputs=[
+                port(
+                    "f.Move.pos", "pos", "ARRAY OF REAL", flow="continuous", bidirectional=True
+                )
+            ],
+            events=["done", "failed"],
+            implementation=primitive("move"),
+        ),
+        FunctionDecl(id="f.Eval", name="Eval", generic=True, implementation=primitive("eval")),
+    ]
+    devices = [
+        DeviceTypeDecl(
+            id="d.Axis",
+            name="Axis",
+            fields=[
+                field("d.Axis.pos", "pos", direction="in"),
+                field("d.Axis.x", "x", direction="out"),
+                field("d.Axis.mode", "mode", "INTEGER", direction="inout"),
+            ],
+            attributes=[attribute("d.Axis.channel", "channel", "INTEGER")],
+            implementation=primitive("axis"),
+        )
+    ]
+    return [pt], functions, devices
+
+
+def program(name: str = "P", *, body: bool = True) -> Document:
+    types, functions, devices = declarations()
+    return Document(
+        kind="program",
+        name=name,
+        types=list(types),
+        functions=functions,
+        device_types=devices,
+        body=Body(dataflow=DataFlowView(id="df"), controlflow=ControlFlowView(id="cf"))
+        if body
+        else None,
+    )
+
+
+def library(name: str = "lib") -> Document:
+    """A library with the same declarations as `program()` (ids prefixed by `name`)."""
+    doc = program(name, body=False).model_copy(update={"kind": "library"})
+    return Document.model_validate(_prefix_ids(doc.model_dump(), f"{name}:"))
+
+
+def _prefix_ids(data: Any, prefix: str) -> Any:
+    if isinstance(data, dict):
+        return {
+            k: (prefix + v if k == "id" and isinstance(v, str) and v != "doc" else _prefix_ids(v, prefix))
+            for k, v in data.items()
+        }
+    if isinstance(data, list):
+        return [_prefix_ids(v, prefix) for v in data]
+    return data
+
+
+def dataflow(doc: Document, view: str | None = None) -> DataFlowView:
+    """The program's data-flow view, or the one with id `view` (a composite part's)."""
+    if view is None or (doc.body is not None and doc.body.dataflow.id == view):
+        assert doc.body is not None
+        return doc.body.dataflow
+    for decl in (*doc.functions, *doc.device_types):
+        impl = decl.implementation
+        if isinstance(impl, CompositeImpl) and impl.dataflow.id == view:
+            return impl.dataflow
+    raise KeyError(view)
+
+
+def instance(
+    doc: Document,
+    id: str,
+    function: str,
+    name: str | None = None,
+    *,
+    view: str | None = None,
+    attributes: dict[str, str] | None = None,
+    array_length: int | None = None,
+    generic: GenericSpec | None = None,
+) -> InstanceNode:
+    node = InstanceNode(
+        id=id,
+        name=name or id,
+        function=function,
+        attributes=attributes or {},
+        array_length=array_length,
+        generic=generic,
+    )
+    dataflow(doc, view).nodes.append(node)
+    return node
+
+
+def generic_spec(
+    inputs: Iterable[PortDecl] = (), outputs: Iterable[tuple[PortDecl, str]] = ()
+) -> GenericSpec:
+    return GenericSpec(
+        inputs=list(inputs), outputs=[GenericOutput(port=p, formula=f) for p, f in outputs]
+    )
+
+
+def device(
+    doc: Document,
+    id: str,
+    device_type: str = "Axis",
+    name: str | None = None,
+    *,
+    view: str | None = None,
+    attributes: dict[str, str] | None = None,
+) -> DeviceNode:
+    if attributes is None and device_type == "Axis":
+        attributes = {"channel": "0"}
+    node = DeviceNode(
+        id=id, name=name or id, device_type=device_type, attributes=attributes or {}
+    )
+    dataflow(doc, view).nodes.append(node)
+    return node
+
+
+def variable(
+    doc: Document,
+    id: str,
+    type: str = "REAL",
+    name: str | None = None,
+    *,
+    initial: Any = None,
+    view: str | None = None,
+) -> VariableNode:
+    node = VariableNode(id=id, name=name, type=type, initial=initial)
+    dataflow(doc, view).nodes.append(node)
+    return node
+
+
+def constant(
+    doc: Document, id: str, type: str = "REAL", value: Any = 0.0, *, view: str | None = None
+) -> ConstantNode:
+    node = ConstantNode(id=id, type=type, value=value)
+    dataflow(doc, view).nodes.append(node)
+    return node
+
+
+def port_node(doc: Document, id: str, port_name: str, *, view: str) -> PortNode:
+    node = PortNode(id=id, port=port_name)
+    dataflow(doc, view).nodes.append(node)
+    return node
+
+
+def endpoint(text: str) -> Endpoint:
+    """`"inst.pos.x"` → node `inst`, path `["pos", "x"]`; digits are indices
+    (`"m.goal.0"` → `["goal", 0]`)."""
+    node, *path = text.split(".")
+    return Endpoint(node=node, path=[int(p) if p.isdigit() else p for p in path])
+
+
+def connect(
+    doc: Document, id: str, source: str, *sinks: str, view: str | None = None
+) -> ConnectionModel:
+    conn = ConnectionModel(id=id, source=endpoint(source), sinks=[endpoint(s) for s in sinks])
+    dataflow(doc, view).connections.append(conn)
+    return conn
+
+
+def loader_for(*libraries: Document) -> LibraryLoader:
+    libs = {lib.name: lib for lib in libraries}
+
+    def load(name: str, version: str) -> Document | None:
+        lib = libs.get(name)
+        if lib is None or (version and lib.version != version):
+            return None
+        return lib
+
+    return load
+
+
+def context(doc: Document, *libraries: Document) -> Context:
+    return Context(Workspace(doc, loader_for(*libraries)))
+
+
+def run(module: ModuleType, doc: Document, *libraries: Document) -> list[Diagnostic]:
+    """The diagnostics one checker module gives for `doc`."""
+    _codes.register(module.__name__.rsplit(".", 1)[-1], module.CODES)
+    ctx = context(doc, *libraries)
+    return list(module.check(ctx))
+
+
+def codes(diags: Iterable[Diagnostic]) -> list[str]:
+    return [d.code for d in diags]
+
+
+def only(diags: Iterable[Diagnostic], code: str) -> list[Diagnostic]:
+    return [d for d in diags if d.code == code]
+
+
+def one(diags: Iterable[Diagnostic], code: str) -> Diagnostic:
+    """The single diagnostic with `code` (fails the test otherwise)."""
+    found = only(diags, code)
+    assert len(found) == 1, f"expected one {code}, got {[d.format() for d in diags]}"
+    return found[0]
+
+
+def related_elements(d: Diagnostic) -> set[str | None]:
+    return {r.element for r in d.related}

@@ -1,0 +1,533 @@
+"""Build the standard library `std` (DESIGN §1.7) as a library document.
+
+Primitives are declared here; their Python and C bodies live with the code generators
+under the same symbol. The composites (Servo, Move, DMove, Grasp) are drawn in the
+language itself, with both views, as a user would draw them.
+
+    python tools/build_std.py [OUT]      (default: blocks/stdlib/std.json)
+
+The output is deterministic: a test rebuilds it and compares byte for byte.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from blocks._io import dumps  # noqa: E402
+from blocks._model import (  # noqa: E402
+    ActionNode,
+    AttributeDecl,
+    BodyNode,
+    CompositeImpl,
+    Connection,
+    ConstantNode,
+    ControlFlowView,
+    DataFlowView,
+    DeviceNode,
+    DeviceTypeDecl,
+    Document,
+    EndNode,
+    Endpoint,
+    FieldDecl,
+    FlowConnection,
+    FlowPort,
+    FunctionDecl,
+    GenericOutput,
+    GenericSpec,
+    InstanceNode,
+    ParallelNode,
+    ParallelPath,
+    PortDecl,
+    PortNode,
+    PrimitiveImpl,
+    RecordField,
+    RecordTypeDecl,
+    SourceNode,
+    StartNode,
+    TerminalNode,
+    TimerTrigger,
+    VariableNode,
+    WaitCondition,
+    WaitNode,
+)
+
+VERSION = "1.0"
+
+
+class Part:
+    """Draws one composite: ids are `<part>.<local>` so they stay stable and readable."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.df = DataFlowView(id=f"{name}.df")
+        self.cf = ControlFlowView(id=f"{name}.cf")
+        self._n = 0
+
+    def id(self, hint: str) -> str:
+        self._n += 1
+        return f"{self.name}.{hint}{self._n}"
+
+    # data flow
+    def port(self, port: str) -> str:
+        i = self.id("p")
+        self.df.nodes.append(PortNode(id=i, port=port))
+        return i
+
+    def device(self, name: str, dtype: str, **attrs: str) -> str:
+        i = self.id("d")
+        self.df.nodes.append(DeviceNode(id=i, name=name, device_type=dtype, attributes=attrs))
+        self.cf.uses.append(i)
+        return i
+
+    def var(self, name: str, type_: str) -> str:
+        i = self.id("v")
+        self.df.nodes.append(VariableNode(id=i, name=name, type=type_))
+        return i
+
+    def const(self, type_: str, value: Any) -> str:
+        i = self.id("k")
+        self.df.nodes.append(ConstantNode(id=i, type=type_, value=value))
+        return i
+
+    def inst(self, name: str, fn: str, *, generic: GenericSpec | None = None, **attrs: str) -> str:
+        i = self.id("i")
+        self.df.nodes.append(
+            InstanceNode(id=i, name=name, function=fn, attributes=attrs, generic=generic)
+        )
+        return i
+
+    def conn(self, src: tuple[str, ...], *sinks: tuple[str, ...]) -> str:
+        i = self.id("c")
+
+        def ep(t: tuple[Any, ...]) -> Endpoint:
+            return Endpoint(node=t[0], path=list(t[1:]))
+
+        self.df.connections.append(Connection(id=i, source=ep(src), sinks=[ep(s) for s in sinks]))
+        return i
+
+    # control flow
+    def start(self, scope: str | None = None) -> str:
+        i = self.id("s")
+        self.cf.nodes.append(StartNode(id=i, scope=scope))
+        return i
+
+    def action(self, *instances: str, scope: str | None = None) -> str:
+        i = self.id("a")
+        self.cf.nodes.append(ActionNode(id=i, instances=list(instances), scope=scope))
+        return i
+
+    def timer(self, period: str, scope: str | None = None) -> str:
+        i = self.id("t")
+        self.cf.nodes.append(SourceNode(id=i, scope=scope, trigger=TimerTrigger(period=period)))
+        return i
+
+    def parallel(self, join: str, *names: str, scope: str | None = None) -> tuple[str, list[str]]:
+        i = self.id("par")
+        paths = [ParallelPath(id=f"{i}.{n}", name=n) for n in names]
+        self.cf.nodes.append(ParallelNode(id=i, join=join, paths=paths, scope=scope))  # type: ignore[arg-type]
+        return i, [p.id for p in paths]
+
+    def wait(self, *conditions: str, scope: str | None = None) -> tuple[str, list[str]]:
+        i = self.id("w")
+        conds = [WaitCondition(id=f"{i}.{k}", condition=c) for k, c in enumerate(conditions)]
+        self.cf.nodes.append(WaitNode(id=i, conditions=conds, scope=scope))
+        return i, [c.id for c in conds]
+
+    def terminal(self, event: str, scope: str | None = None) -> str:
+        i = self.id("term")
+        self.cf.nodes.append(TerminalNode(id=i, event=event, scope=scope))
+        return i
+
+    def end(self, scope: str | None = None) -> str:
+        i = self.id("e")
+        self.cf.nodes.append(EndNode(id=i, scope=scope))
+        return i
+
+    def body(self, scope: str | None = None) -> str:
+        i = self.id("b")
+        self.cf.nodes.append(BodyNode(id=i, scope=scope))
+        return i
+
+    def flow(self, node: str, port: str, target: str) -> None:
+        self.cf.connections.append(
+            FlowConnection(id=self.id("f"), source=FlowPort(node=node, port=port), target=target)
+        )
+
+    def impl(self) -> CompositeImpl:
+        return CompositeImpl(dataflow=self.df, controlflow=self.cf)
+
+
+def port(name: str, type_: str, flow: str = "discrete", bidir: bool = False, doc: str = "") -> PortDecl:
+    return PortDecl(
+        id=f"port.{name}", name=name, type=type_, flow=flow, bidirectional=bidir, doc=doc  # type: ignore[arg-type]
+    )
+
+
+def attr(owner: str, name: str, type_: str, value: str | None, doc: str, mode: str = "global") -> AttributeDecl:
+    return AttributeDecl(
+        id=f"{owner}.attr.{name}", name=name, type=type_, value=value, doc=doc, mode=mode  # type: ignore[arg-type]
+    )
+
+
+def field(name: str, type_: str, direction: str, doc: str) -> FieldDecl:
+    return FieldDecl(id=f"field.{name}", name=name, type=type_, direction=direction, doc=doc)  # type: ignore[arg-type]
+
+
+def expr_spec(inputs: list[tuple[str, str]], outputs: list[tuple[str, str, str]]) -> GenericSpec:
+    return GenericSpec(
+        inputs=[port(n, t) for n, t in inputs],
+        outputs=[GenericOutput(port=port(n, t), formula=f) for n, t, f in outputs],
+    )
+
+
+# --------------------------------------------------------------------------------------
+
+
+def servo() -> DeviceTypeDecl:
+    """PI position control of one axis (DESIGN §5.1): hold the measured position on
+    start, run the PI loop every T_servo while the user's control flow (the body) runs,
+    set the actuator to zero when it ends."""
+    p = Part("Servo")
+    pos = p.port("pos")
+    sensor = p.device("sensor", "PositionSensor", channel="channel")
+    act = p.device("act", "Actuator", channel="channel")
+    integ = p.var("integ", "REAL")
+    hold = p.inst(
+        "Hold", "Expr", generic=expr_spec([("x", "REAL")], [("y", "REAL", "x")])
+    )
+    pi = p.inst("PI", "PI", Kp="Kp", Ki="Ki", T="T_servo")
+    stop = p.inst("Stop", "Expr", generic=expr_spec([], [("u", "REAL", "0.0")]))
+    p.conn((sensor, "x"), (hold, "x"), (pi, "actual"))
+    p.conn((hold, "y"), (pos,))
+    p.conn((pos,), (pi, "desired"))
+    p.conn((pi, "u"), (act, "u"))
+    p.conn((pi, "integ"), (integ,))
+    p.conn((stop, "u"), (act, "u"))
+
+    s = p.start()
+    a_hold = p.action(hold)
+    par, (loop, user) = p.parallel("first", "loop", "body")
+    p.start(scope=loop)  # the loop path is driven by its timer alone
+    tick = p.timer("T_servo", scope=loop)
+    a_pi = p.action(pi, scope=loop)
+    s_user = p.start(scope=user)
+    b = p.body(scope=user)
+    e_user = p.end(scope=user)
+    a_stop = p.action(stop)
+    e = p.end()
+    p.flow(s, "out", a_hold)
+    p.flow(a_hold, "done", par)
+    p.flow(tick, "event", a_pi)
+    p.flow(s_user, "out", b)
+    p.flow(b, "out", e_user)
+    p.flow(par, "done", a_stop)
+    p.flow(a_stop, "done", e)
+    return DeviceTypeDecl(
+        id="dt.Servo",
+        name="Servo",
+        doc="Position servo: PI control of one axis at the period T_servo.",
+        fields=[field("pos", "REAL", "inout", "desired position (m)")],
+        attributes=[
+            attr("Servo", "channel", "INTEGER", None, "I/O channel of sensor and actuator"),
+            attr("Servo", "T_servo", "REAL", "0.02", "control period (s)"),
+            attr("Servo", "Kp", "REAL", "2000.0", "proportional gain (N/m)"),
+            attr("Servo", "Ki", "REAL", "4000.0", "integral gain (N/(m s))"),
+        ],
+        implementation=p.impl(),
+    )
+
+
+def move(name: str, relative: bool) -> FunctionDecl:
+    """Coordinated straight-line motion of one or several axes (DESIGN §1.6 sketch):
+    plan once from the positions read at start, then update the desired positions every
+    T_move until the trajectory is finished."""
+    p = Part(name)
+    target_port = p.port("delta" if relative else "goal")
+    pos = p.port("pos")
+    origin = p.var("origin", "ARRAY OF REAL")
+    target = p.var("target", "ARRAY OF REAL")
+    profile = p.var("profile", "Profile")
+    k = p.var("k", "INTEGER")
+    plan = p.inst("Plan", "PlanBy" if relative else "Plan", v_max="v_max", a_max="a_max")
+    setpoint = p.inst("SetPoint", "SetPoint", T="T_move")
+    p.conn((pos,), (plan, "start"))
+    p.conn((target_port,), (plan, "delta" if relative else "goal"))
+    p.conn((plan, "origin"), (origin,))
+    p.conn((plan, "target"), (target,))
+    p.conn((plan, "profile"), (profile,))
+    p.conn((plan, "k"), (k,))
+    p.conn((origin,), (setpoint, "origin"))
+    p.conn((target,), (setpoint, "target"))
+    p.conn((profile,), (setpoint, "profile"))
+    p.conn((setpoint, "k"), (k,))
+    p.conn((setpoint, "pos"), (pos,))
+
+    s = p.start()
+    a_plan = p.action(plan)
+    par, (run,) = p.parallel("first", "run")
+    p.start(scope=run)
+    tick = p.timer("T_move", scope=run)
+    a_sp = p.action(setpoint, scope=run)
+    e_run = p.end(scope=run)
+    done = p.terminal("done")
+    p.flow(s, "out", a_plan)
+    p.flow(a_plan, "done", par)
+    p.flow(tick, "event", a_sp)
+    p.flow(a_sp, "finished", e_run)
+    p.flow(par, "done", done)
+    goal_doc = "increment of each axis (m)" if relative else "goal position of each axis (m)"
+    return FunctionDecl(
+        id=f"fn.{name}",
+        name=name,
+        doc=(
+            "Straight-line move by an increment" if relative else "Straight-line move to a goal"
+        )
+        + ", trapezoidal velocity profile, set points every T_move.",
+        inputs=[port("delta" if relative else "goal", "ARRAY OF REAL", doc=goal_doc)],
+        outputs=[port("pos", "ARRAY OF REAL", "continuous", True, "desired positions (m)")],
+        events=["done"],
+        attributes=[
+            attr(name, "v_max", "REAL", "0.1", "maximum path speed (m/s)"),
+            attr(name, "a_max", "REAL", "0.5", "maximum path acceleration (m/s²)"),
+            attr(name, "T_move", "REAL", "0.02", "set-point period (s)"),
+        ],
+        implementation=p.impl(),
+    )
+
+
+def grasp() -> FunctionDecl:
+    """Centring grasp (DESIGN §5.3): close the fingers; while closing, a source-driven
+    centring action moves the wrist toward the side that touched first, so the object is
+    not pushed; both touching → grasped (a terminal ends the other paths); the fingers
+    closed fully first → the block joins on its first path → missed."""
+    p = Part("Grasp")
+    fingers = p.port("fingers")
+    wrist = p.port("wrist")
+    left = p.port("left")
+    right = p.port("right")
+    closed = p.const("ARRAY 1 OF REAL", [0.0])
+    close = p.inst("Close", "Move", v_max="2.0 * v_close", a_max="a_close")
+    centre = p.inst("Centre", "Centre", step="v_close * T_grasp")
+    p.conn((closed,), (close, "goal"))
+    p.conn((close, "pos", 0), (fingers,))
+    p.conn((left,), (centre, "left"))
+    p.conn((right,), (centre, "right"))
+    p.conn((centre, "wrist"), (wrist,))
+
+    s = p.start()
+    par, (closing, centring, watch) = p.parallel("first", "close", "centre", "watch")
+    s_close = p.start(scope=closing)
+    a_close = p.action(close, scope=closing)
+    closed_fully = p.end(scope=closing)
+    p.start(scope=centring)
+    tick = p.timer("T_grasp", scope=centring)
+    a_centre = p.action(centre, scope=centring)
+    s_watch = p.start(scope=watch)
+    both, (touching,) = p.wait("left AND right", scope=watch)
+    grasped = p.terminal("grasped", scope=watch)
+    missed = p.terminal("missed")
+    p.flow(s, "out", par)
+    p.flow(s_close, "out", a_close)
+    p.flow(a_close, "done", closed_fully)
+    p.flow(par, "done", missed)
+    p.flow(tick, "event", a_centre)
+    p.flow(s_watch, "out", both)
+    p.flow(both, touching, grasped)
+    return FunctionDecl(
+        id="fn.Grasp",
+        name="Grasp",
+        doc="Centring grasp with two touch sensors.",
+        inputs=[
+            port("left", "BOOLEAN", "continuous", doc="left finger touches"),
+            port("right", "BOOLEAN", "continuous", doc="right finger touches"),
+        ],
+        outputs=[
+            port("fingers", "REAL", "continuous", True, "desired finger opening (m)"),
+            port("wrist", "REAL", "continuous", True, "desired wrist position in x (m)"),
+        ],
+        events=["grasped", "missed"],
+        attributes=[
+            attr("Grasp", "v_close", "REAL", "0.01", "closing speed of each finger (m/s)"),
+            attr("Grasp", "a_close", "REAL", "0.2", "closing acceleration (m/s²)"),
+            attr("Grasp", "T_grasp", "REAL", "0.02", "centring period (s)"),
+        ],
+        implementation=p.impl(),
+    )
+
+
+def primitive(
+    name: str,
+    doc: str,
+    inputs: list[PortDecl],
+    outputs: list[PortDecl],
+    attributes: list[AttributeDecl] | None = None,
+    events: list[str] | None = None,
+    generic: bool = False,
+) -> FunctionDecl:
+    return FunctionDecl(
+        id=f"fn.{name}",
+        name=name,
+        doc=doc,
+        inputs=inputs,
+        outputs=outputs,
+        events=events or ["done"],
+        attributes=attributes or [],
+        generic=generic,
+        implementation=PrimitiveImpl(symbol=f"std.{name}"),
+    )
+
+
+def build() -> Document:
+    profile = RecordTypeDecl(
+        id="type.Profile",
+        name="Profile",
+        fields=[
+            RecordField(name="length", type="REAL"),
+            RecordField(name="v_peak", type="REAL"),
+            RecordField(name="t_acc", type="REAL"),
+            RecordField(name="t_total", type="REAL"),
+        ],
+    )
+    trajectory_attrs = [
+        attr("Plan", "v_max", "REAL", "0.1", "maximum path speed (m/s)"),
+        attr("Plan", "a_max", "REAL", "0.5", "maximum path acceleration (m/s²)"),
+    ]
+    plan_outputs = [
+        port("origin", "ARRAY OF REAL", doc="start positions"),
+        port("target", "ARRAY OF REAL", doc="goal positions"),
+        port("profile", "Profile", doc="trapezoidal velocity profile along the path"),
+        port("k", "INTEGER", doc="set-point counter, reset to 0"),
+    ]
+    functions = [
+        primitive(
+            "Expr",
+            "Expression evaluator: inputs, outputs and one formula per output are given "
+            "per instance.",
+            [],
+            [],
+            generic=True,
+        ),
+        primitive(
+            "PI",
+            "PI controller: u = Kp·e + I, I := I + Ki·T·e with e = desired − actual.",
+            [port("desired", "REAL"), port("actual", "REAL")],
+            [port("u", "REAL", doc="actuator command"), port("integ", "REAL", bidir=True)],
+            [
+                attr("PI", "Kp", "REAL", "1.0", "proportional gain"),
+                attr("PI", "Ki", "REAL", "0.0", "integral gain"),
+                attr("PI", "T", "REAL", "0.02", "sample period (s)"),
+            ],
+        ),
+        primitive(
+            "Plan",
+            "Trajectory planner: straight line from start to goal, trapezoidal profile.",
+            [port("start", "ARRAY OF REAL"), port("goal", "ARRAY OF REAL")],
+            plan_outputs,
+            trajectory_attrs,
+        ),
+        primitive(
+            "PlanBy",
+            "Trajectory planner for a move by an increment: goal = start + delta.",
+            [port("start", "ARRAY OF REAL"), port("delta", "ARRAY OF REAL")],
+            [pd.model_copy() for pd in plan_outputs],
+            [a.model_copy(update={"id": a.id.replace("Plan.", "PlanBy.")}) for a in trajectory_attrs],
+        ),
+        primitive(
+            "SetPoint",
+            "Set-point generator: the desired positions at time (k+1)·T along a planned "
+            "trajectory; ends with `finished` once the goal is reached.",
+            [
+                port("origin", "ARRAY OF REAL"),
+                port("target", "ARRAY OF REAL"),
+                port("profile", "Profile"),
+            ],
+            [
+                port("pos", "ARRAY OF REAL", "continuous", doc="desired positions"),
+                port("k", "INTEGER", bidir=True, doc="set-point counter"),
+            ],
+            [attr("SetPoint", "T", "REAL", "0.02", "set-point period (s)")],
+            events=["done", "finished"],
+        ),
+        primitive(
+            "Centre",
+            "Centring step of a grasp: move the wrist by `step` toward the finger that "
+            "touches alone.",
+            [port("left", "BOOLEAN"), port("right", "BOOLEAN")],
+            [port("wrist", "REAL", bidir=True, doc="desired wrist position (m)")],
+            [attr("Centre", "step", "REAL", "0.0002", "wrist step per execution (m)")],
+        ),
+        move("Move", relative=False),
+        move("DMove", relative=True),
+        grasp(),
+    ]
+    channel = attr("channel", "channel", "INTEGER", None, "hardware channel")
+    device_types = [
+        DeviceTypeDecl(
+            id="dt.PositionSensor",
+            name="PositionSensor",
+            doc="Absolute position sensor of one axis (hardware channel).",
+            fields=[field("x", "REAL", "out", "measured position (m)")],
+            attributes=[channel.model_copy(update={"id": "PositionSensor.attr.channel"})],
+            implementation=PrimitiveImpl(symbol="std.PositionSensor"),
+        ),
+        DeviceTypeDecl(
+            id="dt.Actuator",
+            name="Actuator",
+            doc="Actuator of one axis (hardware channel): force command.",
+            fields=[field("u", "REAL", "in", "actuator command (N)")],
+            attributes=[channel.model_copy(update={"id": "Actuator.attr.channel"})],
+            implementation=PrimitiveImpl(symbol="std.Actuator"),
+        ),
+        DeviceTypeDecl(
+            id="dt.LRSensor",
+            name="LRSensor",
+            doc="Two binary touch sensors, on the inner faces of the left and right finger.",
+            fields=[
+                field("left", "BOOLEAN", "out", "left finger touches"),
+                field("right", "BOOLEAN", "out", "right finger touches"),
+            ],
+            attributes=[
+                attr("LRSensor", "channel", "INTEGER", "0", "hardware channel of the pair")
+            ],
+            implementation=PrimitiveImpl(symbol="std.LRSensor"),
+        ),
+        servo(),
+    ]
+    for fn in functions:
+        for pd in (*fn.inputs, *fn.outputs):
+            pd.id = f"{fn.name}.{pd.id}"
+    for dt in device_types:
+        for fd in dt.fields:
+            fd.id = f"{dt.name}.{fd.id}"
+    for owner in (*functions, *device_types):
+        impl = owner.implementation
+        if isinstance(impl, CompositeImpl):
+            for node in impl.dataflow.nodes:
+                if isinstance(node, InstanceNode) and node.generic is not None:
+                    for pd in (*node.generic.inputs, *(o.port for o in node.generic.outputs)):
+                        pd.id = f"{node.id}.{pd.id}"
+    return Document(
+        kind="library",
+        id="std",
+        name="std",
+        version=VERSION,
+        doc="The Dualflow standard library.",
+        types=[profile],
+        functions=functions,
+        device_types=device_types,
+    )
+
+
+def main() -> None:
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "blocks" / "stdlib" / "std.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(dumps(build()), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
