@@ -110,7 +110,7 @@ def _cycles(nodes: set[str], succ: dict[str, list[str]]) -> list[list[str]]:
             if prev is None:
                 break
             if prev in pos:
-                cyc = list(reversed(path[pos[prev]:]))
+                cyc = list(reversed(path[pos[prev] :]))
                 cycles.append(cyc)
                 covered.update(cyc)
                 break

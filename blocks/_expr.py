@@ -431,11 +431,12 @@ class _Parser:
             prefix.append(self.next())
         tok = self.next()
         e: Expr
+        selectable = True  # selectors follow names, calls and (...), not bare literals
         if tok.kind in ("int", "real", "char", "string"):
             t = {"int": INTEGER, "real": REAL, "char": CHAR, "string": STRING}[tok.kind]
-            e = Literal(tok.value, t, (tok.pos, tok.end))
+            e, selectable = Literal(tok.value, t, (tok.pos, tok.end)), False
         elif tok.kind == "ident" and tok.text in ("TRUE", "FALSE"):
-            e = Literal(tok.text == "TRUE", BOOLEAN, (tok.pos, tok.end))
+            e, selectable = Literal(tok.text == "TRUE", BOOLEAN, (tok.pos, tok.end)), False
         elif tok.kind == "ident" and tok.text not in KEYWORDS and self.is_op("("):
             self.check_function(tok)
             self.enter(self.next())
@@ -465,8 +466,7 @@ class _Parser:
             e = dataclasses.replace(inner, span=(tok.pos, close.end))
         else:
             raise self.unexpected(tok, "an operand")
-        # Selectors follow names, calls and parenthesised expressions, not literals.
-        while not isinstance(e, Literal) and self.is_op(".", "["):
+        while selectable and self.is_op(".", "["):
             sel = self.next()
             if sel.text == ".":
                 name = self.next()

@@ -446,3 +446,21 @@ CompositeImpl.model_rebuild()
 FunctionDecl.model_rebuild()
 DeviceTypeDecl.model_rebuild()
 Document.model_rebuild()
+
+
+def new_program(name: str, doc: str = "") -> Document:
+    """An empty program: its two views and the control flow's `start` (ids 1 to 3)."""
+    return Document(
+        kind="program",
+        name=name,
+        doc=doc,
+        next_id=4,
+        body=Body(
+            dataflow=DataFlowView(id="df1"),
+            controlflow=ControlFlowView(id="cf2", nodes=[StartNode(id="s3")]),
+        ),
+    )
+
+
+def new_library(name: str, version: str = "", doc: str = "") -> Document:
+    return Document(kind="library", name=name, version=version, doc=doc)

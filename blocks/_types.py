@@ -132,7 +132,10 @@ class EnumType(Type):
 
 @dataclass(frozen=True)
 class SubrangeType(Type):
-    """``low..high`` of INTEGER, REAL, CHAR or an enumeration (its *base*)."""
+    """``low..high`` of INTEGER, REAL, CHAR or an enumeration (its *base*).
+
+    Given a subrange or a re-definition as base, the base becomes the type underneath.
+    """
 
     name: str
     base: ScalarType | EnumType
@@ -141,7 +144,10 @@ class SubrangeType(Type):
 
     def __post_init__(self) -> None:
         _check_name(self.name, "a subrange")
-        base = self.base
+        # A subrange of a subrange (or of a re-definition) has the same host type; its
+        # bounds must lie within the declared base.
+        declared: Type = self.base
+        base = base_of(declared)
         if not (
             isinstance(base, EnumType)
             or (isinstance(base, ScalarType) and base.kind in ("INTEGER", "REAL", "CHAR"))
@@ -150,9 +156,10 @@ class SubrangeType(Type):
                 f"subrange {self.name}: the base must be INTEGER, REAL, CHAR or an "
                 f"enumeration, not {format_type(base)}"
             )
+        object.__setattr__(self, "base", base)
         for bound in ("low", "high"):
             v = getattr(self, bound)
-            msg = check_value(base, v)
+            msg = check_value(declared, v)
             if msg is not None:
                 raise ValueError(f"subrange {self.name}: {bound} bound: {msg}")
             object.__setattr__(self, bound, coerce_value(base, v))

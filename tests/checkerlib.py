@@ -129,9 +129,7 @@ def declarations() -> tuple[list[RecordTypeDecl], list[FunctionDecl], list[Devic
             name="Move",
             inputs=[port("f.Move.goal", "goal", "ARRAY OF REAL")],
             outputs=[
-                port(
-                    "f.Move.pos", "pos", "ARRAY OF REAL", flow="continuous", bidirectional=True
-                )
+                port("f.Move.pos", "pos", "ARRAY OF REAL", flow="continuous", bidirectional=True)
             ],
             events=["done", "failed"],
             implementation=primitive("move"),
@@ -177,7 +175,11 @@ def library(name: str = "lib") -> Document:
 def _prefix_ids(data: Any, prefix: str) -> Any:
     if isinstance(data, dict):
         return {
-            k: (prefix + v if k == "id" and isinstance(v, str) and v != "doc" else _prefix_ids(v, prefix))
+            k: (
+                prefix + v
+                if k == "id" and isinstance(v, str) and v != "doc"
+                else _prefix_ids(v, prefix)
+            )
             for k, v in data.items()
         }
     if isinstance(data, list):
@@ -239,9 +241,7 @@ def device(
 ) -> DeviceNode:
     if attributes is None and device_type == "Axis":
         attributes = {"channel": "0"}
-    node = DeviceNode(
-        id=id, name=name or id, device_type=device_type, attributes=attributes or {}
-    )
+    node = DeviceNode(id=id, name=name or id, device_type=device_type, attributes=attributes or {})
     dataflow(doc, view).nodes.append(node)
     return node
 
@@ -320,7 +320,7 @@ def only(diags: Iterable[Diagnostic], code: str) -> list[Diagnostic]:
     return [d for d in diags if d.code == code]
 
 
-def one(diags: Iterable[Diagnostic], code: str) -> Diagnostic:
+def one(diags: list[Diagnostic], code: str) -> Diagnostic:
     """The single diagnostic with `code` (fails the test otherwise)."""
     found = only(diags, code)
     assert len(found) == 1, f"expected one {code}, got {[d.format() for d in diags]}"

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from types import ModuleType
+from typing import Literal
 
 from blocks._check import _codes
 from blocks._check._context import Context
@@ -60,6 +61,8 @@ from blocks._model import (
 )
 from blocks._workspace import Workspace
 
+Join = Literal["all", "first"]
+
 
 class CF:
     """A control-flow view under construction; every method returns the new id."""
@@ -69,7 +72,7 @@ class CF:
 
     def add(self, node: ControlFlowNode) -> str:
         self.view.nodes.append(node)
-        return node.id
+        return str(node.id)
 
     def start(self, id: str = "start", scope: str | None = None) -> str:
         return self.add(StartNode(id=id, scope=scope))
@@ -92,9 +95,9 @@ class CF:
     def wait(self, id: str, *conditions: WaitCondition, scope: str | None = None) -> str:
         return self.add(WaitNode(id=id, scope=scope, conditions=list(conditions)))
 
-    def par(self, id: str, *paths: str, join: str = "all", scope: str | None = None) -> str:
+    def par(self, id: str, *paths: str, join: Join = "all", scope: str | None = None) -> str:
         ps = [ParallelPath(id=p) for p in paths]
-        return self.add(ParallelNode(id=id, scope=scope, paths=ps, join=join))  # type: ignore[arg-type]
+        return self.add(ParallelNode(id=id, scope=scope, paths=ps, join=join))
 
     def timer(
         self, id: str, period: str = "0.02", phase: str = "0.0", scope: str | None = None
@@ -145,7 +148,7 @@ class DF:
 
     def add(self, node: DataFlowNode) -> str:
         self.view.nodes.append(node)
-        return node.id
+        return str(node.id)
 
     def inst(self, id: str, function: str, name: str | None = None, **attrs: str) -> str:
         return self.add(InstanceNode(id=id, name=name or id, function=function, attributes=attrs))

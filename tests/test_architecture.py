@@ -36,10 +36,28 @@ def test_public_names_of_blocks() -> None:
     # A change here is a change of the language's public API: update on purpose.
     assert sorted(blocks.__all__) == sorted(
         [
-            "FORMAT_VERSION", "MIGRATIONS", "Diagnostic", "Document", "DocumentError",
-            "Part", "SourceRef", "Workspace", "check", "codes", "document_from_json",
-            "document_to_json", "dump", "dumps", "execution_order", "has_errors",
-            "json_schema", "load", "loads", "package_libraries", "part_of_view", "parts",
+            "FORMAT_VERSION",
+            "MIGRATIONS",
+            "Diagnostic",
+            "Document",
+            "DocumentError",
+            "Part",
+            "SourceRef",
+            "Workspace",
+            "check",
+            "codes",
+            "document_from_json",
+            "document_to_json",
+            "dump",
+            "dumps",
+            "execution_order",
+            "has_errors",
+            "json_schema",
+            "load",
+            "loads",
+            "package_libraries",
+            "part_of_view",
+            "parts",
             "triggered_sets",
         ]
     )

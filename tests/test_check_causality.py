@@ -2,7 +2,19 @@
 
 from __future__ import annotations
 
-from flowlib import CF, DF, cond, ext, found, good_program, of, program, run, standard_dataflow
+from flowlib import (
+    CF,
+    DF,
+    Join,
+    cond,
+    ext,
+    found,
+    good_program,
+    of,
+    program,
+    run,
+    standard_dataflow,
+)
 
 from blocks._check import _causality, _flow
 from blocks._diagnostics import Diagnostic
@@ -180,7 +192,7 @@ def test_expression_evaluator_is_instantaneous() -> None:
     assert related(d) == ["ae", "c"]
 
 
-def parallel_loop(join: str, second_path_waits: bool) -> Document:
+def parallel_loop(join: Join, second_path_waits: bool) -> Document:
     """start → af → parallel(join){ [s1 → e1] ∥ [s2 → (wait timer →) e2] } → done → af."""
     cf = CF()
     cf.start()
@@ -205,7 +217,8 @@ def parallel_loop(join: str, second_path_waits: bool) -> Document:
 
 
 def test_parallel_block_that_ends_at_once_does_not_break_the_loop() -> None:
-    for join, waits in (("all", False), ("first", False), ("first", True)):
+    cases: list[tuple[Join, bool]] = [("all", False), ("first", False), ("first", True)]
+    for join, waits in cases:
         (d,) = causality(parallel_loop(join, waits))
         assert (d.code, d.ref.element) == ("K002", "af"), (join, waits)
         assert related(d) == ["af", "p"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flowlib import CF, DF, good_program, program, run
+from flowlib import CF, DF, Join, good_program, program, run
 
 from blocks._check import _conflicts, _flow
 from blocks._diagnostics import Diagnostic
@@ -30,7 +30,7 @@ def two_writers(sink_f: str, sink_g: str) -> DF:
     return df
 
 
-def in_parallel(df: DF, join: str = "all", nested: bool = False) -> Document:
+def in_parallel(df: DF, join: Join = "all", nested: bool = False) -> Document:
     """start → parallel(join){ [af] ∥ [ag] } → done; with `nested`, af sits in a
     parallel block inside the first path."""
     cf = CF()

@@ -20,6 +20,8 @@ from flowlib import (
     rich_program,
     run,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from blocks._check import _causality, _conflicts, _flow, _timing, check
 from blocks._check import codes as codes_of_checker
@@ -437,6 +439,31 @@ def test_case_branches_wait_conditions_and_start_must_lead_somewhere() -> None:
     assert ports == {("c", "else"), ("w", "c2"), ("s-other", "out")}
 
 
+def test_start_of_a_scope_driven_by_its_sources_alone_may_stay_unconnected() -> None:
+    # The Servo's loop: parallel(first){ [start; timer → af] ∥ [start → ag → end] }.
+    cf = CF()
+    cf.start()
+    cf.par("p", "p-loop", "p-main", join="first")
+    cf.start("s-loop", scope="p-loop")
+    cf.timer("tm", scope="p-loop")
+    cf.act("af", "f", scope="p-loop")
+    cf.start("s-main", scope="p-main")
+    cf.act("ag", "g", scope="p-main")
+    cf.end("e-main", scope="p-main")
+    cf.term("t-done")
+    cf.link("start", "out", "p")
+    cf.link("tm", "event", "af")
+    cf.link("s-main", "out", "ag")
+    cf.link("ag", "done", "e-main")
+    cf.link("ag", "failed", "e-main", id="ag-failed")
+    cf.link("p", "done", "t-done")
+    assert run(program(cf), _flow) == []
+    cf.view.nodes = [n for n in cf.view.nodes if n.id != "tm"]
+    cf.view.connections = [c for c in cf.view.connections if c.source.node != "tm"]
+    got = flow(program(cf))
+    assert ("F017", "s-loop") in got
+
+
 def test_parallel_done_and_body_out_must_lead_somewhere() -> None:
     cf = CF()
     cf.start()
@@ -579,10 +606,64 @@ def test_connection_to_a_missing_node() -> None:
 
 def test_every_code_is_documented() -> None:
     text = (Path(__file__).parent.parent / "docs" / "diagnostics" / "flow.md").read_text()
-    for code in _flow.CODES:
-        assert f"## {code}" in text, code
+    for mod in (_flow, _causality, _timing, _conflicts):
+        for code, (severity, title) in mod.CODES.items():
+            assert f"\n## {code}\n" in text, code
+            assert f"| [{code}](#{code.lower()}) | {severity} | {title} |" in text, code
 
 
 def test_helpers_build_valid_parts() -> None:
     assert composite_h().name == "H"
     assert device_dev().name == "Dev"
+
+
+# ---- robustness ----------------------------------------------------------------------
+
+KINDS = ("start", "act", "act2", "case", "wait", "par", "timer", "term", "end", "body")
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    kinds=st.lists(st.sampled_from(KINDS), min_size=1, max_size=10),
+    scopes=st.lists(st.integers(min_value=-1, max_value=4), min_size=10, max_size=10),
+    links=st.lists(
+        st.tuples(
+            st.integers(0, 11),
+            st.sampled_from(["out", "done", "error", "failed", "else", "b", "c", "event", "x"]),
+            st.integers(0, 11),
+        ),
+        max_size=14,
+    ),
+)
+def test_checkers_never_fail_on_arbitrary_wiring(
+    kinds: list[str], scopes: list[int], links: list[tuple[int, str, int]]
+) -> None:
+    cf = CF()
+    for k, kind in enumerate(kinds):
+        nid = f"n{k}"
+        scope = None if scopes[k] < 0 else f"n{scopes[k]}.p"
+        if kind == "start":
+            cf.start(nid, scope=scope)
+        elif kind == "act":
+            cf.act(nid, "f", scope=scope, external=[ext("x", condition="flag")])
+        elif kind == "act2":
+            cf.act(nid, "g", "h", "nosuch", scope=scope)
+        elif kind == "case":
+            cf.case(nid, {"b": "v > 1.0"}, scope=scope)
+        elif kind == "wait":
+            cf.wait(nid, cond("c", source=f"n{k + 1}"), scope=scope)
+        elif kind == "par":
+            cf.par(nid, f"{nid}.p", join="first", scope=scope)
+        elif kind == "timer":
+            cf.timer(nid, "0.02", scope=scope)
+        elif kind == "term":
+            cf.term(nid, scope=scope)
+        elif kind == "end":
+            cf.end(nid, scope=scope)
+        else:
+            cf.body(nid, scope=scope)
+    for k, (a, port, b) in enumerate(links):
+        cf.link(f"n{a}", port, f"n{b}", id=f"c{k}")
+    doc = program(cf)
+    for d in run(doc, _flow, _causality, _timing, _conflicts):
+        assert d.code[0] in "FKSW"

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
+import re
 
 import pytest
 from hypothesis import given, settings
@@ -453,7 +455,7 @@ def test_typecheck_expected() -> None:
         typecheck_expected("x", SYMBOLS.get, INTEGER)
     with pytest.raises(ExprTypeError, match="must be Percent \\(INTEGER\\), got REAL"):
         typecheck_expected("x", SYMBOLS.get, PERCENT)
-    with pytest.raises(ExprTypeError, match="120 is outside 0..100") as info:
+    with pytest.raises(ExprTypeError, match=re.escape("120 is outside 0..100")) as info:
         typecheck_expected("k * 40", SYMBOLS.get, PERCENT)
     assert info.value.code == "range"
 
@@ -485,8 +487,9 @@ def test_constant_folding_and_is_constant() -> None:
 def test_constant_parts_that_must_fail_are_reported_when_checking(
     text: str, code: str, message: str
 ) -> None:
-    with pytest.raises(ExprTypeError, match=message) as info:
+    with pytest.raises(ExprTypeError) as info:
         check(text)
+    assert message in info.value.message
     assert info.value.code == code
 
 
@@ -711,7 +714,9 @@ def _call(func: str, *parts: st.SearchStrategy[Expr]) -> st.SearchStrategy[Expr]
     return st.tuples(*parts).map(lambda args: Call(func, tuple(args)))
 
 
-def _binary(ops: list[str], left: st.SearchStrategy[Expr], right: st.SearchStrategy[Expr]):  # noqa: ANN202
+def _binary(
+    ops: list[str], left: st.SearchStrategy[Expr], right: st.SearchStrategy[Expr]
+) -> st.SearchStrategy[Expr]:
     return st.tuples(st.sampled_from(ops), left, right).map(lambda t: Binary(*t))
 
 
@@ -727,8 +732,9 @@ def exprs(kind: str, depth: int) -> st.SearchStrategy[Expr]:
         "B": st.booleans().map(lambda v: Literal(v, BOOLEAN)) | st.just(Name("b")),
         "C": st.characters(min_codepoint=0, max_codepoint=255).map(lambda c: Literal(c, CHAR))
         | st.just(Name("c")),
-        "S": st.text(st.characters(min_codepoint=32, max_codepoint=255, exclude_characters='"'))
-        .map(lambda v: Literal(v, STRING))
+        "S": st.text(
+            st.characters(min_codepoint=32, max_codepoint=255, exclude_characters='"')
+        ).map(lambda v: Literal(v, STRING))
         | st.just(Name("s")),
         "E": st.sampled_from(["m", "Idle", "Run", "Stop"]).map(Name),
     }
@@ -851,10 +857,8 @@ def test_parser_raises_only_syntax_errors(text: str) -> None:
         assert 0 <= err.pos <= len(text)
         return
     assert parse_expr(format_expr(e)) == e
-    try:
+    with contextlib.suppress(ExprTypeError):
         typecheck(e, SYMBOLS.get)
-    except ExprTypeError:
-        pass
 
 
 @settings(max_examples=200, deadline=None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -125,9 +126,9 @@ def test_redefinition_changes_only_the_default() -> None:
     assert format_type(speed) == "Speed"
     running = redefine(MODE, "Mode", "Run")  # same name, other default
     assert running.default == "Run" and compatible(MODE, running)
-    with pytest.raises(ValueError, match="value 1.5 is not an INTEGER"):
+    with pytest.raises(ValueError, match=re.escape("value 1.5 is not an INTEGER")):
         redefine(INTEGER, "Count", 1.5)
-    with pytest.raises(ValueError, match="7 is outside 0..5"):
+    with pytest.raises(ValueError, match=re.escape("7 is outside 0..5")):
         redefine(SMALL, "Bad", 7)
 
 
@@ -139,6 +140,14 @@ def test_types_are_hashable_and_frozen() -> None:
     )
     with pytest.raises(AttributeError):
         MODE.name = "Other"  # type: ignore[misc]
+
+
+def test_subrange_of_a_subrange_has_the_same_host() -> None:
+    digit = SubrangeType("Digit", SMALL, 0, 3)  # type: ignore[arg-type]
+    assert digit.base is INTEGER and compatible(digit, SMALL)
+    with pytest.raises(ValueError, match=re.escape("high bound: 9 is outside 0..5")):
+        SubrangeType("Bad", SMALL, 0, 9)  # type: ignore[arg-type]
+    assert SubrangeType("R", redefine(REAL, "Speed", 1.0), 0, 2).base is REAL  # type: ignore[arg-type]
 
 
 def test_field_default_none_means_type_default() -> None:

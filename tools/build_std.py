@@ -162,15 +162,29 @@ class Part:
         return CompositeImpl(dataflow=self.df, controlflow=self.cf)
 
 
-def port(name: str, type_: str, flow: str = "discrete", bidir: bool = False, doc: str = "") -> PortDecl:
+def port(
+    name: str, type_: str, flow: str = "discrete", bidir: bool = False, doc: str = ""
+) -> PortDecl:
     return PortDecl(
-        id=f"port.{name}", name=name, type=type_, flow=flow, bidirectional=bidir, doc=doc  # type: ignore[arg-type]
+        id=f"port.{name}",
+        name=name,
+        type=type_,
+        flow=flow,
+        bidirectional=bidir,
+        doc=doc,  # type: ignore[arg-type]
     )
 
 
-def attr(owner: str, name: str, type_: str, value: str | None, doc: str, mode: str = "global") -> AttributeDecl:
+def attr(
+    owner: str, name: str, type_: str, value: str | None, doc: str, mode: str = "global"
+) -> AttributeDecl:
     return AttributeDecl(
-        id=f"{owner}.attr.{name}", name=name, type=type_, value=value, doc=doc, mode=mode  # type: ignore[arg-type]
+        id=f"{owner}.attr.{name}",
+        name=name,
+        type=type_,
+        value=value,
+        doc=doc,
+        mode=mode,  # type: ignore[arg-type]
     )
 
 
@@ -197,9 +211,7 @@ def servo() -> DeviceTypeDecl:
     sensor = p.device("sensor", "PositionSensor", channel="channel")
     act = p.device("act", "Actuator", channel="channel")
     integ = p.var("integ", "REAL")
-    hold = p.inst(
-        "Hold", "Expr", generic=expr_spec([("x", "REAL")], [("y", "REAL", "x")])
-    )
+    hold = p.inst("Hold", "Expr", generic=expr_spec([("x", "REAL")], [("y", "REAL", "x")]))
     pi = p.inst("PI", "PI", Kp="Kp", Ki="Ki", T="T_servo")
     stop = p.inst("Stop", "Expr", generic=expr_spec([], [("u", "REAL", "0.0")]))
     p.conn((sensor, "x"), (hold, "x"), (pi, "actual"))
@@ -284,9 +296,7 @@ def move(name: str, relative: bool) -> FunctionDecl:
     return FunctionDecl(
         id=f"fn.{name}",
         name=name,
-        doc=(
-            "Straight-line move by an increment" if relative else "Straight-line move to a goal"
-        )
+        doc=("Straight-line move by an increment" if relative else "Straight-line move to a goal")
         + ", trapezoidal velocity profile, set points every T_move.",
         inputs=[port("delta" if relative else "goal", "ARRAY OF REAL", doc=goal_doc)],
         outputs=[port("pos", "ARRAY OF REAL", "continuous", True, "desired positions (m)")],
@@ -414,7 +424,7 @@ def build() -> Document:
         ),
         primitive(
             "PI",
-            "PI controller: u = Kp·e + I, I := I + Ki·T·e with e = desired − actual.",
+            "PI controller: u = Kp·e + I, I := I + Ki·T·e with e = desired - actual.",
             [port("desired", "REAL"), port("actual", "REAL")],
             [port("u", "REAL", doc="actuator command"), port("integ", "REAL", bidir=True)],
             [
@@ -435,7 +445,10 @@ def build() -> Document:
             "Trajectory planner for a move by an increment: goal = start + delta.",
             [port("start", "ARRAY OF REAL"), port("delta", "ARRAY OF REAL")],
             [pd.model_copy() for pd in plan_outputs],
-            [a.model_copy(update={"id": a.id.replace("Plan.", "PlanBy.")}) for a in trajectory_attrs],
+            [
+                a.model_copy(update={"id": a.id.replace("Plan.", "PlanBy.")})
+                for a in trajectory_attrs
+            ],
         ),
         primitive(
             "SetPoint",

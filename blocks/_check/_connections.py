@@ -172,8 +172,7 @@ def _resolve(
     if node is None:
         return ctx.diag(
             "C001",
-            f"connection {conn.id}: its {which} is element '{ep.node}', which is not in "
-            "this view",
+            f"connection {conn.id}: its {which} is element '{ep.node}', which is not in this view",
             view=view,
             element=conn.id,
         )
@@ -251,9 +250,7 @@ def _roles(
     nodes = ctx.nodes(part)
     src_node = nodes.get(conn.source.node)
     if src_node is not None and not _active(src_node):
-        passive = [
-            s.node for s in conn.sinks if s.node in nodes and not _active(nodes[s.node])
-        ]
+        passive = [s.node for s in conn.sinks if s.node in nodes and not _active(nodes[s.node])]
         if passive:
             yield ctx.diag(
                 "C002",
@@ -380,23 +377,16 @@ def _overlaps(
         return
     element, port, what = _target(part, entries)
     if code == "C007":
-        msg = (
-            f"{what} has {len(involved)} sources: {', '.join(involved)}; an input is "
-            "written by one source only"
-        )
+        msg = f"{what} has {len(involved)} sources: {', '.join(involved)}; it can have only one"
     else:
         msg = (
             f"{what} is filled field by field by {writer}, but some of it twice "
             f"({', '.join(involved)}); cover each field exactly once"
         )
-    yield ctx.diag(
-        code, msg, view=part.dataflow.id, element=element, port=port, related=involved
-    )
+    yield ctx.diag(code, msg, view=part.dataflow.id, element=element, port=port, related=involved)
 
 
-def _gaps(
-    ctx: Context, part: Part, entries: list[tuple[PathT, str, _End]]
-) -> Iterator[Diagnostic]:
+def _gaps(ctx: Context, part: Part, entries: list[tuple[PathT, str, _End]]) -> Iterator[Diagnostic]:
     if all(not p for p, _c, _e in entries):
         return  # only whole-port sinks: nothing is filled field by field
     element, port, what = _target(part, entries)

@@ -138,9 +138,7 @@ class Context:
         span: tuple[int, int] | None = None,
         related: Iterable[SourceRef | str] = (),
     ) -> Diagnostic:
-        rel = tuple(
-            r if isinstance(r, SourceRef) else self.ref(view, r) for r in related
-        )
+        rel = tuple(r if isinstance(r, SourceRef) else self.ref(view, r) for r in related)
         return Diagnostic(
             code=code,
             severity=severity_of(code),
@@ -186,7 +184,9 @@ class Context:
 
     # ---- declarations ----------------------------------------------------------------
 
-    def function(self, ref: str, doc: Document | None = None) -> tuple[FunctionDecl, Document] | None:
+    def function(
+        self, ref: str, doc: Document | None = None
+    ) -> tuple[FunctionDecl, Document] | None:
         doc = doc or self.doc
         owner, name = self._split(ref, doc)
         if owner is None:
@@ -336,10 +336,13 @@ class Context:
         fields = self.device_fields(part, node)
         if fields is None:
             return None
-        return ty.RecordType(
-            name=node.device_type,
-            fields=tuple(ty.FieldSpec(f.name, f.type, ty.default_value(f.type)) for f in fields.values()),
-        )
+        try:
+            return ty.RecordType(
+                name=node.device_type,
+                fields=tuple(ty.FieldSpec(f.name, f.type) for f in fields.values()),
+            )
+        except ValueError:  # an open-array field: reported by the declarations rules
+            return None
 
     def part_ports(self, part: Part) -> dict[str, EndpointInfo | str]:
         """The interface ports of the part being implemented, as seen from inside:
@@ -357,8 +360,10 @@ class Context:
             for p in decl.inputs:
                 t = tenv.resolve(p.type)
                 pi = None if isinstance(t, str) else PortInfo(p.name, t, p.flow, "input", False, p)
-                out[p.name] = t if isinstance(t, str) else EndpointInfo(
-                    dummy, p.name, t, None, True, False, pi
+                out[p.name] = (
+                    t
+                    if isinstance(t, str)
+                    else EndpointInfo(dummy, p.name, t, None, True, False, pi)
                 )
             for p in decl.outputs:
                 t = tenv.resolve(p.type)
@@ -367,15 +372,25 @@ class Context:
                     if isinstance(t, str)
                     else PortInfo(p.name, t, p.flow, "output", p.bidirectional, p)
                 )
-                out[p.name] = t if isinstance(t, str) else EndpointInfo(
-                    dummy, p.name, t, None, p.bidirectional, True, pi
+                out[p.name] = (
+                    t
+                    if isinstance(t, str)
+                    else EndpointInfo(dummy, p.name, t, None, p.bidirectional, True, pi)
                 )
         else:
             for f in decl.fields:
                 t = tenv.resolve(f.type)
-                out[f.name] = t if isinstance(t, str) else EndpointInfo(
-                    dummy, f.name, t, None, f.direction in ("in", "inout"),
-                    f.direction in ("out", "inout"),
+                out[f.name] = (
+                    t
+                    if isinstance(t, str)
+                    else EndpointInfo(
+                        dummy,
+                        f.name,
+                        t,
+                        None,
+                        f.direction in ("in", "inout"),
+                        f.direction in ("out", "inout"),
+                    )
                 )
         return out
 
@@ -414,7 +429,12 @@ class Context:
             if isinstance(t, str):
                 return f"{node.name}.{_fmt_path(path)}: {t}"
             return EndpointInfo(
-                node, f.name, t, None, f.direction in ("out", "inout"), f.direction in ("in", "inout")
+                node,
+                f.name,
+                t,
+                None,
+                f.direction in ("out", "inout"),
+                f.direction in ("in", "inout"),
             )
         if isinstance(node, VariableNode | ConstantNode):
             base = self.types(part.document).resolve(node.type)
@@ -434,7 +454,9 @@ class Context:
         t = _sub(info.type, path)
         if isinstance(t, str):
             return t
-        return EndpointInfo(node, info.root, t, info.flow, info.can_source, info.can_sink, info.port)
+        return EndpointInfo(
+            node, info.root, t, info.flow, info.can_source, info.can_sink, info.port
+        )
 
     # ---- attributes ------------------------------------------------------------------
 
@@ -507,7 +529,9 @@ class Context:
         except (ex.ExprError, ValueError, TypeError):
             return None
 
-    def instance_attributes(self, part: Part, node: InstanceNode | DeviceNode) -> dict[str, AttrInfo]:
+    def instance_attributes(
+        self, part: Part, node: InstanceNode | DeviceNode
+    ) -> dict[str, AttrInfo]:
         """The attributes of an instance's function or device type with this instance's
         settings applied (values folded in the using part's scope)."""
         if isinstance(node, InstanceNode):
@@ -533,9 +557,9 @@ class Context:
 
     # ---- expression scopes -----------------------------------------------------------
 
-    def scope(self, part: Part, *, inputs_only: dict[str, ty.Type] | None = None) -> Callable[
-        [str], ex.Symbol | None
-    ]:
+    def scope(
+        self, part: Part, *, inputs_only: dict[str, ty.Type] | None = None
+    ) -> Callable[[str], ex.Symbol | None]:
         """Names an expression in this part may use: attributes, and, unless
         `inputs_only` is given (a generic instance's formula sees its inputs alone),
         named variables, devices and the part's interface ports."""

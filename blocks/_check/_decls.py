@@ -41,7 +41,7 @@ from .._model import (
     VariableNode,
 )
 from .._workspace import Part
-from ._context import Context, TypeEnv
+from ._context import AttrInfo, Context, TypeEnv
 
 CODES: dict[str, tuple[Severity, str]] = {
     "R001": ("error", "imported library not found"),
@@ -180,11 +180,13 @@ def _name_ok(name: str) -> bool:
     return ty.is_identifier(name)
 
 
-def _bad_name(ctx: Context, what: str, name: str, **where: Any) -> Diagnostic:
+def _bad_name(ctx: Context, what: str, name: str, of: str = "", **where: Any) -> Diagnostic:
+    """`what` 'name' `of` is not a valid name: "the field 'x y' of record 'R'"."""
+    of = f" {of}" if of else ""
     return ctx.diag(
         "N011",
-        f"{what} '{name}' is not a valid name (a letter or '_' followed by letters, "
-        "digits or '_', and not a keyword)",
+        f"the {what} '{name}'{of} is not a valid name (a letter or '_' followed by "
+        "letters, digits or '_', and not a keyword)",
         **where,
     )
 
@@ -226,9 +228,7 @@ def _type_text(
         node = ty.parse_type_expr(text)
     except ty.TypeExprError as exc:
         span = (exc.pos, min(exc.pos + 1, len(text)))
-        return None, [
-            ctx.diag("T002", f"type of {where.what}: {exc.message}", span=span, **loc)
-        ]
+        return None, [ctx.diag("T002", f"type of {where.what}: {exc.message}", span=span, **loc)]
     chain: list[ty.ArrayOf] = []
     while isinstance(node, ty.ArrayOf):
         chain.append(node)
@@ -265,9 +265,7 @@ def _type_text(
     return t, []
 
 
-def _check_text(
-    ctx: Context, doc: Document, text: str, where: _Where
-) -> Iterator[Diagnostic]:
+def _check_text(ctx: Context, doc: Document, text: str, where: _Where) -> Iterator[Diagnostic]:
     yield from _type_text(ctx, doc, text, where)[1]
 
 
@@ -374,9 +372,7 @@ def strongly_connected(nodes: Sequence[str], edges: dict[str, list[str]]) -> lis
         start = min(comp, key=lambda n: order[n])
         path = [start]
         while len(path) < len(comp):
-            nxt = next(
-                (w for w in edges.get(path[-1], []) if w in members and w not in path), None
-            )
+            nxt = next((w for w in edges.get(path[-1], []) if w in members and w not in path), None)
             if nxt is None:
                 path += sorted(members - set(path), key=lambda n: order[n])
                 break
@@ -388,9 +384,7 @@ def strongly_connected(nodes: Sequence[str], edges: dict[str, list[str]]) -> lis
 
 def _types(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
     for name, later, first in duplicates((d.name, d.id) for d in doc.types):
-        yield ctx.diag(
-            "N001", f"type '{name}' is declared twice", element=later, related=[first]
-        )
+        yield ctx.diag("N001", f"type '{name}' is declared twice", element=later, related=[first])
     cyclic: set[str] = set()
     for cycle in _type_cycles(doc):
         names = [d.name for d in cycle]
@@ -411,7 +405,7 @@ def _types(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
                 element=d.id,
             )
         elif not _name_ok(d.name):
-            yield _bad_name(ctx, "type name", d.name, element=d.id)
+            yield _bad_name(ctx, "type", d.name, element=d.id)
         yield from _type_decl(ctx, doc, d, d.id in cyclic)
 
 
@@ -419,16 +413,14 @@ def _type_decl(ctx: Context, doc: Document, d: TypeDecl, cyclic: bool) -> Iterat
     el = d.id
     if isinstance(d, EnumTypeDecl):
         if not d.values:
-            yield ctx.diag(
-                "D001", f"enumeration '{d.name}' has no values", element=el
-            )
+            yield ctx.diag("D001", f"enumeration '{d.name}' has no values", element=el)
         for value, _later, _first in duplicates((v, v) for v in d.values):
             yield ctx.diag(
                 "D002", f"enumeration '{d.name}' lists the value '{value}' twice", element=el
             )
         for v in d.values:
             if not _name_ok(v):
-                yield _bad_name(ctx, f"value of enumeration '{d.name}'", v, element=el)
+                yield _bad_name(ctx, "value", v, f"of enumeration '{d.name}'", element=el)
         if d.default is not None and d.values and d.default not in d.values:
             yield ctx.diag(
                 "D006",
@@ -459,8 +451,12 @@ def _type_decl(ctx: Context, doc: Document, d: TypeDecl, cyclic: bool) -> Iterat
             return
         if d.default is not None:
             yield from _fits(
-                ctx, "D006", ty.ArrayType(d.name, d.length, et), d.default,
-                f"default of type '{d.name}'", element=el,
+                ctx,
+                "D006",
+                ty.ArrayType(d.name, d.length, et),
+                d.default,
+                f"default of type '{d.name}'",
+                element=el,
             )
     else:
         base, diags = _type_text(ctx, doc, d.base, _Where(f"re-definition '{d.name}'", el))
@@ -527,7 +523,7 @@ def _record(ctx: Context, doc: Document, d: RecordTypeDecl) -> Iterator[Diagnost
     size = 0
     for f in d.fields:
         if not _name_ok(f.name):
-            yield _bad_name(ctx, f"field of record '{d.name}'", f.name, element=el)
+            yield _bad_name(ctx, "field", f.name, f"of record '{d.name}'", element=el)
         what = f"field '{f.name}' of record '{d.name}'"
         ft, diags = _type_text(ctx, doc, f.type, _Where(what, el))
         yield from diags
@@ -585,11 +581,11 @@ def _ports(
             yield ctx.diag("N005", msg, view=view, element=node, port=name)
     for p in ports:
         if not _name_ok(p.name):
-            what = f"port of {owner}"
+            of = f"of {owner}"
             if node is None:
-                yield _bad_name(ctx, what, p.name, element=p.id)
+                yield _bad_name(ctx, "port", p.name, of, element=p.id)
             else:
-                yield _bad_name(ctx, what, p.name, view=view, element=node, port=p.name)
+                yield _bad_name(ctx, "port", p.name, of, view=view, element=node, port=p.name)
 
 
 def _functions(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
@@ -664,7 +660,7 @@ def _device_type(ctx: Context, doc: Document, dt: DeviceTypeDecl) -> Iterator[Di
         )
     for f in dt.fields:
         if not _name_ok(f.name):
-            yield _bad_name(ctx, f"field of device type '{dt.name}'", f.name, element=f.id)
+            yield _bad_name(ctx, "field", f.name, f"of device type '{dt.name}'", element=f.id)
         yield from _check_text(ctx, doc, f.type, _Where(f"field '{f.name}' of '{dt.name}'", f.id))
     yield from _attribute_decls(ctx, doc, dt.attributes, f"device type '{dt.name}'")
     if doc.kind == "program" and dt.implementation is None:
@@ -743,8 +739,13 @@ def _part(ctx: Context, part: Part) -> Iterator[Diagnostic]:
             yield from diags
             if node.initial is not None:
                 yield from _fits(
-                    ctx, "D013", t, node.initial, f"initial value of {label}",
-                    view=view, element=node.id,
+                    ctx,
+                    "D013",
+                    t,
+                    node.initial,
+                    f"initial value of {label}",
+                    view=view,
+                    element=node.id,
                 )
         elif isinstance(node, ConstantNode):
             t, diags = _type_text(ctx, doc, node.type, _Where("constant", node.id, view))
@@ -790,8 +791,8 @@ def _view_names(ctx: Context, part: Part) -> Iterator[Diagnostic]:
             a = attrs[node.name]
             yield ctx.diag(
                 "N009",
-                f"{kind} '{node.name}' has the name of an attribute ({a.owner}); an "
-                "expression naming it would be ambiguous: rename one of them",
+                f"{kind} '{node.name}' has the name of {_owner(a)}; an expression "
+                "naming it would be ambiguous: rename one of them",
                 view=view,
                 element=node.id,
                 related=_attr_ref(ctx, a.decl),
@@ -804,11 +805,20 @@ def _view_names(ctx: Context, part: Part) -> Iterator[Diagnostic]:
                 a = attrs[p.name]
                 yield ctx.diag(
                     "N009",
-                    f"interface port '{p.name}' of '{decl.name}' has the name of an "
-                    f"attribute ({a.owner}); an expression naming it would be ambiguous",
+                    f"interface port '{p.name}' of '{decl.name}' has the name of "
+                    f"{_owner(a)}; an expression naming it would be ambiguous: rename "
+                    "one of them",
                     element=p.id,
                     related=_attr_ref(ctx, a.decl),
                 )
+
+
+def _owner(a: AttrInfo) -> str:
+    if a.owner == "builtin":
+        return "the built-in base tick"
+    if a.owner == "document":
+        return "an attribute of the document"
+    return f"an attribute of {a.owner}"
 
 
 def _attr_ref(ctx: Context, a: AttributeDecl) -> list[Any]:

@@ -164,14 +164,26 @@ def _instance(ctx: Context, part: Part, node: InstanceNode) -> Iterator[Diagnost
                 element=node.id,
                 port=p.name,
             )
+        prefix = f"formula of output '{p.name}' of '{node.name}'"
         result = analyse_expr(out.formula, lookup, _known(resolve_type(tenv, p.type)))
         problem = result.problem
         if problem is None:
             continue
+        outside = _outside_name(out.formula, lookup, ctx.scope(part))
+        if problem.kind != "syntax" and outside is not None:
+            name, kind = outside
+            yield ctx.diag(
+                "E004",
+                f"{prefix}: '{name}' is a {kind} of this view, but a formula sees only "
+                f"the inputs of '{node.name}' and the attributes: add an input and "
+                f"connect {name} to it",
+                view=view,
+                element=node.id,
+                port=p.name,
+                span=(0, len(out.formula)),
+            )
+            continue
         code = {"syntax": "E003", "type": "E004", "result": "E005"}[problem.kind]
-        prefix = f"formula of output '{p.name}' of '{node.name}'"
-        if problem.kind == "result":
-            prefix += f" (a {p.type})"
         yield ctx.diag(
             code,
             f"{prefix}: {problem.message}",
@@ -184,3 +196,18 @@ def _instance(ctx: Context, part: Part, node: InstanceNode) -> Iterator[Diagnost
 
 def _known(t: ty.Type | str) -> ty.Type | None:
     return None if isinstance(t, str) else t
+
+
+def _outside_name(text: str, lookup: ex.Lookup, wider: ex.Lookup) -> tuple[str, str] | None:
+    """The first name of `text` that a formula cannot see but the part can (a variable,
+    a device, an interface port), with its kind."""
+    try:
+        names = ex.free_names(ex.parse_expr(text))
+    except ex.ExprError:
+        return None
+    for name in names:
+        if lookup(name) is None:
+            sym = wider(name)
+            if sym is not None:
+                return name, sym.kind
+    return None

@@ -147,6 +147,7 @@ class Flow:
     nodes: dict[str, ControlFlowNode]
     paths: dict[str, ParallelNode]  # path id -> the parallel node holding it
     by_source: dict[tuple[str, str], list[FlowConnection]] = field(default_factory=dict)
+    by_node: dict[str, list[FlowConnection]] = field(default_factory=dict)
 
     @classmethod
     def of(cls, part: Part) -> Flow:
@@ -158,9 +159,11 @@ class Flow:
                 for p in n.paths:
                     paths.setdefault(p.id, n)
         by_source: dict[tuple[str, str], list[FlowConnection]] = defaultdict(list)
+        by_node: dict[str, list[FlowConnection]] = defaultdict(list)
         for c in cf.connections:
             by_source[(c.source.node, c.source.port)].append(c)
-        return cls(part, nodes, paths, dict(by_source))
+            by_node[c.source.node].append(c)
+        return cls(part, nodes, paths, dict(by_source), dict(by_node))
 
     @property
     def view(self) -> str:
@@ -173,7 +176,7 @@ class Flow:
         return node.scope is None or node.scope in self.paths
 
     def outgoing(self, node: str) -> list[FlowConnection]:
-        return [c for (n, _p), cs in self.by_source.items() if n == node for c in cs]
+        return self.by_node.get(node, [])
 
     def source_driven(self) -> set[str]:
         """Actions run by an event source (targets of a source's `event`)."""
@@ -531,15 +534,19 @@ def _reachability(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
 
 def _leads_nowhere(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
     """Every out-port control can leave by must lead somewhere, except `error` (it
-    propagates, §2.6) and the events of a source-driven action (an unconnected one goes
-    back to waiting for the source's next event)."""
+    propagates, §2.6), the events of a source-driven action (an unconnected one goes
+    back to waiting for the source's next event) and the start of a scope that holds an
+    event source (the scope may be driven by its sources alone)."""
     view, part = flow.view, flow.part
     driven = flow.source_driven()
+    with_sources = {n.scope for n in flow.nodes.values() if isinstance(n, SourceNode)}
     for n in flow.nodes.values():
         if isinstance(n, SourceNode):
             continue  # F014
         if isinstance(n, ActionNode) and n.id in driven:
             continue
+        if isinstance(n, StartNode) and n.scope in with_sources:
+            continue  # a scope driven by its sources alone (the Servo's loop path)
         ports = out_ports(ctx, part, n) or []
         for p in ports:
             if p.role == "error" or (n.id, p.name) in flow.by_source:

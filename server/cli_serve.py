@@ -1,0 +1,124 @@
+"""The `serve` and `export` subcommands of `dualflow` (wired in by `register`).
+
+    dualflow serve [--host H] [--port P] [--db URL] [--no-seed]
+    dualflow export NAME [--rev N] [--out FILE] [--db URL] [--library]
+
+`export` reads the database file directly: no server needs to run. Also runnable as
+`python -m server.cli_serve serve ...` (the tests start the server this way).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .settings import DEFAULT_DATABASE, Settings
+from .storage import NotFound, StorageError, open_storage, sqlite_path
+
+
+def serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from .app import create_app
+
+    try:
+        settings = Settings.from_env(host=args.host, port=args.port, database=args.db)
+        if args.no_seed:
+            settings = Settings(**{**settings.model_dump(), "examples_dir": None})
+    except ValueError as exc:
+        print(f"dualflow serve: invalid settings: {exc}", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(name)s: %(message)s")
+    try:
+        app = create_app(settings)
+    except (ValueError, StorageError, OSError) as exc:
+        print(
+            f"dualflow serve: cannot open the database {settings.database!r}: {exc}",
+            file=sys.stderr,
+        )
+        return 2
+    print(f"Dualflow serving on {settings.url} (API /api, docs /docs)", flush=True)
+    print(f"database: {settings.database}", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    return 0
+
+
+def export(args: argparse.Namespace) -> int:
+    url: str = args.db or Settings.from_env().database
+    kind = "library" if args.library else "program"
+    try:
+        path = sqlite_path(url)
+    except ValueError as exc:
+        print(f"dualflow export: {exc}", file=sys.stderr)
+        return 2
+    if not path.is_file():
+        print(f"dualflow export: no database at {path}", file=sys.stderr)
+        return 2
+    storage = open_storage(url)
+    try:
+        revision = storage.get_revision(kind, args.name, args.rev)
+    except NotFound as exc:
+        print(f"dualflow export: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        storage.close()
+    if args.out in (None, "-"):
+        sys.stdout.write(revision.document)
+        sys.stdout.flush()
+    else:
+        Path(args.out).write_text(revision.document, encoding="utf-8")
+        print(
+            f"{kind} {args.name} revision {revision.meta.revision} written to {args.out}",
+            file=sys.stderr,
+        )
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add `serve` and `export` to the `dualflow` subcommands (an argparse
+    `add_subparsers()` object); each sets `func`."""
+    p = subparsers.add_parser(
+        "serve",
+        help="start the server (REST API, OpenAPI docs)",
+        description="Serve the API on 127.0.0.1:8000 by default; a fresh database is seeded "
+        "with the documents in examples/.",
+    )
+    p.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="port (default 8000)")
+    p.add_argument(
+        "--db",
+        default=None,
+        metavar="URL",
+        help=f"SQLite file or sqlite:///path URL (default {DEFAULT_DATABASE}, or $DUALFLOW_DB)",
+    )
+    p.add_argument("--no-seed", action="store_true", help="do not seed a fresh database")
+    p.set_defaults(func=serve)
+
+    p = subparsers.add_parser(
+        "export",
+        help="write a stored program (or library) as canonical JSON",
+        description="Read the database directly (no server needed) and write one revision.",
+    )
+    p.add_argument("name")
+    p.add_argument("--rev", type=int, default=None, metavar="N", help="revision (default latest)")
+    p.add_argument("--out", default=None, metavar="FILE", help="output file (default stdout)")
+    p.add_argument(
+        "--db", default=None, metavar="URL", help=f"database (default {DEFAULT_DATABASE})"
+    )
+    p.add_argument("--library", action="store_true", help="export a library, not a program")
+    p.set_defaults(func=export)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="dualflow")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,171 @@
+"""The SQLite storage: revisions, the base-revision check, durability settings, URLs."""
+
+from __future__ import annotations
+
+import sqlite3
+import threading
+from pathlib import Path
+
+import pytest
+
+from server.storage import (
+    AlreadyExists,
+    NewRevision,
+    NotFound,
+    SqliteStorage,
+    StaleRevision,
+    Storage,
+    open_storage,
+    sqlite_path,
+)
+
+
+def _new(text: str, **kw: object) -> NewRevision:
+    return NewRevision(document=text, change="import", **kw)  # type: ignore[arg-type]
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> SqliteStorage:
+    s = SqliteStorage(tmp_path / "db" / "dualflow.db")
+    yield s  # type: ignore[misc]
+    s.close()
+
+
+def test_is_a_storage(store: SqliteStorage) -> None:
+    assert isinstance(store, Storage)
+
+
+def test_revisions_are_numbered_from_one(store: SqliteStorage) -> None:
+    meta = store.create("program", "P", _new("a", author="ann", comment="first"))
+    assert (meta.revision, meta.author, meta.comment) == (1, "ann", "first")
+    ops = [{"op": "set_box"}]
+    m2 = store.commit("program", "P", 1, NewRevision("b", "operations", operations=ops))
+    m3 = store.commit("program", "P", 2, _new("c", restored_from=1))
+    assert (m2.revision, m3.revision) == (2, 3)
+    assert store.latest_revision("program", "P") == 3
+    assert store.get_revision("program", "P").document == "c"
+    rev2 = store.get_revision("program", "P", 2)
+    assert (rev2.document, rev2.operations, rev2.meta.operation_count) == ("b", ops, 1)
+    assert rev2.meta.change == "operations"
+    assert [m.revision for m in store.list_revisions("program", "P")] == [1, 2, 3]
+    assert store.list_revisions("program", "P")[2].restored_from == 1
+
+
+def test_stale_base_is_refused_and_nothing_is_written(store: SqliteStorage) -> None:
+    store.create("program", "P", _new("a"))
+    store.commit("program", "P", 1, _new("b"))
+    with pytest.raises(StaleRevision) as info:
+        store.commit("program", "P", 1, _new("lost"))
+    assert (info.value.base_revision, info.value.current_revision) == (1, 2)
+    assert store.latest_revision("program", "P") == 2
+    assert [store.get_revision("program", "P", n).document for n in (1, 2)] == ["a", "b"]
+
+
+def test_unknown_documents_and_revisions(store: SqliteStorage) -> None:
+    with pytest.raises(NotFound):
+        store.get_revision("program", "Nope")
+    with pytest.raises(NotFound):
+        store.list_revisions("program", "Nope")
+    with pytest.raises(NotFound):
+        store.commit("program", "Nope", 1, _new("x"))
+    store.create("program", "P", _new("a"))
+    with pytest.raises(NotFound) as info:
+        store.get_revision("program", "P", 7)
+    assert info.value.revision == 7
+
+
+def test_names_are_per_kind_and_unique(store: SqliteStorage) -> None:
+    store.create("program", "X", _new("p"))
+    store.create("library", "X", _new("l"))
+    with pytest.raises(AlreadyExists):
+        store.create("program", "X", _new("again"))
+    assert [s.name for s in store.list_documents("program")] == ["X"]
+    assert store.get_revision("library", "X").document == "l"
+    summary = store.list_documents("library")[0]
+    assert (summary.kind, summary.latest_revision) == ("library", 1)
+
+
+def test_concurrent_commits_on_one_base_admit_exactly_one(store: SqliteStorage) -> None:
+    store.create("program", "P", _new("0"))
+    results: list[str] = []
+    barrier = threading.Barrier(8)
+
+    def writer(i: int) -> None:
+        barrier.wait()
+        try:
+            store.commit("program", "P", 1, _new(f"w{i}"))
+            results.append("ok")
+        except StaleRevision:
+            results.append("stale")
+
+    threads = [threading.Thread(target=writer, args=(i,)) for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(results) == ["ok"] + ["stale"] * 7
+    assert store.latest_revision("program", "P") == 2
+
+
+def test_two_storages_on_one_file_see_each_other(tmp_path: Path) -> None:
+    a = SqliteStorage(tmp_path / "x.db")
+    b = SqliteStorage(tmp_path / "x.db")
+    a.create("program", "P", _new("a"))
+    b.commit("program", "P", 1, _new("b"))
+    with pytest.raises(StaleRevision):
+        a.commit("program", "P", 1, _new("lost"))
+    assert a.get_revision("program", "P").document == "b"
+    a.close()
+    b.close()
+
+
+def test_durability_pragmas(store: SqliteStorage) -> None:
+    store.create("program", "P", _new("a"))
+    con = sqlite3.connect(store.path)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    con.close()
+    own = store._connection()
+    assert own.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
+
+
+def test_meta(store: SqliteStorage) -> None:
+    assert store.get_meta("seeded") is None
+    store.set_meta("seeded", "a")
+    store.set_meta("seeded", "b")
+    assert store.get_meta("seeded") == "b"
+
+
+def test_reopening_keeps_everything(tmp_path: Path) -> None:
+    s = SqliteStorage(tmp_path / "x.db")
+    s.create("program", "P", _new("a"))
+    s.commit("program", "P", 1, _new("b"))
+    s.close()
+    s = SqliteStorage(tmp_path / "x.db")
+    assert [r.revision for r in s.list_revisions("program", "P")] == [1, 2]
+    s.close()
+
+
+@pytest.mark.parametrize(
+    ("url", "path"),
+    [
+        ("var/dualflow.db", "var/dualflow.db"),
+        ("/abs/x.db", "/abs/x.db"),
+        ("sqlite:///rel/x.db", "rel/x.db"),
+        ("sqlite:////abs/x.db", "/abs/x.db"),
+    ],
+)
+def test_database_urls(url: str, path: str) -> None:
+    assert sqlite_path(url) == Path(path)
+
+
+@pytest.mark.parametrize(
+    "url", ["", ":memory:", "sqlite://", "sqlite:///:memory:", "mysql://h/db", "sqlite://host/x"]
+)
+def test_bad_database_urls(url: str) -> None:
+    with pytest.raises(ValueError):
+        sqlite_path(url)
+
+
+def test_postgres_is_not_there_yet() -> None:
+    with pytest.raises(ValueError, match="PostgreSQL"):
+        open_storage("postgresql://localhost/dualflow")
