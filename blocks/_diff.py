@@ -162,7 +162,9 @@ def _diff_value(path: Path, a: JSON, b: JSON, out: list[Change]) -> None:
             # its fields are not comparable, replace it whole.
             out.append(ReplaceValue(path=path, old=a, new=b))
             return
-        if a.get("id") != b.get("id"):
+        if a.get("id") != b.get("id") or ("id" in a and list(a) != list(b)):
+            # Another record, or a record whose fields changed order (never the case for
+            # the document model): replace it whole, its id is its address.
             out.append(ReplaceValue(path=path, old=a, new=b))
             return
         _diff_collection(path, a, b, out)
@@ -282,7 +284,9 @@ def _apply_change(root: JSON, c: Change) -> JSON:
         if isinstance(parent, dict):
             parent[key] = copy.deepcopy(c.new)
         else:
-            parent[parent.index(current)] = copy.deepcopy(c.new)
+            if not isinstance(c.new, dict) or c.new.get("id") != key:
+                raise DiffError(f"record at /{'/'.join(c.path)} must keep its id", c.path)
+            parent[next(i for i, x in enumerate(parent) if x is current)] = copy.deepcopy(c.new)
         return root
     coll = _resolve(root, c.path)
     where = "/" + "/".join(c.path)

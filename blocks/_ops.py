@@ -1193,7 +1193,8 @@ class _Editor:
         if len({p.id for p in all_ports}) != len(all_ports):
             raise OperationError("not_allowed", "a port is listed twice")
         events = op.events if op.events is not None else fn.events
-        self._check_events(events)
+        if op.events is not None:
+            self._check_events(events)
         fn.inputs, fn.outputs, fn.events = inputs, outputs, events
         if op.doc is not None:
             fn.doc = op.doc

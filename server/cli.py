@@ -14,7 +14,7 @@ def _check(args: argparse.Namespace) -> int:
         doc = blocks.load(args.file)
     except OSError as exc:
         print(f"IO001 error {args.file}: cannot read: {exc.strerror or exc}", file=sys.stdout)
-        return 2
+        return 1
     except blocks.DocumentError as exc:
         print(f"IO002 error {args.file}: {exc.message}")
         for loc, msg in exc.errors[1:20]:

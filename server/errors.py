@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -85,8 +86,13 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
 # Translations
 
 
+# Steps pydantic adds to a location for the member of a union it tried
+# (`constrained-str`, `function-after[...]`): not places in the request.
+_UNION_TAG = re.compile(r"^[a-z]+(-[a-z]+)+(\[.*\])?$|^[a-z-]+\[.*\]$")
+
+
 def _loc(loc: Sequence[Any]) -> str:
-    return "/".join(str(p) for p in loc)
+    return "/".join(str(p) for p in loc if not (isinstance(p, str) and _UNION_TAG.match(p)))
 
 
 def _validation_error(exc: RequestValidationError) -> tuple[int, ErrorInfo]:

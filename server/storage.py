@@ -224,7 +224,7 @@ class SqliteStorage:
         self._connections: list[sqlite3.Connection] = []
         self._connections_lock = threading.Lock()
         self._write_lock = threading.Lock()
-        self._closed = False
+        self._generation = 0
         with self._write() as con:
             for statement in _SCHEMA.split(";"):
                 if statement.strip():
@@ -237,23 +237,24 @@ class SqliteStorage:
     # -- connections -------------------------------------------------------------------
 
     def _connection(self) -> sqlite3.Connection:
-        if self._closed:
-            raise StorageError("the storage is closed")
-        con: sqlite3.Connection | None = getattr(self._local, "con", None)
-        if con is None:
-            con = sqlite3.connect(
-                self.path,
-                timeout=self._busy_timeout_s,
-                isolation_level=None,  # explicit transactions only
-                check_same_thread=False,
-            )
-            con.execute("PRAGMA journal_mode=WAL")
-            con.execute("PRAGMA synchronous=FULL")
-            con.execute("PRAGMA foreign_keys=ON")
-            con.execute(f"PRAGMA busy_timeout={int(self._busy_timeout_s * 1000)}")
-            self._local.con = con
-            with self._connections_lock:
-                self._connections.append(con)
+        # Thread-local connections, tagged with the generation they belong to: after
+        # close() every thread opens a fresh one on next use.
+        held: tuple[int, sqlite3.Connection] | None = getattr(self._local, "con", None)
+        if held is not None and held[0] == self._generation:
+            return held[1]
+        con = sqlite3.connect(
+            self.path,
+            timeout=self._busy_timeout_s,
+            isolation_level=None,  # explicit transactions only
+            check_same_thread=False,
+        )
+        con.execute("PRAGMA journal_mode=WAL")
+        con.execute("PRAGMA synchronous=FULL")
+        con.execute("PRAGMA foreign_keys=ON")
+        con.execute(f"PRAGMA busy_timeout={int(self._busy_timeout_s * 1000)}")
+        with self._connections_lock:
+            self._connections.append(con)
+            self._local.con = (self._generation, con)
         return con
 
     @contextmanager
@@ -280,8 +281,9 @@ class SqliteStorage:
             con.execute("COMMIT")
 
     def close(self) -> None:
-        self._closed = True
+        """Close every connection (a later call opens new ones)."""
         with self._connections_lock:
+            self._generation += 1
             for con in self._connections:
                 with contextlib.suppress(sqlite3.ProgrammingError):
                     con.close()

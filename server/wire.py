@@ -9,6 +9,7 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic.json_schema import SkipJsonSchema
 
 from blocks._diagnostics import Diagnostic
 from blocks._diff import Diff
@@ -124,20 +125,39 @@ class CheckResult(_Wire):
 # Requests
 
 
-class CreateRequest(_Wire):
-    """Create a document: from a whole `document` (import) or, with only a `name`, an
-    empty one."""
+def _no_default(schema: dict[str, Any]) -> None:
+    schema.pop("default", None)
 
-    name: DocName | None = None
-    document: DocumentJSON | None = None
+
+class CreateRequest(_Wire):
+    """Create a document: either an empty one of this `name`, or from a whole `document`
+    (an import; the name is the document's). Exactly one of the two."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "oneOf": [
+                {"required": ["name"], "not": {"required": ["document"]}},
+                {"required": ["document"], "not": {"required": ["name"]}},
+            ]
+        },
+    )
+
+    name: DocName | SkipJsonSchema[None] = Field(default=None, json_schema_extra=_no_default)
+    document: DocumentJSON | SkipJsonSchema[None] = Field(
+        default=None, json_schema_extra=_no_default
+    )
     author: Author | None = None
     comment: Comment | None = None
 
-    @model_validator(mode="after")
-    def _one_source(self) -> CreateRequest:
-        if self.name is None and self.document is None:
-            raise ValueError("give a name (an empty document) or a document")
-        return self
+    @model_validator(mode="before")
+    @classmethod
+    def _exactly_one(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            given = [k for k in ("name", "document") if data.get(k) is not None]
+            if len(given) != 1 or any(data.get(k, 0) is None for k in ("name", "document")):
+                raise ValueError("give either a name (an empty document) or a document")
+        return data
 
 
 class ImportRequest(_Wire):

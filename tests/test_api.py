@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import logging
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import httpx
 import pytest
-from serverlib import TestClient, client, error_of, make_valid_program, settings
+from serverlib import TestClient, client, error_of, make_valid_program, running_server, settings
 
 import blocks._io as bio
+from blocks._model import new_program
 from blocks._ops import parse_operations
 from server.app import create_app
 from server.cli_serve import main as cli_main
@@ -19,6 +22,7 @@ from server.settings import Settings
 from server.storage import SqliteStorage
 
 OPS_URL = "/api/programs/P/operations"
+ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
@@ -77,8 +81,10 @@ def test_create_refusals(api: Any) -> None:
     err = error_of(r := api.post("/api/programs", json={"document": lib}))
     assert (r.status_code, err["code"], err["rule"]) == (422, "invalid_document", "kind_mismatch")
     prog = {"kind": "program", "name": "A"}
-    err = error_of(r := api.post("/api/programs", json={"name": "B", "document": prog}))
-    assert (r.status_code, err["rule"], err["element"]) == (422, "name_mismatch", "name")
+    r = api.post("/api/programs", json={"name": "B", "document": prog})
+    assert r.status_code == 422 and error_of(r)["code"] == "invalid_request"
+    err = error_of(r := api.post("/api/programs", json={"document": {**prog, "name": "A b"}}))
+    assert (r.status_code, err["rule"], err["element"]) == (422, "name_pattern", "name")
 
 
 def test_an_invalid_document_names_the_location(api: Any) -> None:
@@ -448,3 +454,44 @@ def test_cli_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli_main(["export", "Nope", "--db", str(db)]) == 1
     assert cli_main(["export", "P", "--db", str(tmp_path / "missing.db")]) == 2
     assert not (tmp_path / "missing.db").exists()
+
+
+# --------------------------------------------------------------------------------------
+# The reference program, built over HTTP
+
+
+def _build_script() -> Any:
+    path = ROOT / "tools" / "build_pick_and_place.py"
+    if not path.is_file():
+        pytest.skip("tools/build_pick_and_place.py (the PickAndPlace build script) is missing")
+    spec = importlib.util.spec_from_file_location("build_pick_and_place", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_pick_and_place_built_over_http_equals_the_example(tmp_path: Path) -> None:
+    script = _build_script()
+    gestures: list[list[dict[str, Any]]] = script.operations()
+    start = new_program(script.NAME, script.DOC)
+    example = (ROOT / "examples" / "pick_and_place.json").read_text(encoding="utf-8")
+    with (
+        running_server(tmp_path / "dualflow.db") as server,
+        httpx.Client(base_url=server.url, timeout=30.0) as http,
+    ):
+        r = http.post("/api/programs", json={"document": bio.document_to_json(start)})
+        assert r.status_code == 201, r.text
+        revision = r.json()["revision"]
+        name = r.json()["name"]
+        for ops in gestures:
+            r = http.post(
+                f"/api/programs/{name}/operations",
+                json={"base_revision": revision, "operations": ops},
+            )
+            assert r.status_code == 200, (ops, r.text)
+            revision = r.json()["revision"]
+        assert revision == 1 + len(gestures)
+        assert r.json()["diagnostics"] == []
+        exported = http.get(f"/api/programs/{name}/export").text
+    assert exported == example

@@ -1,8 +1,9 @@
-"""8 concurrent writers × 100 operations each on one program, against a real server:
+"""8 concurrent writers, 100 operations each on one program, against a real server:
 no lost update, no duplicated revision, every stale write refused with 409."""
 
 from __future__ import annotations
 
+import random
 import threading
 import time
 from pathlib import Path
@@ -53,10 +54,12 @@ def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
         barrier = threading.Barrier(WRITERS)
 
         def writer(i: int) -> None:
+            rng = random.Random(i)
             with httpx.Client(base_url=server.url, timeout=30.0) as http:
                 barrier.wait()
                 for k in range(OPS_EACH):
                     ops = _operations(i, k, variables[i])
+                    attempt = 0
                     while True:
                         base = http.get("/api/programs/P").json()["revision"]
                         r = http.post(
@@ -81,6 +84,9 @@ def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
                                     or err["current_revision"] <= base
                                 ):
                                     problems.append(f"bad 409 {err} on base {base}")
+                            # Jittered back-off, as a polite client does: fewer collisions.
+                            attempt += 1
+                            time.sleep(rng.uniform(0, min(0.1, 0.005 * 2**attempt)))
                             continue
                         with lock:
                             problems.append(f"{r.status_code}: {r.text[:300]}")
@@ -99,6 +105,7 @@ def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
         expected = set(range(start_revision + 1, start_revision + 1 + WRITERS * OPS_EACH))
         assert set(acked) == expected
 
+        verify_start = time.monotonic()
         with httpx.Client(base_url=server.url, timeout=30.0) as http:
             history = http.get("/api/programs/P/revisions").json()
             numbers = [h["revision"] for h in history]
@@ -111,4 +118,7 @@ def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
             final = http.get("/api/programs/P").json()["document"]
             assert http.get("/api/programs/P/check").json()["errors"] == 0
         assert not has_errors(check(document_from_json(final)))
-        print(f"{len(acked)} writes, {len(stale)} stale (409) in {elapsed:.1f}s")
+        print(
+            f"{len(acked)} writes, {len(stale)} stale (409) in {elapsed:.1f}s;"
+            f" verified in {time.monotonic() - verify_start:.1f}s"
+        )

@@ -220,6 +220,16 @@ def test_D008_open_array_outside_a_function_interface() -> None:
     assert not any(d.ref.element and d.ref.element.startswith("f.Move") for d in ds)
 
 
+def test_open_array_variables_inside_a_function_with_open_ports_are_fine() -> None:
+    doc = program()
+    doc.functions[4].implementation = composite("mv")  # Move
+    variable(doc, "v1", "ARRAY OF REAL", "origin", view="mv.df")
+    doc.functions[0].implementation = composite("sc")  # Scale: no open port
+    variable(doc, "v2", "ARRAY OF REAL", "origin", view="sc.df")
+    d = one(check(doc), "D008")
+    assert (d.ref.view, d.ref.element) == ("sc.df", "v2")
+
+
 def test_D009_function_declaring_error() -> None:
     doc = program()
     doc.functions[0].events = ["done", "error"]

@@ -4,15 +4,17 @@ give back the document the session started from, exactly."""
 
 from __future__ import annotations
 
+import json
 import os
 from typing import Any
 
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
 from blocks._check._views import views_consistent
-from blocks._diff import Diff, apply_diff, invert
+from blocks._diff import Diff, apply_diff, apply_json, invert
+from blocks._diff import diff as json_diff
 from blocks._io import dumps
 from blocks._model import (
     ActionNode,
@@ -111,7 +113,7 @@ def _draw_op(data: st.DataObject, doc: Document) -> dict[str, Any]:
     # Mostly the program, sometimes a composite function's own views.
     part: Part = all_parts[0]
     if len(all_parts) > 1 and data.draw(st.integers(0, 3)) == 0:
-        part = data.draw(st.sampled_from(all_parts[1:]))
+        part = all_parts[data.draw(st.integers(1, len(all_parts) - 1))]
     df, cf = part.dataflow, part.controlflow
     dnodes = list(df.nodes)
     cnodes = list(cf.nodes)
@@ -122,7 +124,7 @@ def _draw_op(data: st.DataObject, doc: Document) -> dict[str, Any]:
     def pick(items: list[Any], junk: Any = None) -> Any:
         if not items:
             return junk
-        return data.draw(st.sampled_from(items))
+        return items[data.draw(st.integers(0, len(items) - 1))]
 
     kind = data.draw(
         st.sampled_from(
@@ -249,7 +251,7 @@ def _draw_op(data: st.DataObject, doc: Document) -> dict[str, Any]:
             "op": "connect_flow",
             "view": view_cf,
             "source": {"node": src.id, "port": pick(ports)},
-            "target": target.id,
+            "target": target.id if target is not None else "zz",
         }
     if kind == "disconnect_flow":
         return {
@@ -427,3 +429,40 @@ class EditingSession(RuleBasedStateMachine):
 
 TestEditingSession = EditingSession.TestCase
 TestEditingSession.settings = SETTINGS
+
+
+# --------------------------------------------------------------------------------------
+# Diffs of arbitrary JSON trees with keyed collections
+
+_scalars = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-3, 3),
+    st.sampled_from([0.0, 1.0, 2.5]),
+    st.text("ab", max_size=2),
+)
+
+
+def _records(children: st.SearchStrategy[Any]) -> st.SearchStrategy[list[dict[str, Any]]]:
+    record = st.fixed_dictionaries({"id": st.sampled_from("pqrstu"), "v": children})
+    return st.lists(record, max_size=4, unique_by=lambda r: r["id"])
+
+
+_trees = st.recursive(
+    _scalars,
+    lambda children: st.one_of(
+        st.lists(children, max_size=3),
+        st.dictionaries(st.sampled_from("xyz"), children, max_size=3),
+        _records(children),
+    ),
+    max_leaves=12,
+)
+
+
+@settings(max_examples=300, deadline=None, derandomize=SETTINGS.derandomize)
+@given(a=_trees, b=_trees)
+def test_diff_of_json_trees_is_exact_both_ways(a: Any, b: Any) -> None:
+    d = json_diff(a, b)
+    assert json.dumps(apply_json(a, d)) == json.dumps(b)
+    assert json.dumps(apply_json(b, invert(d))) == json.dumps(a)
+    assert Diff.model_validate_json(d.model_dump_json()) == d

@@ -158,7 +158,7 @@ def _reported_elsewhere(ctx: Context, part: Part, node: DataFlowNode, ep: Endpoi
             t = ctx.types(doc).resolve(node.type)
         except ValueError:
             return True
-        return isinstance(t, str) or ty.is_open(t)
+        return isinstance(t, str)
     assert isinstance(node, PortNode)
     info = ctx.part_ports(part).get(node.port)
     return info is None or isinstance(info, str)

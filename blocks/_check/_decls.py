@@ -134,7 +134,8 @@ class _Where:
     element: str
     view: str | None = None
     port: str | None = None
-    allow_open: bool = False  # a function's interface port
+    # A function's interface port, or a variable inside a function with open ports.
+    allow_open: bool = False
 
 
 def check(ctx: Context) -> Iterator[Diagnostic]:
@@ -699,10 +700,25 @@ def _interface_names(part: Part) -> list[str]:
     return []
 
 
+def _has_open_ports(ctx: Context, part: Part) -> bool:
+    """A composite function with an open-array port: each instance fixes one length,
+    which its own variables may take too (`ARRAY OF REAL` inside `Move`)."""
+    decl = part.decl
+    if not isinstance(decl, FunctionDecl):
+        return False
+    tenv = ctx.types(part.document)
+    for p in (*decl.inputs, *decl.outputs):
+        t = resolve_type(tenv, p.type)
+        if not isinstance(t, str) and ty.is_open(t):
+            return True
+    return False
+
+
 def _part(ctx: Context, part: Part) -> Iterator[Diagnostic]:
     doc = part.document
     view = part.dataflow.id
     ports = _interface_names(part)
+    open_part = _has_open_ports(ctx, part)
     for node in part.dataflow.nodes:
         if isinstance(node, InstanceNode):
             if ctx.function(node.function, doc) is None:
@@ -735,7 +751,8 @@ def _part(ctx: Context, part: Part) -> Iterator[Diagnostic]:
             label = f"variable '{node.name}'" if node.name else "variable"
             if node.name is not None and not _name_ok(node.name):
                 yield _bad_name(ctx, "variable", node.name, view=view, element=node.id)
-            t, diags = _type_text(ctx, doc, node.type, _Where(label, node.id, view))
+            where = _Where(label, node.id, view, allow_open=open_part)
+            t, diags = _type_text(ctx, doc, node.type, where)
             yield from diags
             if node.initial is not None:
                 yield from _fits(

@@ -17,12 +17,13 @@ from fastapi import APIRouter, Path, Query, Response
 from blocks._check import check
 from blocks._diagnostics import Diagnostic
 from blocks._io import document_from_json, dumps, loads
-from blocks._model import Body, ControlFlowView, DataFlowView, Document, StartNode
+from blocks._model import Document, new_library, new_program
 from blocks._ops import apply_ops
 from blocks._workspace import STDLIB_DIR, LibraryLoader, package_libraries
 
 from ..errors import ERROR_RESPONSES, ApiError
 from ..storage import (
+    ChangeKind,
     DocumentKind,
     NewRevision,
     NotFound,
@@ -62,17 +63,7 @@ PLURAL: dict[DocumentKind, str] = {"program": "programs", "library": "libraries"
 
 def empty_document(kind: DocumentKind, name: str) -> Document:
     """A new, empty program (its two views and a start) or library."""
-    if kind == "library":
-        return Document(kind="library", name=name)
-    return Document(
-        kind="program",
-        name=name,
-        next_id=4,
-        body=Body(
-            dataflow=DataFlowView(id="df1"),
-            controlflow=ControlFlowView(id="cf2", nodes=[StartNode(id="s3")]),
-        ),
-    )
+    return new_library(name) if kind == "library" else new_program(name)
 
 
 def _info(meta: RevisionMeta) -> RevisionInfo:
@@ -221,10 +212,10 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
     )
     def create_document(body: CreateRequest, storage: StorageDep, loader: LoaderDep) -> WriteResult:
         if body.document is not None:
-            doc = _validated(kind, body.document, body.name)
-            change = "import"
+            doc = _validated(kind, body.document, None)
+            change: ChangeKind = "import"
         else:
-            assert body.name is not None
+            assert body.name is not None  # CreateRequest holds exactly one of the two
             doc = empty_document(kind, body.name)
             change = "create"
         text = dumps(doc)

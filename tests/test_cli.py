@@ -1,0 +1,54 @@
+"""`dualflow check` as a user runs it: the installed console script, a real file."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PICK = ROOT / "examples" / "pick_and_place.json"
+
+
+def dualflow(*args: str) -> subprocess.CompletedProcess[str]:
+    exe = shutil.which("dualflow", path=str(Path(sys.executable).parent))
+    cmd = [exe] if exe else [sys.executable, "-m", "server.cli"]
+    return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=ROOT, timeout=120)
+
+
+def test_check_pick_and_place_prints_nothing_and_exits_0() -> None:
+    res = dualflow("check", str(PICK))
+    assert (res.returncode, res.stdout, res.stderr) == (0, "", "")
+
+
+def test_check_broken_document_prints_code_first_and_exits_1(tmp_path: Path) -> None:
+    data = json.loads(PICK.read_text())
+    # Remove the connection feeding MoveP1's goal: its discrete input is left unconnected.
+    body = data["body"]["dataflow"]
+    moves = {n["name"]: n["id"] for n in body["nodes"] if n.get("kind") == "instance"}
+    body["connections"] = [
+        c for c in body["connections"]
+        if not any(s["node"] == moves["MoveP1"] and s["path"] == ["goal"] for s in c["sinks"])
+    ]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    res = dualflow("check", str(bad))
+    assert res.returncode == 1
+    lines = res.stdout.splitlines()
+    assert lines and all(line.split()[0][0].isalpha() for line in lines)
+    assert any(moves["MoveP1"] in line and "error" in line for line in lines)
+
+
+def test_check_not_json_is_a_clear_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    res = dualflow("check", str(bad))
+    assert res.returncode == 1
+    assert res.stdout.startswith("IO002 error") and "Traceback" not in res.stderr
+
+
+def test_check_missing_file(tmp_path: Path) -> None:
+    res = dualflow("check", str(tmp_path / "nope.json"))
+    assert res.returncode == 1 and res.stdout.startswith("IO001 error")
