@@ -11,9 +11,12 @@ $(VENV)/stamp: pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $@
 
-# Until the server exists, `make run` checks the reference program.
+# Starts the server on a fresh SQLite database (var/dualflow.db) seeded with examples/.
+HOST ?= 127.0.0.1
+PORT ?= 8000
+DB   ?= var/dualflow.db
 run: $(VENV)/stamp
-	$(VENV)/bin/dualflow check examples/pick_and_place.json && echo "examples/pick_and_place.json: no diagnostics"
+	$(VENV)/bin/dualflow serve --host $(HOST) --port $(PORT) --db $(DB)
 
 test: $(VENV)/stamp
 	$(VENV)/bin/ruff check .

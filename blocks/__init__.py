@@ -5,6 +5,7 @@ modules behind it are private."""
 from ._check import check, codes
 from ._dataflow import execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
+from ._diff import Diff, DiffError, apply_diff, invert
 from ._io import (
     FORMAT_VERSION,
     MIGRATIONS,
@@ -17,18 +18,44 @@ from ._io import (
     load,
     loads,
 )
-from ._model import Document
-from ._workspace import Part, Workspace, package_libraries, part_of_view, parts
+from ._model import Document, new_library, new_program
+from ._ops import (
+    Operation,
+    OperationError,
+    OpResult,
+    apply_ops,
+    operations_schema,
+    parse_operation,
+    parse_operations,
+)
+from ._workspace import (
+    STDLIB_DIR,
+    LibraryLoader,
+    Part,
+    Workspace,
+    package_libraries,
+    part_of_view,
+    parts,
+)
 
 __all__ = [
     "FORMAT_VERSION",
     "MIGRATIONS",
+    "STDLIB_DIR",
     "Diagnostic",
+    "Diff",
+    "DiffError",
     "Document",
     "DocumentError",
+    "LibraryLoader",
+    "OpResult",
+    "Operation",
+    "OperationError",
     "Part",
     "SourceRef",
     "Workspace",
+    "apply_diff",
+    "apply_ops",
     "check",
     "codes",
     "document_from_json",
@@ -37,10 +64,16 @@ __all__ = [
     "dumps",
     "execution_order",
     "has_errors",
+    "invert",
     "json_schema",
     "load",
     "loads",
+    "new_library",
+    "new_program",
+    "operations_schema",
     "package_libraries",
+    "parse_operation",
+    "parse_operations",
     "part_of_view",
     "parts",
     "triggered_sets",

@@ -8,6 +8,8 @@ from collections.abc import Sequence
 
 import blocks
 
+from .cli_serve import register
+
 
 def _check(args: argparse.Namespace) -> int:
     try:
@@ -36,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("file")
     p.set_defaults(func=_check)
+    register(sub)
     return parser
 
 

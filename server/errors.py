@@ -22,8 +22,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from blocks._io import DocumentError
-from blocks._ops import OperationError
+from blocks import DocumentError, OperationError
 
 from .storage import AlreadyExists, NotFound, StaleRevision
 from .wire import ErrorBody, ErrorDetail, ErrorInfo

@@ -6,7 +6,7 @@ import logging
 import re
 from pathlib import Path
 
-from blocks._io import DocumentError, dumps, load
+from blocks import DocumentError, dumps, load
 
 from .storage import AlreadyExists, NewRevision, Storage
 from .wire import NAME_PATTERN

@@ -11,9 +11,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from pydantic.json_schema import SkipJsonSchema
 
-from blocks._diagnostics import Diagnostic
-from blocks._diff import Diff
-from blocks._ops import Operation
+from blocks import Diagnostic, Diff, Operation
 
 # A stored document's name, as it appears in URLs: an identifier (libraries are referred
 # to as `lib.Name`, so no dots).

@@ -26,9 +26,11 @@ from collections.abc import Iterable
 from types import ModuleType
 from typing import Any
 
-from blocks._check import _codes
+from blocks._check import _codes, _expressions
 from blocks._check._context import Context
+from blocks._check._expressions import ProblemKind
 from blocks._diagnostics import Diagnostic
+from blocks._expr import Symbol
 from blocks._model import (
     AttributeDecl,
     Body,
@@ -53,6 +55,7 @@ from blocks._model import (
     VariableNode,
 )
 from blocks._model import Connection as ConnectionModel
+from blocks._types import Type
 from blocks._workspace import LibraryLoader, Workspace
 
 
@@ -310,6 +313,25 @@ def run(module: ModuleType, doc: Document, *libraries: Document) -> list[Diagnos
     _codes.register(module.__name__.rsplit(".", 1)[-1], module.CODES)
     ctx = context(doc, *libraries)
     return list(module.check(ctx))
+
+
+def expr_diagnostic(
+    text: str,
+    *,
+    names: dict[str, Type] | None = None,
+    expected: Type | None = None,
+    codes: dict[ProblemKind, str] | None = None,
+    element: str = "e1",
+) -> Diagnostic | None:
+    """What `blocks._check._expressions.expr_diagnostic` (the helper the checker modules
+    share for every expression) says about `text`, with `names` as variables in scope.
+    By default the codes are `X-syntax`, `X-type`, `X-result` (test-only codes)."""
+    codes = codes or {"syntax": "X-syntax", "type": "X-type", "result": "X-result"}
+    _codes.register("checkerlib", {c: ("error", f"test {k}") for k, c in codes.items()})
+    symbols = {n: Symbol(kind="variable", type=t) for n, t in (names or {}).items()}
+    return _expressions.expr_diagnostic(
+        context(program()), codes, text, symbols.get, expected=expected, element=element
+    )
 
 
 def codes(diags: Iterable[Diagnostic]) -> list[str]:

@@ -136,9 +136,15 @@ def test_A007_attribute_without_value_where_it_is_used() -> None:
     assert [(d.ref.element, d.ref.port) for d in ds] == [("a.loc", None), ("ay", "channel")]
 
 
-def test_A008_tick_must_be_a_positive_real() -> None:
-    for typ, value in (("INTEGER", "1"), ("REAL", "-0.001"), ("REAL", "0.0"), ("REAL", None)):
+def test_A008_tick_must_be_a_real_with_a_known_value() -> None:
+    for typ, value in (("INTEGER", "1"), ("REAL", None), ("REAL", "later")):
         doc = clean_program()
         doc.attributes[0] = attribute("a.tick", "tick", typ, value)
         d = one(check(doc), "A008")
         assert d.ref.element == "a.tick", (typ, value)
+
+
+def test_a_negative_tick_is_left_to_the_timing_rules() -> None:
+    doc = clean_program()
+    doc.attributes[0] = attribute("a.tick", "tick", "REAL", "-0.001")
+    assert "A008" not in [d.code for d in check(doc)]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from checkerlib import (
     attribute,
-    context,
+    expr_diagnostic,
     generic_spec,
     instance,
     one,
@@ -15,7 +15,7 @@ from checkerlib import (
 )
 
 from blocks import _types as ty
-from blocks._check import _codes, _expressions
+from blocks._check import _expressions
 from blocks._diagnostics import Diagnostic
 from blocks._model import Document
 
@@ -97,22 +97,14 @@ def test_E006_bidirectional_output_of_an_evaluator() -> None:
 
 
 def test_expr_diagnostic_for_other_modules() -> None:
-    _codes.register(
-        "test", {"X1": ("error", "syntax"), "X2": ("error", "type"), "X3": ("error", "result")}
-    )
-    ctx = context(program())
-    kinds: dict[_expressions.ProblemKind, str] = {"syntax": "X1", "type": "X2", "result": "X3"}
-
-    def lookup(name: str) -> None:
-        return None
-
-    def diag(text: str) -> str | None:
-        d = _expressions.expr_diagnostic(
-            ctx, kinds, text, lookup, expected=ty.BOOLEAN, what="condition", element="b1"
-        )
+    def code(text: str, expected: ty.Type | None = ty.BOOLEAN) -> str | None:
+        d = expr_diagnostic(text, names={"x": ty.REAL}, expected=expected)
         return None if d is None else d.code
 
-    assert diag("NOW() > 1.0") is None
-    assert diag("NOW() >") == "X1"
-    assert diag("x > 1.0") == "X2"
-    assert diag("NOW()") == "X3"
+    assert code("x > 1.0") is None
+    assert code("x >") == "X-syntax"
+    assert code("y > 1.0") == "X-type"
+    assert code("x") == "X-result"
+    assert code("x", expected=None) is None
+    d = expr_diagnostic("x AND TRUE", names={"x": ty.REAL}, element="b7")
+    assert d is not None and (d.code, d.ref.element, d.ref.span) == ("X-type", "b7", (0, 1))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sqlite3
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -20,14 +21,26 @@ from server.storage import (
 )
 
 
-def _new(text: str, **kw: object) -> NewRevision:
-    return NewRevision(document=text, change="import", **kw)  # type: ignore[arg-type]
+def _new(
+    text: str,
+    *,
+    author: str | None = None,
+    comment: str | None = None,
+    restored_from: int | None = None,
+) -> NewRevision:
+    return NewRevision(
+        document=text,
+        change="import",
+        author=author,
+        comment=comment,
+        restored_from=restored_from,
+    )
 
 
 @pytest.fixture
-def store(tmp_path: Path) -> SqliteStorage:
+def store(tmp_path: Path) -> Iterator[SqliteStorage]:
     s = SqliteStorage(tmp_path / "db" / "dualflow.db")
-    yield s  # type: ignore[misc]
+    yield s
     s.close()
 
 

@@ -1,4 +1,4 @@
-"""The checker: every rule of DESIGN §1–2 that can be checked statically.
+"""The checker: every rule of DESIGN sections 1 and 2 that can be checked statically.
 
 Each module owns a family of codes and yields diagnostics from a shared `Context`:
 declarations and types (D, T), attributes (A), connections (C), expressions (E), names

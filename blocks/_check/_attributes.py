@@ -3,7 +3,8 @@
 A declared value and an instance's setting are constant expressions (literals and other
 attributes) of the attribute's type; attributes are not defined in terms of each other;
 an instance sets only the global attributes its function or device type declares, and
-every attribute has a value where it is used; a program's `tick` is a positive REAL.
+every attribute has a value where it is used; a program's `tick` is a REAL with a
+value (that it is positive is S008, a timing rule).
 
 An attribute whose type does not resolve is reported once, as T001/T002 by the
 declarations module, and skipped here.
@@ -41,7 +42,7 @@ CODES: dict[str, tuple[Severity, str]] = {
     "A005": ("error", "unknown attribute"),
     "A006": ("error", "local attribute set from outside"),
     "A007": ("error", "attribute without value"),
-    "A008": ("error", "invalid tick"),
+    "A008": ("error", "tick is not a REAL with a known value"),
 }
 
 Lookup = Callable[[str], ex.Symbol | None]
@@ -191,7 +192,8 @@ def _level(
 
 
 def _tick(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
-    """A program's `tick` (Δ, §2.1): a positive REAL, in seconds."""
+    """A program's `tick` (Δ, §2.1): a REAL number of seconds, known before the run.
+    Its sign is checked by the timing rules (S008)."""
     if doc.kind != "program":
         return
     decl = next((a for a in doc.attributes if a.name == "tick"), None)
@@ -219,19 +221,14 @@ def _tick(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
     attrs = ctx.attributes(None, doc)
     if analyse_expr(decl.value, _attr_lookup(attrs), t).problem is not None:
         return  # A001/A002
-    value = attrs["tick"].value
-    if value is None:
+    if attrs["tick"].value is None:
         yield ctx.diag(
             "A008",
-            f"the value of 'tick' ({decl.value}) cannot be computed before the program runs",
+            f"the value of 'tick' ({decl.value}) cannot be computed before the program "
+            "runs",
             element=decl.id,
         )
-    elif isinstance(value, int | float) and value <= 0:
-        yield ctx.diag(
-            "A008",
-            f"the base tick must be positive, got {ty.format_value(t, value)} s",
-            element=decl.id,
-        )
+    # A tick that is zero or negative is S008 (the timing rules, which use it).
 
 
 def _unset_locals(ctx: Context, doc: Document) -> Iterator[Diagnostic]:

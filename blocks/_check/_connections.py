@@ -37,7 +37,7 @@ CODES: dict[str, tuple[Severity, str]] = {
     "C006": ("error", "discrete and continuous ports joined"),
     "C007": ("error", "input with more than one source"),
     "C008": ("error", "structured sink not fully covered"),
-    "C009": ("error", "structured sink covered twice"),
+    "C009": ("error", "structured sink covered twice by one writer"),
     "C010": ("error", "input not connected"),
     "C011": ("warning", "bidirectional output not connected"),
 }

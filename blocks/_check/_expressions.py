@@ -35,6 +35,15 @@ CODES: dict[str, tuple[_Severity, str]] = {
 
 ProblemKind = Literal["syntax", "type", "result"]
 
+# What a name a formula cannot see is, in the part around it.
+_KINDS = {
+    "variable": "a variable of this view",
+    "device": "a device of this view",
+    "input": "an input port of this part",
+    "output": "an output port of this part",
+    "field": "a field of this device type",
+}
+
 
 @dataclass(frozen=True)
 class ExprProblem:
@@ -174,9 +183,9 @@ def _instance(ctx: Context, part: Part, node: InstanceNode) -> Iterator[Diagnost
             name, kind = outside
             yield ctx.diag(
                 "E004",
-                f"{prefix}: '{name}' is a {kind} of this view, but a formula sees only "
-                f"the inputs of '{node.name}' and the attributes: add an input and "
-                f"connect {name} to it",
+                f"{prefix}: '{name}' is {_KINDS.get(kind, 'not visible here')}, but a "
+                f"formula sees only the inputs of '{node.name}' and the attributes: add "
+                f"an input and connect {name} to it",
                 view=view,
                 element=node.id,
                 port=p.name,

@@ -14,12 +14,20 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query, Response
 
-from blocks._check import check
-from blocks._diagnostics import Diagnostic
-from blocks._io import document_from_json, dumps, loads
-from blocks._model import Document, new_library, new_program
-from blocks._ops import apply_ops
-from blocks._workspace import STDLIB_DIR, LibraryLoader, package_libraries
+from blocks import (
+    STDLIB_DIR,
+    Diagnostic,
+    Document,
+    LibraryLoader,
+    apply_ops,
+    check,
+    document_from_json,
+    dumps,
+    loads,
+    new_library,
+    new_program,
+    package_libraries,
+)
 
 from ..errors import ERROR_RESPONSES, ApiError
 from ..storage import (

@@ -8,9 +8,7 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from blocks._io import loads
-from blocks._model import Document
-from blocks._workspace import LibraryLoader, package_libraries
+from blocks import Document, LibraryLoader, loads, package_libraries
 
 from ..settings import Settings
 from ..storage import NotFound, Storage

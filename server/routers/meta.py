@@ -6,7 +6,7 @@ from typing import Any
 
 from fastapi import APIRouter
 
-from blocks._io import json_schema
+from blocks import json_schema
 
 from ..errors import ERROR_RESPONSES
 from ..wire import HealthInfo
