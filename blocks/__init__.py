@@ -2,7 +2,7 @@
 logical editing operations and the standard library. This is the front door; the
 modules behind it are private."""
 
-from ._check import check, codes
+from ._check import Context, check, codes
 from ._dataflow import execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
 from ._diff import Diff, DiffError, apply_diff, invert
@@ -42,6 +42,7 @@ __all__ = [
     "FORMAT_VERSION",
     "MIGRATIONS",
     "STDLIB_DIR",
+    "Context",
     "Diagnostic",
     "Diff",
     "DiffError",

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from types import ModuleType
-from typing import Any
+from typing import Any, Literal
 
 from blocks._check import _codes, _expressions
 from blocks._check._context import Context
@@ -58,26 +58,30 @@ from blocks._model import Connection as ConnectionModel
 from blocks._types import Type
 from blocks._workspace import LibraryLoader, Workspace
 
+Flow = Literal["discrete", "continuous"]
+Direction = Literal["in", "out", "inout"]
+Mode = Literal["local", "global"]
+
 
 def port(
     id: str,
     name: str,
     type: str = "REAL",
     *,
-    flow: str = "discrete",
+    flow: Flow = "discrete",
     bidirectional: bool = False,
 ) -> PortDecl:
-    return PortDecl(id=id, name=name, type=type, flow=flow, bidirectional=bidirectional)  # type: ignore[arg-type]
+    return PortDecl(id=id, name=name, type=type, flow=flow, bidirectional=bidirectional)
 
 
-def field(id: str, name: str, type: str = "REAL", direction: str = "inout") -> FieldDecl:
-    return FieldDecl(id=id, name=name, type=type, direction=direction)  # type: ignore[arg-type]
+def field(id: str, name: str, type: str = "REAL", direction: Direction = "inout") -> FieldDecl:
+    return FieldDecl(id=id, name=name, type=type, direction=direction)
 
 
 def attribute(
-    id: str, name: str, type: str = "REAL", value: str | None = None, mode: str = "global"
+    id: str, name: str, type: str = "REAL", value: str | None = None, mode: Mode = "global"
 ) -> AttributeDecl:
-    return AttributeDecl(id=id, name=name, type=type, value=value, mode=mode)  # type: ignore[arg-type]
+    return AttributeDecl(id=id, name=name, type=type, value=value, mode=mode)
 
 
 def primitive(symbol: str = "prim") -> PrimitiveImpl:

@@ -37,6 +37,7 @@ def test_public_names_of_blocks() -> None:
     assert sorted(blocks.__all__) == sorted(
         [
             "FORMAT_VERSION",
+            "Context",
             "MIGRATIONS",
             "STDLIB_DIR",
             "Diagnostic",

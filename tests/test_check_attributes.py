@@ -7,6 +7,7 @@ from checkerlib import (
     composite,
     connect,
     constant,
+    dataflow,
     device,
     instance,
     library,
@@ -19,11 +20,18 @@ from checkerlib import (
 
 from blocks._check import _attributes
 from blocks._diagnostics import Diagnostic
-from blocks._model import Document, Import
+from blocks._model import DeviceNode, Document, Import, InstanceNode
 
 
 def check(doc: Document, *libs: Document) -> list[Diagnostic]:
     return run(_attributes, doc, *libs)
+
+
+def settings(doc: Document, node_id: str) -> dict[str, str]:
+    """The attribute settings of an instance or device of the program's view."""
+    node = next(n for n in dataflow(doc).nodes if n.id == node_id)
+    assert isinstance(node, InstanceNode | DeviceNode)
+    return node.attributes
 
 
 def clean_program() -> Document:
@@ -69,7 +77,7 @@ def test_redeclaring_a_library_local_attribute_name_is_fine() -> None:
 def test_A001_value_that_does_not_parse() -> None:
     doc = clean_program()
     doc.attributes.append(attribute("a.bad", "bad", "REAL", "1.0 +"))
-    doc.body.dataflow.nodes[0].attributes["k"] = "2.0 * (gain"  # type: ignore[union-attr]
+    settings(doc, "s1")["k"] = "2.0 * (gain"
     ds = [d for d in check(doc) if d.code == "A001"]
     assert [(d.ref.view, d.ref.element, d.ref.port) for d in ds] == [
         (None, "a.bad", None),
@@ -82,7 +90,7 @@ def test_A002_value_that_does_not_type_check() -> None:
     doc = clean_program()
     doc.attributes.append(attribute("a.bad", "bad", "REAL", "1"))  # INTEGER for a REAL
     doc.attributes.append(attribute("a.who", "who", "REAL", "nobody * 2.0"))
-    doc.body.dataflow.nodes[0].attributes["k"] = "TRUE"  # type: ignore[union-attr]
+    settings(doc, "s1")["k"] = "TRUE"
     ds = [d for d in check(doc) if d.code == "A002"]
     assert [(d.ref.element, d.ref.port) for d in ds] == [
         ("a.bad", None),
@@ -95,7 +103,7 @@ def test_A003_value_that_is_not_constant() -> None:
     doc = clean_program()
     doc.attributes.append(attribute("a.t0", "t0", "REAL", "NOW()"))
     variable(doc, "v1", "REAL", "level")
-    doc.body.dataflow.nodes[0].attributes["k"] = "level * 2.0"  # type: ignore[union-attr]
+    settings(doc, "s1")["k"] = "level * 2.0"
     ds = [d for d in check(doc) if d.code == "A003"]
     assert [(d.ref.element, d.ref.port) for d in ds] == [("a.t0", None), ("s1", "k")]
 
@@ -116,7 +124,7 @@ def test_A004_attributes_defined_in_terms_of_each_other() -> None:
 
 def test_A005_setting_an_attribute_that_is_not_declared() -> None:
     doc = clean_program()
-    doc.body.dataflow.nodes[0].attributes["gain"] = "1.0"  # type: ignore[union-attr]
+    settings(doc, "s1")["gain"] = "1.0"
     d = one(check(doc), "A005")
     assert (d.ref.view, d.ref.element, d.ref.port) == ("df", "s1", "gain")
 

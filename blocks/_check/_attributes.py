@@ -224,8 +224,7 @@ def _tick(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
     if attrs["tick"].value is None:
         yield ctx.diag(
             "A008",
-            f"the value of 'tick' ({decl.value}) cannot be computed before the program "
-            "runs",
+            f"the value of 'tick' ({decl.value}) cannot be computed before the program runs",
             element=decl.id,
         )
     # A tick that is zero or negative is S008 (the timing rules, which use it).

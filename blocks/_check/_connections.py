@@ -191,15 +191,6 @@ def _resolve(
             element=conn.id,
             related=[node.id],
         )
-    if info.type is None:  # type: ignore[comparison-overlap]
-        return ctx.diag(
-            "C001",
-            f"connection {conn.id}: its {which} {where} does not exist: "
-            f"there is no element {_fmt_path(list(ep.path))} there",
-            view=view,
-            element=conn.id,
-            related=[node.id],
-        )
     return _End(ep, info, where)
 
 

@@ -788,10 +788,9 @@ def _view_names(ctx: Context, part: Part) -> Iterator[Diagnostic]:
     view = part.dataflow.id
     named: list[tuple[str, str]] = []
     for node in part.dataflow.nodes:
-        if isinstance(node, InstanceNode | DeviceNode) or (
-            isinstance(node, VariableNode) and node.name
-        ):
-            named.append((node.name, node.id))
+        name = node.name if isinstance(node, InstanceNode | DeviceNode | VariableNode) else None
+        if name:
+            named.append((name, node.id))
     for name, later, first in duplicates(named):
         yield ctx.diag(
             "N008",
