@@ -588,20 +588,17 @@ def test_external_event_named_like_an_internal_one() -> None:
 # ---- broken references ---------------------------------------------------------------
 
 
-def test_node_in_an_unknown_scope() -> None:
+def test_broken_references_are_reported_once_by_the_view_consistency_rules() -> None:
+    from blocks import check
+
     cf = CF()
     top(cf)
     cf.end("lost", scope="nope")
-    got = flow(program(cf))
-    assert ("F025", "lost") in got
-    assert ("F016", "lost") not in got
-
-
-def test_connection_to_a_missing_node() -> None:
-    cf = CF()
-    top(cf)
     cf.link("af", "error", "ghost")
-    assert ("F026", "af-error-ghost") in flow(program(cf))
+    got = {(d.code, d.ref.element) for d in check(program(cf))}
+    assert ("V014", "lost") in got
+    assert ("V013", "af-error-ghost") in got
+    assert not {e for c, e in got if c.startswith("F") and e in ("lost", "af-error-ghost")}
 
 
 def test_every_code_is_documented() -> None:

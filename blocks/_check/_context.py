@@ -461,23 +461,50 @@ class Context:
     # ---- attributes ------------------------------------------------------------------
 
     def attributes(self, part: Part | None, doc: Document | None = None) -> dict[str, AttrInfo]:
-        """Attributes visible in a part: the tick, the document's, and the part's own
-        (a part's own shadow the document's). Values are folded constants."""
+        """Attributes visible in a part: the tick and the document's (folded in the
+        document's scope), and on top the part's own (folded where the document's are
+        visible; a part's own shadow the document's)."""
         doc = part.document if part is not None else (doc or self.doc)
         key = f"{id(doc)}:{part.key if part else '-'}"
         got = self._attrs.get(key)
         if got is not None:
             return got
-        decls: list[tuple[AttributeDecl, str]] = [(TICK, "builtin")]
-        decls += [(a, "document") for a in doc.attributes]
+        base_key = f"{id(doc)}:-"
+        base = self._attrs.get(base_key)
+        if base is None:
+            layer = [(TICK, "builtin"), *((a, "document") for a in doc.attributes)]
+            base = self._fold(layer, doc, {})
+            self._attrs[base_key] = base
+        scope = base
         if part is not None and part.decl is not None:
-            decls += [(a, part.decl.name) for a in part.decl.attributes]
-        scope = self._fold(decls, doc)
+            own = [(a, part.decl.name) for a in part.decl.attributes]
+            scope = {**base, **self._fold(own, doc, base)}
         self._attrs[key] = scope
         return scope
 
-    def _fold(self, decls: list[tuple[AttributeDecl, str]], doc: Document) -> dict[str, AttrInfo]:
+    def declaration_attributes(
+        self,
+        decl: FunctionDecl | DeviceTypeDecl,
+        owner: Document,
+        settings: dict[str, AttrInfo] | None = None,
+    ) -> dict[str, AttrInfo]:
+        """A function's or device type's own attributes, folded in its declaration's
+        scope (siblings and the owner document's attributes visible); `settings` are
+        folded values that replace the declared ones (an instance's settings)."""
+        layer = [(a, decl.name) for a in decl.attributes]
+        return self._fold(layer, owner, self.attributes(None, owner), settings or {})
+
+    def _fold(
+        self,
+        decls: list[tuple[AttributeDecl, str]],
+        doc: Document,
+        outer: dict[str, AttrInfo],
+        settings: dict[str, AttrInfo] | None = None,
+    ) -> dict[str, AttrInfo]:
+        """Fold one layer of attribute declarations whose values may name each other and
+        anything in `outer`. A cycle leaves the values on it unknown (None)."""
         tenv = self.types(doc)
+        settings = settings or {}
         pending = {a.name: (a, owner) for a, owner in decls}  # later ones shadow
         done: dict[str, AttrInfo] = {}
         visiting: set[str] = set()
@@ -485,17 +512,20 @@ class Context:
         def fold(name: str) -> AttrInfo | None:
             if name in done:
                 return done[name]
-            if name not in pending or name in visiting:
+            if name not in pending:
+                return outer.get(name)
+            if name in visiting:
                 return None
-            visiting.add(name)
             a, owner = pending[name]
+            if name in settings:
+                done[name] = settings[name]
+                return done[name]
+            visiting.add(name)
             t = tenv.resolve(a.type)
             t_ok = None if isinstance(t, str) else t
             value: ty.Value | None = None
             if t_ok is not None and a.value is not None:
-                value = self.fold_constant(a.value, t_ok, lambda n: fold(n))
-            elif t_ok is not None:
-                value = None
+                value = self.fold_constant(a.value, t_ok, fold)
             info = AttrInfo(a, owner, t_ok, value)
             visiting.discard(name)
             done[name] = info
@@ -533,9 +563,12 @@ class Context:
         self, part: Part, node: InstanceNode | DeviceNode
     ) -> dict[str, AttrInfo]:
         """The attributes of an instance's function or device type with this instance's
-        settings applied (values folded in the using part's scope)."""
+        settings applied: a setting is folded in the using part's scope, the other
+        values in the declaration's scope where the settings are visible."""
         if isinstance(node, InstanceNode):
-            found = self.function(node.function, part.document)
+            found: tuple[FunctionDecl | DeviceTypeDecl, Document] | None = self.function(
+                node.function, part.document
+            )
         else:
             found = self.device_type(node.device_type, part.document)
         if found is None:
@@ -543,17 +576,16 @@ class Context:
         decl, owner = found
         outer = self.attributes(part)
         tenv = self.types(owner)
-        result: dict[str, AttrInfo] = {}
+        settings: dict[str, AttrInfo] = {}
         for a in decl.attributes:
+            text = node.attributes.get(a.name)
+            if text is None:
+                continue
             t = tenv.resolve(a.type)
             t_ok = None if isinstance(t, str) else t
-            value = None
-            text = node.attributes.get(a.name, a.value)
-            if t_ok is not None and text is not None:
-                scope = outer if a.name in node.attributes else self.attributes(None, owner)
-                value = self.fold_constant(text, t_ok, scope.get)
-            result[a.name] = AttrInfo(a, decl.name, t_ok, value)
-        return result
+            value = None if t_ok is None else self.fold_constant(text, t_ok, outer.get)
+            settings[a.name] = AttrInfo(a, decl.name, t_ok, value)
+        return self.declaration_attributes(decl, owner, settings)
 
     # ---- expression scopes -----------------------------------------------------------
 

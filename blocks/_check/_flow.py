@@ -71,8 +71,6 @@ CODES: dict[str, tuple[Severity, str]] = {
     "F022": ("error", "condition names an unknown event source"),
     "F023": ("error", "condition needs either an expression or an event source"),
     "F024": ("error", "external event named like another out-port"),
-    "F025": ("error", "node in an unknown scope"),
-    "F026": ("error", "connection to a missing node"),
 }
 
 PortRole = Literal["out", "event", "error", "external", "branch", "else", "condition", "done"]
@@ -260,14 +258,7 @@ def _scopes(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
     starts: dict[str | None, list[StartNode]] = defaultdict(list)
     for n in flow.nodes.values():
         if not flow.known_scope(n):
-            yield ctx.diag(
-                "F025",
-                f"{describe(ctx, flow.part, n)} belongs to path {n.scope}, which no parallel "
-                "block of this view has: move it into the view or into one of its paths",
-                view=view,
-                element=n.id,
-            )
-            continue
+            continue  # reported by the view-consistency rules (V014)
         if isinstance(n, StartNode):
             starts[n.scope].append(n)
         if isinstance(n, ParallelNode) and not n.paths:
@@ -313,15 +304,7 @@ def _connections(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
         src = flow.nodes.get(c.source.node)
         dst = flow.nodes.get(c.target)
         if src is None or dst is None:
-            missing = c.source.node if src is None else c.target
-            yield ctx.diag(
-                "F026",
-                f"a control-flow connection refers to {missing}, which is not a node of "
-                "this view: remove the connection",
-                view=view,
-                element=c.id,
-            )
-            continue
+            continue  # reported by the view-consistency rules (V012, V013)
         ports = out_ports(ctx, part, src)
         if ports is not None and c.source.port not in {p.name for p in ports}:
             names = ", ".join(f"'{p.name}'" for p in ports) or "none"
