@@ -79,3 +79,18 @@ def test_public_names_of_blocks() -> None:
     )
     for name in blocks.__all__:
         assert hasattr(blocks, name), name
+
+
+def test_no_eval_or_exec_anywhere() -> None:
+    # User text is parsed by the project's own parsers, never evaluated by Python.
+    offenders = []
+    for package in ("blocks", "codegen", "server"):
+        for path in (ROOT / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if (
+                    isinstance(node, ast.Call)
+                    and isinstance(node.func, ast.Name)
+                    and node.func.id in ("eval", "exec", "compile")
+                ):
+                    offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert offenders == []
