@@ -49,7 +49,8 @@ def render() -> str:
             continue
         lines += [f"## {letter} — {title}", "", "| code | severity | title |", "|---|---|---|"]
         for code, (severity, text) in family.items():
-            lines.append(f"| [{code}](diagnostics/{page}.md#{code.lower()}) | {severity} | {text} |")
+            link = f"[{code}](diagnostics/{page}.md#{code.lower()})"
+            lines.append(f"| {link} | {severity} | {text} |")
         lines.append("")
     return "\n".join(lines)
 
