@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 
+from ._graph import cycles
 from ._model import DataFlowView, InstanceNode
 
 
@@ -91,31 +92,5 @@ def execution_order(view: DataFlowView, members: frozenset[str]) -> list[str] | 
 
 
 def _cycles(nodes: set[str], succ: dict[str, list[str]]) -> list[list[str]]:
-    """The knots left after the topological sort: one list per strongly connected set of
-    two or more instances (or one with a self-loop), each in cycle order."""
-    pred: dict[str, list[str]] = defaultdict(list)
-    for a in nodes:
-        for b in succ[a]:
-            if b in nodes:
-                pred[b].append(a)
-    # Every node left has a predecessor left, so walking backwards must close a cycle.
-    cycles: list[list[str]] = []
-    covered: set[str] = set()
-    for start in sorted(nodes):
-        if start in covered:
-            continue
-        path, pos, cur = [start], {start: 0}, start
-        while True:
-            prev = next((p for p in sorted(pred[cur]) if p not in covered), None)
-            if prev is None:
-                break
-            if prev in pos:
-                cyc = list(reversed(path[pos[prev] :]))
-                cycles.append(cyc)
-                covered.update(cyc)
-                break
-            pos[prev] = len(path)
-            path.append(prev)
-            cur = prev
-        covered.add(start)
-    return cycles
+    """The knots left after the topological sort, each in cycle order."""
+    return cycles(sorted(nodes), {k: v for k, v in succ.items() if k in nodes})

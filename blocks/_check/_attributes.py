@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from .. import _expr as ex
 from .. import _types as ty
 from .._diagnostics import Diagnostic, Severity
+from .._graph import cycles
 from .._model import (
     AttributeDecl,
     ControlFlowView,
@@ -31,7 +32,7 @@ from .._model import (
 )
 from .._workspace import Part
 from ._context import AttrInfo, Context
-from ._decls import resolve_type, strongly_connected
+from ._decls import resolve_type
 from ._expressions import analyse_expr
 
 CODES: dict[str, tuple[Severity, str]] = {
@@ -180,7 +181,7 @@ def _level(
             edges[a.name] = ex.free_names(ex.parse_expr(a.value))
     level = list(first)
     edges = {n: [m for m in refs if m in first] for n, refs in edges.items()}
-    for cycle in strongly_connected(level, edges):
+    for cycle in cycles(level, edges):
         names = " → ".join([*cycle, cycle[0]])
         yield ctx.diag(
             "A004",

@@ -23,6 +23,7 @@ from collections.abc import Iterator
 
 from .._dataflow import direct_edges, execution_order, triggered_sets
 from .._diagnostics import Diagnostic, Severity
+from .._graph import strongly_connected
 from .._model import (
     ActionNode,
     BodyNode,
@@ -193,7 +194,7 @@ def _instantaneous_loops(ctx: Context, part: Part) -> Iterator[Diagnostic]:
         if timing.zero_time(src, c.source.port):
             succ[src.id].append(c)
     order = [n.id for n in part.controlflow.nodes]
-    for comp in _strongly_connected(order, {k: [c.target for c in v] for k, v in succ.items()}):
+    for comp in strongly_connected(order, {k: [c.target for c in v] for k, v in succ.items()}):
         cycle = _a_cycle(comp, succ, order)
         if cycle is None:
             continue
@@ -207,50 +208,6 @@ def _instantaneous_loops(ctx: Context, part: Part) -> Iterator[Diagnostic]:
             element=cycle[0],
             related=cycle,
         )
-
-
-def _strongly_connected(order: list[str], succ: dict[str, list[str]]) -> list[list[str]]:
-    """Tarjan's strongly connected components (iterative), nodes in view order."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
-    comps: list[list[str]] = []
-    counter = 0
-    for root in order:
-        if root in index:
-            continue
-        work: list[tuple[str, int]] = [(root, 0)]
-        while work:
-            v, i = work.pop()
-            if i == 0:
-                index[v] = low[v] = counter
-                counter += 1
-                stack.append(v)
-                on_stack.add(v)
-            nexts = succ.get(v, [])
-            if i < len(nexts):
-                work.append((v, i + 1))
-                w = nexts[i]
-                if w not in index:
-                    work.append((w, 0))
-                elif w in on_stack:
-                    low[v] = min(low[v], index[w])
-                continue
-            if low[v] == index[v]:
-                comp: list[str] = []
-                while True:
-                    w = stack.pop()
-                    on_stack.discard(w)
-                    comp.append(w)
-                    if w == v:
-                        break
-                comps.append(comp)
-            if work:
-                parent = work[-1][0]
-                low[parent] = min(low[parent], low[v])
-    pos = {n: k for k, n in enumerate(order)}
-    return [sorted(c, key=pos.__getitem__) for c in comps]
 
 
 def _a_cycle(

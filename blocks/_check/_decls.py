@@ -22,6 +22,7 @@ from pydantic import BaseModel
 
 from .. import _types as ty
 from .._diagnostics import Diagnostic, Severity
+from .._graph import cycles
 from .._model import (
     AliasTypeDecl,
     ArrayTypeDecl,
@@ -319,68 +320,7 @@ def _type_cycles(doc: Document) -> list[list[TypeDecl]]:
     for name, d in local.items():
         refs = [_named(text) for text in _type_refs(d)]
         edges[name] = [r for r in refs if r is not None and r in local and r not in ty.PREDEFINED]
-    return [[local[n] for n in comp] for comp in strongly_connected(list(local), edges)]
-
-
-def strongly_connected(nodes: Sequence[str], edges: dict[str, list[str]]) -> list[list[str]]:
-    """Cycles of a directed graph: its strongly connected components with two or more
-    nodes or a self-loop, each starting at its first node in `nodes` order and following
-    the edges where it can (so that a message can show the path)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    on_stack: set[str] = set()
-    stack: list[str] = []
-    comps: list[list[str]] = []
-    counter = 0
-    for root in nodes:
-        if root in index:
-            continue
-        # Iterative Tarjan: (node, iterator position).
-        work: list[tuple[str, int]] = [(root, 0)]
-        while work:
-            v, i = work.pop()
-            if i == 0:
-                index[v] = low[v] = counter
-                counter += 1
-                stack.append(v)
-                on_stack.add(v)
-            succ = edges.get(v, [])
-            if i < len(succ):
-                work.append((v, i + 1))
-                w = succ[i]
-                if w not in index:
-                    work.append((w, 0))
-                elif w in on_stack:
-                    low[v] = min(low[v], index[w])
-                continue
-            if low[v] == index[v]:
-                comp: list[str] = []
-                while True:
-                    w = stack.pop()
-                    on_stack.discard(w)
-                    comp.append(w)
-                    if w == v:
-                        break
-                if len(comp) > 1 or v in edges.get(v, []):
-                    comps.append(comp)
-            if work:
-                parent = work[-1][0]
-                low[parent] = min(low[parent], low[v])
-    order = {n: k for k, n in enumerate(nodes)}
-    out: list[list[str]] = []
-    for comp in comps:
-        members = set(comp)
-        start = min(comp, key=lambda n: order[n])
-        path = [start]
-        while len(path) < len(comp):
-            nxt = next((w for w in edges.get(path[-1], []) if w in members and w not in path), None)
-            if nxt is None:
-                path += sorted(members - set(path), key=lambda n: order[n])
-                break
-            path.append(nxt)
-        out.append(path)
-    out.sort(key=lambda c: order[c[0]])
-    return out
+    return [[local[n] for n in comp] for comp in cycles(list(local), edges)]
 
 
 def _types(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
