@@ -247,8 +247,9 @@ def servo() -> DeviceTypeDecl:
         attributes=[
             attr("Servo", "channel", "INTEGER", None, "I/O channel of sensor and actuator"),
             attr("Servo", "T_servo", "REAL", "0.02", "control period (s)"),
-            attr("Servo", "Kp", "REAL", "2000.0", "proportional gain (N/m)"),
-            attr("Servo", "Ki", "REAL", "4000.0", "integral gain (N/(m s))"),
+            # Tuned on the simulated machine's drives (docs/machine.md: the pole test).
+            attr("Servo", "Kp", "REAL", "80000.0", "proportional gain (N/m)"),
+            attr("Servo", "Ki", "REAL", "224000.0", "integral gain (N/(m s))"),
         ],
         implementation=p.impl(),
     )
@@ -266,7 +267,7 @@ def move(name: str, relative: bool) -> FunctionDecl:
     profile = p.var("profile", "Profile")
     k = p.var("k", "INTEGER")
     plan = p.inst("Plan", "PlanBy" if relative else "Plan", v_max="v_max", a_max="a_max")
-    setpoint = p.inst("SetPoint", "SetPoint", T="T_move")
+    setpoint = p.inst("SetPoint", "SetPoint", T="T_move", settle="t_settle")
     p.conn((pos,), (plan, "start"))
     p.conn((target_port,), (plan, "delta" if relative else "goal"))
     p.conn((plan, "origin"), (origin,))
@@ -305,6 +306,13 @@ def move(name: str, relative: bool) -> FunctionDecl:
             attr(name, "v_max", "REAL", "0.1", "maximum path speed (m/s)"),
             attr(name, "a_max", "REAL", "0.5", "maximum path acceleration (m/s²)"),
             attr(name, "T_move", "REAL", "0.02", "set-point period (s)"),
+            attr(
+                name,
+                "t_settle",
+                "REAL",
+                "0.5",
+                "time the goal is held after the profile ends, for the axes to settle (s)",
+            ),
         ],
         implementation=p.impl(),
     )
@@ -453,7 +461,8 @@ def build() -> Document:
         primitive(
             "SetPoint",
             "Set-point generator: the desired positions at time (k+1)·T along a planned "
-            "trajectory; ends with `finished` once the goal is reached.",
+            "trajectory; ends with `finished` once the goal has been held for `settle` "
+            "seconds after the profile ended (an in-position dwell).",
             [
                 port("origin", "ARRAY OF REAL"),
                 port("target", "ARRAY OF REAL"),
@@ -463,7 +472,10 @@ def build() -> Document:
                 port("pos", "ARRAY OF REAL", "continuous", doc="desired positions"),
                 port("k", "INTEGER", bidir=True, doc="set-point counter"),
             ],
-            [attr("SetPoint", "T", "REAL", "0.02", "set-point period (s)")],
+            [
+                attr("SetPoint", "T", "REAL", "0.02", "set-point period (s)"),
+                attr("SetPoint", "settle", "REAL", "0.0", "goal held after the profile (s)"),
+            ],
             events=["done", "finished"],
         ),
         primitive(

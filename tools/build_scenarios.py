@@ -1,0 +1,129 @@
+"""Write the scenario files of the simulated machine (DESIGN §4, §5.4).
+
+    python tools/build_scenarios.py [OUT_DIR]    (default: examples/scenarios/)
+
+Each file states only what differs from the nominal machine (blocks/_scenario.py has the
+defaults; docs/machine.md describes every field). The output is deterministic: a test
+rebuilds it and compares byte for byte.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from blocks._scenario import scenario_from_json  # noqa: E402
+
+P1 = (0.10, 0.20)  # pick point of PickAndPlace (m)
+
+
+def done() -> dict[str, Any]:
+    return {"event": "done"}
+
+
+def error(code: str, element: str) -> dict[str, Any]:
+    return {"event": "error", "code": code, "element": element}
+
+
+def scenarios() -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {
+        "nominal": {
+            "doc": "The object (30 mm wide) at P1 = (0.10, 0.20) m; nothing goes wrong.",
+            "expect": done(),
+        },
+    }
+    for mm in (-10, -5, 5, 10):
+        name = f"dx_{'minus' if mm < 0 else 'plus'}{abs(mm)}"
+        out[name] = {
+            "doc": f"The object displaced by {mm:+d} mm in x from P1: the centring grasp "
+            "must take it without pushing it more than 1 mm.",
+            "object": {"x": round(P1[0] + mm / 1000, 6)},
+            "expect": done(),
+        }
+    out["no_object"] = {
+        "doc": "No object: the fingers close fully without touching; the grasp ends "
+        "with missed and the program with error.",
+        "object": None,
+        "expect": error("missed", "Grasp"),
+    }
+    out["noisy"] = {
+        "doc": "Nominal, with 5 µm of position sensor noise (seeded).",
+        "seed": 7,
+        "machine": {"noise": 5e-6},
+        "expect": done(),
+    }
+    out["sensor_dead"] = {
+        "doc": "The x position sensor dies at 1.0 s, during the move to P1.",
+        "faults": [{"kind": "sensor_dead", "channel": 0, "at": 1.0}],
+        "expect": error("sensor_dead", "xAxis"),
+    }
+    out["sensor_stuck"] = {
+        "doc": "The y position sensor freezes at 1.0 s while y moves to P1; the axis runs "
+        "on and the sensor is found stuck once it has moved 1 mm from the frozen "
+        "reading.",
+        "faults": [{"kind": "sensor_stuck", "channel": 1, "at": 1.0}],
+        "expect": error("sensor_stuck", "yAxis"),
+    }
+    out["actuator_dead"] = {
+        "doc": "The x drive dies at 5.0 s, while the object is carried to P2.",
+        "faults": [{"kind": "actuator_dead", "channel": 0, "at": 5.0}],
+        "expect": error("actuator_dead", "xAxis"),
+    }
+    out["actuator_saturated"] = {
+        "doc": "The y drive's output is limited to 50 N from the start: the move to P1 "
+        "needs about 200 N, the drive stays saturated and trips after overload_time.",
+        "faults": [{"kind": "actuator_saturated", "channel": 1, "at": 0.0, "value": 50.0}],
+        "expect": error("actuator_saturated", "yAxis"),
+    }
+    out["heavier_load"] = {
+        "doc": "The object weighs 150 kg: once gripped, its sliding friction (736 N) is "
+        "more than the drives can give; x stays saturated and trips.",
+        "faults": [{"kind": "heavier_load", "at": 0.0, "value": 150.0}],
+        "expect": error("actuator_saturated", "xAxis"),
+    }
+    out["object_missing"] = {
+        "doc": "The object is taken away at 1.0 s, before the grasp.",
+        "faults": [{"kind": "object_missing", "at": 1.0}],
+        "expect": error("missed", "Grasp"),
+    }
+    out["object_displaced"] = {
+        "doc": "The object is moved 60 mm in +x at 0.5 s, beyond the grasp's reach (and "
+        "clear of the right finger): the fingers close on nothing.",
+        "faults": [{"kind": "object_displaced", "channel": 0, "at": 0.5, "value": 0.06}],
+        "expect": error("missed", "Grasp"),
+    }
+    out["end_stop"] = {
+        "doc": "The x axis ends at 0.25 m, short of P2 (x = 0.30 m): the move to P2 "
+        "presses it into its end stop.",
+        "machine": {"axes": {"x": {"stop_high": 0.25}}},
+        "expect": error("end_stop", "xAxis"),
+    }
+    out["three_axis_10s"] = {
+        "doc": "Three-axis servo benchmark (examples/three_axis_servo.json): 10 s, no object.",
+        "duration": 10.0,
+        "object": None,
+        "expect": done(),
+    }
+    return out
+
+
+def render(name: str, body: dict[str, Any]) -> str:
+    data = {"name": name, **body}
+    scenario_from_json(data)  # every file must load
+    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
+
+
+def main() -> None:
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "examples" / "scenarios"
+    out.mkdir(parents=True, exist_ok=True)
+    for name, body in scenarios().items():
+        (out / f"{name}.json").write_text(render(name, body), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
