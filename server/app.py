@@ -15,7 +15,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from . import errors
-from .routers import libraries, meta, programs
+from .routers import drawings, libraries, meta, programs
 from .seed import seed
 from .settings import Settings
 from .storage import Storage, open_storage
@@ -53,6 +53,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     errors.install(app)
     app.include_router(programs.router)
     app.include_router(libraries.router)
+    app.include_router(drawings.router)
     app.include_router(meta.router)
     # Outermost last: the size limit sees the request first, the last resort catches all.
     app.add_middleware(errors.LastResort)
