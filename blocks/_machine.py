@@ -26,9 +26,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-from scipy.linalg import expm
-
 from ._scenario import AXIS_NAMES, OBJECT_FAULTS, Fault, Scenario
 
 # Statuses of position sensors (`position_status`) and drives (`actuator_status`).
@@ -89,6 +86,10 @@ def discretise(mass: float, friction: float, dt: float) -> Discrete:
     x' = a11·x + a12·v + g1·F and v' = a21·x + a22·v + g2·F: the matrix exponential of
     the augmented matrix [[A, B], [0, 0]]·dt holds Φ = e^{A·dt} and Γ = ∫e^{A·s}ds·B.
     """
+    # numpy/scipy only here, at construction: importing the module stays cheap.
+    import numpy as np
+    from scipy.linalg import expm
+
     aug = np.zeros((3, 3))
     aug[0, 1] = 1.0
     aug[1, 1] = -friction / mass

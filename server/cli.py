@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 import blocks
 
+from .cli_run import register as register_run
 from .cli_serve import register
 
 
@@ -39,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file")
     p.set_defaults(func=_check)
     register(sub)
+    register_run(sub)
     return parser
 
 

@@ -1,0 +1,706 @@
+"""The Python back end: a mapped sequential program → one Python module (plus the
+runtime package `dualflow_rt`, copied beside it).
+
+The module holds the program's tables (slots, threads, blocks, parts, commit entries,
+HAL bindings, error and event sites, the task table) as Python literals, `build(S, Q)`
+which returns the reaction functions bound to the state list `S` and the per-task
+queues `Q`, and `simulate(prog, m, ticks, rec)`, the tick loop of the mapping against a
+machine `m` with the simulator's HAL (read_position, position_status, read_touch,
+write_actuator, actuator_status, step).
+
+No user text reaches the code except as escaped comments and `repr` literals: every
+identifier is generated (react_S9, S[42]).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..._common import NEVER, ref_text
+from ...seq import (
+    Assign,
+    Attempt,
+    Bin,
+    Call,
+    CallStmt,
+    CheckIndex,
+    Comment,
+    Const,
+    Dispatch,
+    EventMark,
+    Expr,
+    Goto,
+    If,
+    Leave,
+    LLocal,
+    Local,
+    Log,
+    LSlot,
+    LTable,
+    LValue,
+    Now,
+    Prim,
+    Raise,
+    Request,
+    Return,
+    Select,
+    SeqProgram,
+    Slot,
+    Stay,
+    Stmt,
+    Table,
+    Tick,
+    Un,
+)
+from .prims import BODIES
+
+REQUEST_CODES = {"fork": 0, "start": 1, "abort": 2, "end": 3, "forward": 4}
+
+
+def comment(text: str) -> str:
+    """One line of user-derived text, safe inside a Python comment."""
+    clean = "".join(ch if ch.isprintable() else " " for ch in text)
+    clean = clean.encode("ascii", "backslashreplace").decode("ascii")
+    return clean[:160]
+
+
+def literal(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "math.nan"
+        if math.isinf(v):
+            return "math.inf" if v > 0 else "-math.inf"
+        return repr(v)
+    if isinstance(v, bool | int | str):
+        return repr(v)
+    raise TypeError(f"no literal for {v!r}")
+
+
+@dataclass
+class _Ctx:
+    prog: SeqProgram
+    provenance: bool
+    thread_task: dict[int, int]
+    thread: int = -1
+    pc_slot: int = -1
+    tmp: int = 0
+    lines: list[str] = field(default_factory=list)
+
+
+class PythonEmitter:
+    def __init__(self, prog: SeqProgram, mapping: Any, provenance: bool = True) -> None:
+        self.prog = prog
+        self.mapping = mapping
+        self.provenance = provenance
+        self.thread_task = {t: task.id for task in mapping.tasks for t in task.threads}
+        self.function_thread: dict[str, int] = {}
+        for f in prog.functions.values():
+            self.function_thread[f.name] = self._thread_of_function(f.name)
+
+    def _thread_of_function(self, name: str) -> int:
+        return self.prog.functions[name].thread
+
+    # ---- expressions -------------------------------------------------------------------
+
+    def expr(self, e: Expr) -> str:
+        if isinstance(e, Const):
+            if e.scalar.kind == "REAL":
+                return literal(float(e.value))
+            return literal(e.value)
+        if isinstance(e, Slot):
+            return f"S[{e.index}]"
+        if isinstance(e, Local):
+            return e.name
+        if isinstance(e, Tick):
+            return "k"
+        if isinstance(e, Now):
+            return "(k * TICK)"
+        if isinstance(e, Table):
+            return f"S[TB{e.table}[_ck({self.expr(e.index)}, {e.length}, {e.site})]]"
+        if isinstance(e, CheckIndex):
+            return f"_ck({self.expr(e.index)}, {e.length}, {e.site})"
+        if isinstance(e, Select):
+            return f"({self.expr(e.a)} if {self.expr(e.cond)} else {self.expr(e.b)})"
+        if isinstance(e, Un):
+            a = self.expr(e.arg)
+            if e.op == "not":
+                return f"(not {a})"
+            if e.kind == "INTEGER":
+                return f"_i32(-{a}, {e.site})"
+            return f"(-{a})"
+        if isinstance(e, Bin):
+            a, b = self.expr(e.a), self.expr(e.b)
+            op = e.op
+            if op in ("and", "or"):
+                return f"({a} {op} {b})"
+            rel = {"eq": "==", "ne": "!=", "lt": "<", "le": "<=", "gt": ">", "ge": ">="}
+            if op in rel:
+                return f"({a} {rel[op]} {b})"
+            if op == "rdiv":
+                return f"_rdiv({a}, {b}, {e.site})"
+            if op == "idiv":
+                return f"_idiv({a}, {b}, {e.site})"
+            if op == "imod":
+                return f"_imod({a}, {b}, {e.site})"
+            sym = {"add": "+", "sub": "-", "mul": "*"}[op]
+            if e.kind == "INTEGER" and e.site >= 0:
+                return f"_i32({a} {sym} {b}, {e.site})"
+            return f"({a} {sym} {b})"
+        if isinstance(e, Call):
+            args = [self.expr(x) for x in e.args]
+            f = e.func
+            if f == "ABS":
+                return (
+                    f"_i32(abs({args[0]}), {e.site})" if e.kind == "INTEGER" else f"abs({args[0]})"
+                )
+            if f == "SQRT":
+                return f"_sqrt({args[0]}, {e.site})"
+            if f == "LN":
+                return f"_ln({args[0]}, {e.site})"
+            if f == "EXP":
+                return f"_exp({args[0]})"
+            if f in ("SIN", "COS", "TAN"):
+                return f"_{f.lower()}({args[0]})"
+            if f == "ATAN2":
+                return f"math.atan2({args[0]}, {args[1]})"
+            if f == "MIN":
+                return f"_min({args[0]}, {args[1]})"
+            if f == "MAX":
+                return f"_max({args[0]}, {args[1]})"
+            if f == "LIMIT":
+                return f"_limit({args[0]}, {args[1]}, {args[2]})"
+            if f == "FLOAT":
+                return f"float({args[0]})"
+            if f == "TRUNC":
+                return f"_trunc({args[0]}, {e.site})"
+            raise ValueError(f"unknown function {f}")
+        raise TypeError(e)
+
+    def lvalue(self, lv: LValue) -> str:
+        if isinstance(lv, LSlot):
+            return f"S[{lv.index}]"
+        if isinstance(lv, LLocal):
+            return lv.name
+        assert isinstance(lv, LTable)
+        return f"S[TB{lv.table}[_ck({self.expr(lv.index)}, {lv.length}, {lv.site})]]"
+
+    # ---- statements --------------------------------------------------------------------
+
+    def stmts(self, body: list[Stmt], ind: str, out: list[str], ctx: _Ctx) -> None:
+        for s in body:
+            self.stmt(s, ind, out, ctx)
+
+    def stmt(self, s: Stmt, ind: str, out: list[str], ctx: _Ctx) -> None:
+        prog = self.prog
+        if isinstance(s, Assign):
+            v = self.expr(s.value)
+            if s.check is not None:
+                v = f"_range({v}, {literal(s.check.low)}, {literal(s.check.high)}, {s.site})"
+            note = ""
+            if self.provenance and isinstance(s.dst, LSlot):
+                note = f"  # {comment(prog.slots[s.dst.index].name)}"
+            out.append(f"{ind}{self.lvalue(s.dst)} = {v}{note}")
+        elif isinstance(s, If):
+            out.append(f"{ind}if {self.expr(s.cond)}:")
+            self.stmts(s.then, ind + "    ", out, ctx) if s.then else out.append(f"{ind}    pass")
+            orelse = s.orelse
+            while len(orelse) == 1 and isinstance(orelse[0], If):
+                nested = orelse[0]
+                out.append(f"{ind}elif {self.expr(nested.cond)}:")
+                self.stmts(nested.then, ind + "    ", out, ctx) if nested.then else out.append(
+                    f"{ind}    pass"
+                )
+                orelse = nested.orelse
+            if orelse:
+                out.append(f"{ind}else:")
+                self.stmts(orelse, ind + "    ", out, ctx)
+        elif isinstance(s, Prim):
+            self.prim(s, ind, out, ctx)
+        elif isinstance(s, Attempt):
+            out.append(f"{ind}try:")
+            self.stmts(s.body, ind + "    ", out, ctx) if s.body else out.append(f"{ind}    pass")
+            out.append(f"{ind}except DFError as _x:")
+            out.append(f"{ind}    {s.error} = _x.site")
+            self.stmts(s.handler, ind + "    ", out, ctx)
+        elif isinstance(s, Raise):
+            out.append(f"{ind}raise DFError({s.site})")
+        elif isinstance(s, Log):
+            task = self.thread_task[prog.commit[s.entry].thread]
+            out.append(f"{ind}L{task}.append({s.entry})")
+        elif isinstance(s, Request):
+            args = ", ".join(self.expr(a) for a in s.args)
+            task = ctx.thread_task.get(-1, 0)
+            out.append(f"{ind}R{task}.append(({ctx.thread}, {REQUEST_CODES[s.kind]}, {args}))")
+        elif isinstance(s, EventMark):
+            task = ctx.thread_task.get(-1, 0)
+            note = ""
+            if self.provenance:
+                ev = prog.events[s.event]
+                note = f"  # {comment(ev.element + '.' + ev.port)}"
+            out.append(f"{ind}E{task}.append({s.event}){note}")
+        elif isinstance(s, Return):
+            out.append(f"{ind}return {self.expr(s.value)}")
+        elif isinstance(s, CallStmt):
+            call = f"{s.function}({', '.join(self.expr(a) for a in s.args)})"
+            out.append(f"{ind}{s.dst} = {call}" if s.dst else f"{ind}{call}")
+        elif isinstance(s, Dispatch):
+            saved = ctx.pc_slot
+            ctx.pc_slot = s.pc
+            out.append(f"{ind}pc = S[{s.pc}]")
+            out.append(f"{ind}while True:")
+            first = True
+            for pc, label, body in s.cases:
+                kw = "if" if first else "elif"
+                first = False
+                note = f"  # {comment(label)}" if self.provenance else ""
+                out.append(f"{ind}    {kw} pc == {pc}:{note}")
+                self.stmts(body, ind + "        ", out, ctx)
+                out.append(f"{ind}        raise RuntimeError('internal: pc {pc} fell through')")
+            kw = "else" if not first else "if True"
+            out.append(f"{ind}    {kw}:")
+            out.append(f"{ind}        {s.result} = 0")
+            out.append(f"{ind}        break")
+            ctx.pc_slot = saved
+        elif isinstance(s, Goto):
+            out.append(f"{ind}pc = {s.pc}")
+            out.append(f"{ind}continue")
+        elif isinstance(s, Stay):
+            out.append(f"{ind}S[{ctx.pc_slot}] = {s.pc}")
+            out.append(f"{ind}r = 0")
+            out.append(f"{ind}break")
+        elif isinstance(s, Leave):
+            out.append(f"{ind}S[{ctx.pc_slot}] = 0")
+            out.append(f"{ind}r = {self.expr(s.code)}")
+            out.append(f"{ind}break")
+        elif isinstance(s, Comment):
+            if self.provenance:
+                out.append(f"{ind}# {comment(s.text)}")
+        else:
+            raise TypeError(s)
+
+    def prim(self, p: Prim, ind: str, out: list[str], ctx: _Ctx) -> None:
+        body = BODIES.get(p.symbol)
+        if body is None:
+            raise ValueError(f"the Python back end has no body for primitive {p.symbol}")
+        ctx.tmp += 1
+        n = ctx.tmp
+
+        def tmp(x: str) -> str:
+            return f"_p{n}_{x}"
+
+        ins = {port: [self.expr(e) for e in es] for port, es in p.inputs.items()}
+        if self.provenance:
+            out.append(f"{ind}# {comment(p.symbol + ' ' + p.instance)}")
+        for line in body(p, ins, tmp):
+            out.append(ind + line)
+
+    # ---- the module --------------------------------------------------------------------
+
+    def module(self) -> str:
+        prog, mapping = self.prog, self.mapping
+        out: list[str] = []
+        out.append('"""A program generated by Dualflow (see README.md beside it to run it)."""')
+        out.append("")
+        out.append(f"# Generated by Dualflow from {comment(prog.name)}")
+        out.append(f"# (document {comment(prog.document)}).")
+        out.append(
+            f"# Target: python; mapping: {comment(mapping.name)}; {len(prog.threads)} threads, "
+            f"{len(prog.slots)} slots."
+        )
+        out.append("# Regenerate with `dualflow gen`; do not edit.")
+        out.append("")
+        out.append("# ruff: noqa")
+        out.append("import math")
+        out.append("")
+        out.append("from dualflow_rt import core")
+        out.append("from dualflow_rt.ops import (")
+        out.append(
+            "    DFError, _ck, _cos, _exp, _i32, _idiv, _imod, _limit, _ln, _max, _min, _range,"
+        )
+        out.append("    _rdiv, _sin, _sqrt, _tan, _trunc,")
+        out.append(")")
+        out.append("")
+        out.append(f"NAME = {prog.name!r}")
+        out.append(f"TICK = {literal(prog.tick)}")
+        out.append(f"NEVER = {NEVER}")
+        out.append(f"ROOT = {prog.root}")
+        out.append(f"PROGRAM_PART = {prog.program_part}")
+        out += self.tables()
+        out.append("")
+        out.append("")
+        out += self.build()
+        out.append("")
+        out.append("")
+        out += self.simulate()
+        out.append("")
+        return "\n".join(out)
+
+    def tables(self) -> list[str]:
+        prog, mapping = self.prog, self.mapping
+        out = ["", "# ---- tables (the sequential IR's declarations) ----", ""]
+        out.append("SLOTS = [  # (name, kind, role)")
+        for s in prog.slots:
+            out.append(f"    ({s.name!r}, {s.scalar.kind!r}, {s.role!r}),")
+        out.append("]")
+        out.append("INIT = [")
+        for s in prog.slots:
+            v = s.init
+            if s.scalar.kind == "REAL":
+                v = float(v)
+            out.append(f"    {literal(v)},")
+        out.append("]")
+        out.append(f"TABLES = {[list(t) for t in prog.tables]!r}")
+        out.append("THREADS = [")
+        for t in prog.threads:
+            d = {
+                "id": t.id,
+                "path": t.path,
+                "kind": t.kind,
+                "rate": list(t.rate),
+                "status": t.status,
+                "wake": t.wake,
+                "nextwake": t.nextwake,
+                "err": list(t.err),
+                "mail": list(t.mail),
+                "block": t.block,
+                "part": t.part,
+                "starter": t.starter,
+                "user": t.user,
+                "flow_part": t.flow_part,
+                "descendants": t.descendants,
+                "pcs": t.pcs,
+                "task": self.thread_task[t.id],
+            }
+            note = f"  # {comment(ref_text(t.ref))}" if self.provenance else ""
+            out.append(f"    {d!r},{note}")
+        out.append("]")
+        out.append("BLOCKS = [")
+        for b in prog.blocks:
+            d = {
+                "id": b.id,
+                "name": b.name,
+                "join": b.join,
+                "paths": b.paths,
+                "owner": b.owner,
+                "status": b.status,
+                "count": b.count,
+                "err": list(b.err),
+            }
+            out.append(f"    {d!r},")
+        out.append("]")
+        out.append("PARTS = [")
+        for p in prog.parts:
+            d = {
+                "id": p.id,
+                "path": p.path,
+                "result": p.result,
+                "err": list(p.err),
+                "threads": p.threads,
+                "waiter": p.waiter,
+            }
+            out.append(f"    {d!r},")
+        out.append("]")
+        out.append("COMMIT = [  # (thread, shadow, committed, other shadows)")
+        for c in prog.commit:
+            out.append(f"    ({c.thread}, {c.shadow}, {c.committed}, {tuple(c.others)!r}),")
+        out.append("]")
+        out.append("HAL = [")
+        for h in prog.hal:
+            d = {
+                "symbol": h.symbol,
+                "channel": h.channel,
+                "field": h.field,
+                "slot": h.slot,
+                "device": h.device,
+                "site": h.site,
+                "user": h.user,
+                "readers": h.readers,
+                "sites": h.sites,
+            }
+            out.append(f"    {d!r},")
+        out.append("]")
+        out.append("ERRORS = [  # (code, element, source reference)")
+        for e in prog.errors:
+            out.append(f"    ({e.code!r}, {e.element!r}, {ref_text(e.ref)!r}),")
+        out.append("]")
+        out.append("EVENTS = [  # (element, port, thread)")
+        for ev in prog.events:
+            out.append(f"    ({ev.element!r}, {ev.port!r}, {self.event_thread.get(ev.id, -1)}),")
+        out.append("]")
+        out.append(f"CONFLICTS = {prog.conflicts!r}")
+        out.append(f"STATES = {{{', '.join(f'{k}: {v!r}' for k, v in prog.states.items())}}}")
+        out.append("CHANNELS = {")
+        for name, slot in prog.channels.items():
+            out.append(f"    {name!r}: {slot},")
+        out.append("}")
+        out.append("TASKS = [")
+        for task in mapping.tasks:
+            d = {
+                "id": task.id,
+                "name": task.name,
+                "period": task.period,
+                "phase": task.phase,
+                "priority": task.priority,
+                "processor": task.processor,
+                "threads": task.threads,
+                "wake": self.task_wake[task.id],
+            }
+            out.append(f"    {d!r},")
+        out.append("]")
+        out.append(f"MAPPING = {mapping.name!r}")
+        out.append(f"PROCESSORS = {mapping.processors}")
+        return out
+
+    def build(self) -> list[str]:
+        prog = self.prog
+        out = [
+            "def build(S, Q):",
+            '    """The reaction functions over the state S; Q[task] = (R, L, E): the',
+            '    task\'s control requests, shared-write log and event log for the commit."""',
+        ]
+        for task in self.mapping.tasks:
+            out.append(f"    R{task.id}, L{task.id}, E{task.id} = Q[{task.id}]")
+        for i in range(len(prog.tables)):
+            out.append(f"    TB{i} = TABLES[{i}]")
+        # group scope functions by thread: requests and events go to the thread's task
+        for name, f in prog.functions.items():
+            thread = self.function_owner[name]
+            ctx = _Ctx(prog, self.provenance, {-1: self.thread_task[thread]}, thread)
+            out.append("")
+            params = ", ".join(f.params)
+            out.append(f"    def {name}({params}):")
+            doc = comment(f.comment)
+            if doc and self.provenance:
+                out.append(f"        # {doc}")
+            if self.provenance and f.ref is not None:
+                out.append(f"        # {comment(ref_text(f.ref))}")
+            if "r" in f.locals:
+                out.append("        r = 0")
+            if "ev" in f.locals:
+                out.append("        ev = -1")
+            body: list[str] = []
+            self.stmts(f.body, "        ", body, ctx)
+            if not body:
+                body = ["        pass"]
+            out += body
+        # tasks: run the threads that are due
+        for task in self.mapping.tasks:
+            out.append("")
+            out.append(f"    def task{task.id}(k):")
+            if self.provenance:
+                out.append(f"        # task {task.id}: {comment(task.name)}")
+            wakes = []
+            for t in task.threads:
+                th = prog.threads[t]
+                out.append(f"        if k >= S[{th.wake}]:")
+                out.append(f"            react_T{t}(k)")
+                wakes.append(f"S[{th.wake}]")
+            if len(wakes) == 1:
+                out.append(f"        S[{self.task_wake[task.id]}] = {wakes[0]}")
+            elif wakes:
+                out.append(f"        S[{self.task_wake[task.id]}] = min({', '.join(wakes)})")
+        out.append("")
+        out.append("    return {")
+        out.append("        'react': [" + ", ".join(f"react_T{t.id}" for t in prog.threads) + "],")
+        out.append("        'start': [" + ", ".join(f"start_T{t.id}" for t in prog.threads) + "],")
+        out.append(
+            "        'tasks': [" + ", ".join(f"task{t.id}" for t in self.mapping.tasks) + "],"
+        )
+        out.append("    }")
+        return out
+
+    def simulate(self) -> list[str]:
+        """The tick loop (§2.3) against the simulator's HAL, for this mapping. An idle
+        tick (no thread due) costs a comparison and the plant step."""
+        prog = self.prog
+        tasks = self.mapping.tasks
+        parallel = self.mapping.kind in ("multi", "explicit") and self.mapping.processors > 1
+        out = [
+            "def simulate(prog, m, ticks, rec=None):",
+            '    """Run up to `ticks` ticks against machine m; stop when the program has',
+            '    finished (its first thread ended). Returns the number of ticks run."""',
+            "    S = prog.S",
+            "    commit = prog.commit",
+            "    fault = prog.fault",
+            "    rp = m.read_position",
+            "    ps = m.position_status",
+            "    rt = m.read_touch",
+            "    wa = m.write_actuator",
+            "    ast = m.actuator_status",
+            "    step = m.step",
+            "    recording = rec is not None",
+        ]
+        for task in tasks:
+            out.append(f"    R{task.id}, L{task.id}, E{task.id} = prog.Q[{task.id}]")
+            out.append(f"    task{task.id} = prog.tasks[{task.id}]")
+        # devices: their bindings and the threads using them
+        devices: dict[str, list[Any]] = {}
+        for h in prog.hal:
+            devices.setdefault(h.device, []).append(h)
+        hal_index = {id(h): i for i, h in enumerate(prog.hal)}
+        acts = [h for h in prog.hal if h.symbol == "std.Actuator"]
+        for i, h in enumerate(acts):
+            out.append(f"    u{i} = S[{h.slot}]")
+            out.append(f"    wa({h.channel}, u{i})")
+        dev_names = list(devices)
+        for j, _d in enumerate(dev_names):
+            out.append(f"    st{j} = 0")
+        if parallel:
+            out.append("    barrier = prog.barrier_for(m)")
+        out.append("    k = -1")
+        out.append("    try:")
+        out.append("        for k in range(ticks):")
+        b = "            "
+
+        def due_of(threads: list[int]) -> str:
+            if not threads:
+                return "False"
+            return " or ".join(f"k >= S[{prog.threads[t].wake}]" for t in threads)
+
+        def publish(h: Any, ind: str) -> list[str]:
+            note = f"  # {comment(h.device + '.' + h.field)}" if self.provenance else ""
+            if h.symbol == "std.PositionSensor":
+                return [f"{ind}S[{h.slot}] = rp({h.channel}){note}"]
+            return []
+
+        def publish_device(hs: list[Any], ind: str) -> list[str]:
+            lines: list[str] = []
+            for h in hs:
+                lines += publish(h, ind)
+            touch = [h for h in hs if h.symbol == "std.LRSensor"]
+            if touch:
+                left = next((h for h in touch if h.field == "left"), None)
+                right = next((h for h in touch if h.field == "right"), None)
+                lhs = f"S[{left.slot}]" if left else "_"
+                rhs = f"S[{right.slot}]" if right else "_"
+                note = f"  # {comment(touch[0].device)}" if self.provenance else ""
+                lines.append(f"{ind}{lhs}, {rhs} = rt({touch[0].channel}){note}")
+            return lines
+
+        def status(j: int, hs: list[Any], ind: str) -> list[str]:
+            h = hs[0]
+            call = {"std.PositionSensor": "ps", "std.Actuator": "ast"}.get(h.symbol)
+            if call is None:
+                return []
+            return [
+                f"{ind}st = {call}({h.channel})",
+                f"{ind}if st != st{j}:",
+                f"{ind}    st{j} = st",
+                f"{ind}    if st:",
+                f"{ind}        fault(k, {hal_index[id(h)]}, st)",
+            ]
+
+        any_due = " or ".join(f"k >= S[{t.wake}]" for t in tasks)
+        out.append(f"{b}if recording:  # a trace sees the sensors at every tick")
+        rec_lines: list[str] = []
+        for hs in devices.values():
+            rec_lines += publish_device(hs, b + "    ")
+        out += rec_lines or [f"{b}    pass"]
+        out.append(f"{b}if {any_due}:")
+        c = b + "    "
+        out.append(f"{c}# 1. the devices used by the threads due now publish (sensors at t_k)")
+        for j, d in enumerate(dev_names):
+            hs = devices[d]
+            body = publish_device(hs, c + "    ") + status(j, hs, c + "    ")
+            if body:
+                out.append(f"{c}if {due_of(hs[0].readers)}:")
+                out += body
+        out.append(f"{c}# 2.-3. event sources fire, the threads that are due react")
+        if parallel:
+            grids = sorted({(t.period, t.phase % t.period) for t in tasks if t.processor > 0})
+            if any(p == 1 for p, _ph in grids) or not grids:
+                sync = "True"
+            else:
+                sync = " or ".join(f"k % {p} == {ph}" for p, ph in grids)
+            own = [t for t in tasks if t.processor == 0]
+            out.append(f"{c}if {sync}:  # a task of another processor is released at k")
+            out.append(f"{c}    prog.k = k")
+            out.append(f"{c}    barrier.wait()  # release the other processors for tick k")
+            for task in own:
+                out.append(f"{c}    if k >= S[{task.wake}]:")
+                out.append(f"{c}        task{task.id}(k)")
+            out.append(f"{c}    barrier.wait()  # every processor has reacted")
+            if sync != "True":
+                out.append(f"{c}else:")
+                for task in own:
+                    out.append(f"{c}    if k >= S[{task.wake}]:")
+                    out.append(f"{c}        task{task.id}(k)")
+                if not own:
+                    out.append(f"{c}    pass")
+        else:
+            for task in tasks:
+                cond = f"k >= S[{task.wake}]"
+                if task.period > 1:
+                    cond += f" and k % {task.period} == {task.phase % task.period}"
+                out.append(f"{c}if {cond}:")
+                out.append(f"{c}    task{task.id}(k)")
+        out.append(f"{c}# 4. commit: the values written become visible to every thread")
+        queues = " or ".join(f"R{t.id} or L{t.id} or E{t.id}" for t in tasks)
+        out.append(f"{c}if {queues}:")
+        out.append(f"{c}    commit(k)")
+        out.append(f"{c}# 5. the plant reads the committed actuator values (held)")
+        for i, h in enumerate(acts):
+            note = f"  # {comment(h.device + '.' + h.field)}" if self.provenance else ""
+            out.append(f"{c}if S[{h.slot}] != u{i}:{note}")
+            out.append(f"{c}    u{i} = S[{h.slot}]")
+            out.append(f"{c}    wa({h.channel}, u{i})")
+        out.append(f"{c}if S[{prog.threads[prog.root].status}] >= 2:")
+        out.append(f"{c}    if recording:")
+        out.append(f"{c}        rec(k)")
+        out.append(f"{c}    step()")
+        out.append(f"{c}    break")
+        out.append(f"{b}if recording:")
+        out.append(f"{b}    rec(k)")
+        out.append(f"{b}# the plant advances from t_k to t_k+1 (zero-order hold)")
+        out.append(f"{b}step()")
+        out.append("    finally:")
+        out.append("        prog.finish()")
+        out.append("    return k + 1")
+        return out
+
+
+def emit_python(prog: SeqProgram, mapping: Any, provenance: bool = True) -> str:
+    em = PythonEmitter(prog, mapping, provenance)
+    em.prepare()
+    return em.module()
+
+
+def _prepare(self: PythonEmitter) -> None:
+    """Which thread each function belongs to (requests, logs and events go to the
+    queues of its task), and a wake slot per task (appended after the IR's slots)."""
+    prog = self.prog
+    owner: dict[str, int] = {}
+    for t in prog.threads:
+        owner[f"react_T{t.id}"] = t.id
+        owner[f"start_T{t.id}"] = t.id
+    # scope functions: the thread is recorded in the scope's pc slots
+    for name in prog.functions:
+        if name in owner:
+            continue
+        owner[name] = prog.functions[name].thread
+    self.function_owner = owner
+    self.event_thread = {}
+    for name, f in prog.functions.items():
+        for ev in _events(f.body):
+            self.event_thread.setdefault(ev, owner[name])
+    self.task_wake = {task.id: task.wake for task in self.mapping.tasks}
+
+
+def _events(body: list[Stmt]) -> list[int]:
+    out: list[int] = []
+    for s in body:
+        if isinstance(s, EventMark):
+            out.append(s.event)
+        elif isinstance(s, If):
+            out += _events(s.then) + _events(s.orelse)
+        elif isinstance(s, Attempt):
+            out += _events(s.body) + _events(s.handler)
+        elif isinstance(s, Dispatch):
+            for _pc, _l, b in s.cases:
+                out += _events(b)
+    return out
+
+
+PythonEmitter.prepare = _prepare  # type: ignore[attr-defined]

@@ -1,0 +1,156 @@
+"""Run a generated program against the simulated machine.
+
+    python -m dualflow_rt.runner --scenario SCENARIO.json [--program program.py]
+                                 [--trace OUT.npz] [--outcome OUT.json] [--ticks N]
+
+The simulator is the package `dualflow_sim` next to the program (a copy of Dualflow's
+`blocks/_machine.py` and `_scenario.py`), else Dualflow's own `blocks`. The last line
+printed is the outcome as one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import importlib.util
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _simulator() -> tuple[Any, Any]:
+    try:
+        from dualflow_sim import Machine, load_scenario  # type: ignore[import-not-found]
+    except ImportError:
+        from blocks._machine import Machine  # type: ignore[no-redef]
+        from blocks._scenario import load_scenario  # type: ignore[no-redef]
+    return Machine, load_scenario
+
+
+def load_module(path: Path) -> Any:
+    spec = importlib.util.spec_from_file_location("dualflow_program", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"cannot load {path}")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def run(
+    program: Path,
+    scenario_path: Path,
+    trace: Path | None = None,
+    ticks: int | None = None,
+    measure: bool = False,
+) -> dict[str, Any]:
+    from . import core
+    from .trace import Recorder
+
+    t_start = time.perf_counter()
+    Machine, load_scenario = _simulator()
+    mod = load_module(program)
+    scenario = load_scenario(scenario_path)
+    if abs(scenario.tick - mod.TICK) > 1e-12:
+        raise SystemExit(
+            f"the scenario's tick ({scenario.tick} s) differs from the program's ({mod.TICK} s)"
+        )
+    machine = Machine(scenario)
+    prog = core.load(mod, measure=measure)
+    rec = Recorder(prog, machine) if trace is not None else None
+    n = scenario.ticks if ticks is None else ticks
+    gc.collect()
+    gc.disable()  # the loop allocates no cycles: no collector pauses in the timing
+    try:
+        t0 = time.perf_counter()
+        ran = mod.simulate(prog, machine, n, rec)
+        sim_s = time.perf_counter() - t0
+    finally:
+        gc.enable()
+    out = prog.outcome()
+    pose = machine.object_pose()
+    ch = machine.channels()
+    result: dict[str, Any] = {
+        "event": out["event"],
+        "error": out["error"],
+        "ticks": ran,
+        "object": None if pose is None else {"x": pose[0], "y": pose[1]},
+        "fingers": machine.fingers_opening(),
+        "actuators": [ch["x.u"], ch["y.u"], ch["fingers.u"]],
+        "max_push": machine.max_push,
+        "sim_s": sim_s,
+        "program": mod.NAME,
+        "mapping": mod.MAPPING,
+        "scenario": scenario.name,
+        "end_tick": out["end_tick"],
+        "errors": prog.errors,
+    }
+    if prog.native_ids:
+        result["native_thread_ids"] = prog.native_ids
+    result["simulator"] = Machine.__module__
+    result["dualflow_imported"] = sorted(
+        m for m in sys.modules if m.split(".")[0] in ("blocks", "codegen", "server")
+    )
+    if measure:
+        result["measured"] = {
+            t["name"]: {
+                "max_ns": max(s) if s else 0,
+                "mean_ns": (sum(s) / len(s)) if s else 0.0,
+                "releases": len(s),
+            }
+            for t, s in zip(mod.TASKS, prog.task_ns, strict=True)
+        }
+    if rec is not None and trace is not None:
+        rec.save(str(trace), result)
+    result["run_s"] = time.perf_counter() - t_start
+    return _clean(result)
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_clean(x) for x in v]
+    return v
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m dualflow_rt.runner", description=__doc__.split("\n")[0]
+    )
+    ap.add_argument(
+        "--program",
+        default=None,
+        help="the generated module (default: program.py beside this package)",
+    )
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--trace", default=None, help="write the trace here (.npz)")
+    ap.add_argument("--outcome", default=None, help="write the outcome here (.json)")
+    ap.add_argument("--ticks", type=int, default=None, help="run at most this many ticks")
+    ap.add_argument("--measure", action="store_true", help="measure the tasks' execution times")
+    args = ap.parse_args(argv)
+    program = (
+        Path(args.program)
+        if args.program
+        else Path(__file__).resolve().parent.parent / "program.py"
+    )
+    result = run(
+        program,
+        Path(args.scenario),
+        Path(args.trace) if args.trace else None,
+        args.ticks,
+        args.measure,
+    )
+    text = json.dumps(result)
+    if args.outcome:
+        Path(args.outcome).write_text(text + "\n", encoding="utf-8")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,663 @@
+"""The sequential IR (`SeqProgram`): what every back end reads, and nothing else.
+
+It is complete: fixed-size state in numbered slots, one reaction function per thread
+(plus its start function), per scope instance its reaction and its asynchronous-error
+routine, the tables the runtime's commit needs, the HAL bindings, error sites and
+event sites. docs/codegen.md describes every node and the runtime contract; `print_seq`
+prints it (`dualflow gen --dump lower`).
+
+Conventions (the same in every back end):
+- `S` is the state: one flat array of slots, each with a fixed scalar type.
+- `k` is the current tick (an integer); `NOW()` is `k * tick` in REAL.
+- A function returns an int *result code*: 0 running, -1 ended (`end`), -2 error (the
+  error is in the thread's error slots), e + 1 a termination event e of the part.
+- Checked operations name an error site; when one fails, control leaves the innermost
+  `Attempt` with that site in its error local. Outside an Attempt nothing can fail.
+- AND and OR short-circuit; operands are evaluated left to right.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from blocks import SourceRef
+
+from ._common import Scalar, format_value, ref_text
+
+RUNNING, ENDED, ERROR = 0, -1, -2
+
+# ---------------------------------------------------------------------------- expressions
+
+
+@dataclass(frozen=True)
+class Const:
+    value: Any
+    scalar: Scalar
+
+
+@dataclass(frozen=True)
+class Slot:
+    """Read S[index]."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class Local:
+    name: str
+
+
+@dataclass(frozen=True)
+class Tick:
+    """The current tick k (an integer)."""
+
+
+@dataclass(frozen=True)
+class Now:
+    """NOW() = k * tick, REAL."""
+
+
+@dataclass(frozen=True)
+class Table:
+    """S[TABLES[table][index]]: a leaf chosen at run time (an array index). The index is
+    range-checked against `length` first (error `site`, code `range`)."""
+
+    table: int
+    index: Expr
+    length: int
+    site: int
+
+
+UnOp = Literal["neg", "not"]
+BinOp = Literal[
+    "add", "sub", "mul", "rdiv", "idiv", "imod", "eq", "ne", "lt", "le", "gt", "ge", "and", "or"
+]
+
+
+@dataclass(frozen=True)
+class Un:
+    """`neg` of an INTEGER is checked for overflow (error site); `not` of a BOOLEAN."""
+
+    op: UnOp
+    arg: Expr
+    kind: str  # the operand's scalar kind (REAL, INTEGER, BOOLEAN)
+    site: int = -1
+
+
+@dataclass(frozen=True)
+class Bin:
+    """`kind` is the operands' scalar kind. INTEGER add/sub/mul/idiv are checked for
+    32-bit overflow; idiv/imod are C99 (truncation toward zero, the remainder has the
+    dividend's sign) and fail with div_by_zero on 0; rdiv fails with div_by_zero when
+    the divisor is 0.0 or -0.0; REAL otherwise follows IEEE 754. Comparisons of ENUM and
+    CHAR compare the machine values (position, code); STRING compares by character
+    code. and/or short-circuit."""
+
+    op: BinOp
+    a: Expr
+    b: Expr
+    kind: str
+    site: int = -1
+
+
+@dataclass(frozen=True)
+class Call:
+    """A built-in function of the expression language (ABS SQRT SIN COS TAN EXP LN ATAN2
+    MIN MAX FLOAT TRUNC LIMIT) with the semantics of blocks._expr.evaluate: SQRT of a
+    negative and LN of a non-positive number fail with `domain`, TRUNC of a non-finite or
+    out-of-range value and ABS of INT_MIN with `overflow`; EXP overflows to +inf; SIN,
+    COS, TAN of ±inf give NaN; MIN(a, b) = b if b < a else a; LIMIT(x, lo, hi) =
+    MIN(MAX(x, lo), hi)."""
+
+    func: str
+    args: tuple[Expr, ...]
+    kind: str  # the result's scalar kind
+    site: int = -1
+
+
+@dataclass(frozen=True)
+class Select:
+    """cond ? a : b: only the chosen operand is evaluated."""
+
+    cond: Expr
+    a: Expr
+    b: Expr
+
+
+@dataclass(frozen=True)
+class CheckIndex:
+    """The value of `index` after checking 0 <= index < length (error `site`, code
+    range)."""
+
+    index: Expr
+    length: int
+    site: int
+
+
+Expr = Const | Slot | Local | Tick | Now | Table | Un | Bin | Call | Select | CheckIndex
+
+# ---------------------------------------------------------------------------- statements
+
+
+@dataclass(frozen=True)
+class LSlot:
+    index: int
+
+
+@dataclass(frozen=True)
+class LLocal:
+    name: str
+
+
+@dataclass(frozen=True)
+class LTable:
+    table: int
+    index: Expr
+    length: int
+    site: int
+
+
+LValue = LSlot | LLocal | LTable
+
+
+@dataclass
+class Assign:
+    """dst := value. `check`: a subrange to check the value against first (error `site`,
+    code `range`)."""
+
+    dst: LValue
+    value: Expr
+    check: Scalar | None = None
+    site: int = -1
+
+
+@dataclass
+class If:
+    cond: Expr
+    then: list[Stmt]
+    orelse: list[Stmt] = field(default_factory=list)
+
+
+@dataclass
+class Prim:
+    """The body of a primitive function (`symbol`, e.g. std.PI), specialised for one
+    instance: `length` fixes its open arrays, `attrs` are its folded attributes (machine
+    values). `inputs`: per port, one expression per leaf (read when the execution starts,
+    bidirectional outputs included under their port name); `outputs`: per port, one
+    local per leaf that the body sets; `event`: a local set to the index of the event
+    it ends with (into the function's `events`). A failure inside raises `site` (with
+    the code the body chooses: see docs/codegen.md, primitive bodies)."""
+
+    symbol: str
+    instance: str
+    length: int | None
+    attrs: dict[str, tuple[Any, Scalar | None]]
+    inputs: dict[str, list[Expr]]
+    outputs: dict[str, list[str]]
+    scalars: dict[str, list[Scalar]]
+    event: str
+    events: list[str]
+    site: int
+    sites: dict[str, int] = field(default_factory=dict)  # code → site, for the body's errors
+
+
+@dataclass
+class Attempt:
+    """Run `body`; if a checked operation (or a Raise) in it fails, stop there, set the
+    local `error` to the failing site and run `handler`."""
+
+    body: list[Stmt]
+    error: str
+    handler: list[Stmt]
+
+
+@dataclass
+class Raise:
+    """Fail with error site `site` (inside an Attempt)."""
+
+    site: int
+
+
+@dataclass
+class Log:
+    """This thread wrote the shared slot of commit entry `entry` (its shadow): the
+    commit publishes it (and detects write conflicts)."""
+
+    entry: int
+
+
+RequestKind = Literal["fork", "start", "abort", "end", "forward"]
+
+
+@dataclass
+class Request:
+    """A control request to the commit (§2.3 step 4), in the order issued:
+    - fork(block): start the paths of a parallel block instance;
+    - start(thread): start a thread (a body's link, or the head of a part's chain);
+    - abort(thread): abort a thread and its descendants;
+    - end(thread, code): the thread ended with a result code (errors in its error slots);
+    - forward(thread, user): an error (in `thread`'s error slots) goes to the thread
+      `user` (a device's user), delivered at its next reaction."""
+
+    kind: RequestKind
+    args: tuple[Expr, ...]
+
+
+@dataclass
+class EventMark:
+    """A control-flow transition was taken (event site `event`): logged in the trace."""
+
+    event: int
+
+
+@dataclass
+class Return:
+    value: Expr
+
+
+@dataclass
+class CallStmt:
+    """dst := fn(args) for an internal function (dst may be None)."""
+
+    dst: str | None
+    function: str
+    args: tuple[Expr, ...] = ()
+
+
+@dataclass
+class Dispatch:
+    """An activity's state machine: `pc` is read from slot `pc`; then, in a loop, the
+    case for the current pc runs. Each case ends with Goto (go on at another pc in the
+    same tick), Stay (store the pc and leave: still running) or Leave (store pc 0 and
+    leave with a result code into `result`). pc 0 (idle) runs nothing: result 0."""
+
+    pc: int
+    cases: list[tuple[int, str, list[Stmt]]]  # (pc, label, body)
+    result: str
+
+
+@dataclass
+class Goto:
+    pc: int
+
+
+@dataclass
+class Stay:
+    pc: int
+
+
+@dataclass
+class Leave:
+    code: Expr
+
+
+@dataclass
+class Comment:
+    text: str
+
+
+Stmt = (
+    Assign
+    | If
+    | Prim
+    | Attempt
+    | Raise
+    | Log
+    | Request
+    | EventMark
+    | Return
+    | CallStmt
+    | Dispatch
+    | Goto
+    | Stay
+    | Leave
+    | Comment
+)
+
+# ---------------------------------------------------------------------------- declarations
+
+SlotRole = Literal[
+    "data",
+    "shadow",
+    "const",
+    "pc",
+    "due",
+    "fired",
+    "prev",
+    "wake",
+    "nextwake",
+    "status",
+    "error",
+    "mail",
+    "block",
+    "result",
+    "count",
+]
+
+
+@dataclass
+class SlotDecl:
+    index: int
+    name: str  # readable: PickAndPlace/xAxis.pos, T3.wake, S9.A12.pc
+    scalar: Scalar
+    init: Any
+    role: SlotRole
+    ref: SourceRef | None = None
+    thread: int = -1  # shadows and thread control: the owning thread
+    committed: int = -1  # shadows: the committed slot they shadow
+
+
+@dataclass
+class Function:
+    name: str
+    params: list[str]  # all INTEGER: the tick `k`, flags
+    locals: dict[str, Scalar]
+    body: list[Stmt]
+    comment: str = ""
+    ref: SourceRef | None = None
+    thread: int = -1  # the thread it runs in (requests, logs and events go to its queues)
+
+
+@dataclass
+class ErrorSite:
+    id: int
+    code: str  # div_by_zero, overflow, range, domain, overrun, write_conflict, terminal, ...
+    element: str  # path of the element: PickAndPlace/xAxis/sensor, PickAndPlace:t37
+    ref: SourceRef | None
+    message: str = ""
+
+
+@dataclass
+class EventSite:
+    id: int
+    element: str  # PickAndPlace:a20
+    port: str  # missed
+    ref: SourceRef | None
+
+
+@dataclass
+class CommitEntry:
+    """A shared slot written by one thread: its shadow, the committed slot, and the
+    other writers' shadows to refresh after publishing."""
+
+    id: int
+    thread: int
+    shadow: int
+    committed: int
+    others: list[int]
+
+
+@dataclass
+class HalBinding:
+    """A primitive device field bound to a channel of the target.
+
+    A device is *polled* at step 1 of the ticks where one of the threads using it
+    (`readers`: the threads reading or writing its fields) reacts; a status other than 0
+    then raises the error `sites[status]` (once per change of status) in thread `user`.
+    - std.PositionSensor x: polling writes read_position(channel) into `slot`;
+      the status is position_status(channel).
+    - std.LRSensor left/right: polling writes read_touch(channel).
+    - std.Actuator u: step 5 writes the committed `slot` with write_actuator(channel, u)
+      whenever it changed; the status is actuator_status(channel).
+    Recording a trace publishes the sensors every tick (statuses are still polled only
+    as above, so the program behaves the same with and without a trace)."""
+
+    symbol: str
+    channel: int
+    field: str
+    slot: int
+    device: str
+    site: int  # error site of a status without a name
+    user: int  # the thread whose control flow the fault is raised in
+    readers: list[int] = field(default_factory=list)  # threads reading the field
+    sites: dict[int, int] = field(default_factory=dict)  # status → its error site
+
+
+@dataclass
+class ThreadDecl:
+    id: int
+    path: str
+    kind: str  # device, flow, path
+    ref: SourceRef | None
+    rate: tuple[int, int]  # (period, phase) in ticks; (1, 0) = every tick
+    react: str  # function names
+    start: str
+    status: int  # slots (written by the runtime)
+    wake: int
+    nextwake: int
+    err: tuple[int, int, int]  # error site, tick, event (via)
+    mail: tuple[int, int, int]  # a pending asynchronous error: site, tick, event
+    block: int = -1  # path threads: the block instance they belong to
+    part: int = -1  # path threads: the part instance a terminal in them ends
+    starter: int = -1  # the thread that starts it (woken when it ends)
+    user: int = -1  # device threads: where their errors go
+    flow_part: int = -1  # flow threads: the part instance whose own flow this is
+    descendants: list[int] = field(default_factory=list)
+    pcs: list[int] = field(default_factory=list)  # its activities' pc slots (for traces)
+
+
+@dataclass
+class BlockDecl:
+    """A parallel block instance: its paths (threads), join, and its slots."""
+
+    id: int
+    name: str
+    join: str
+    paths: list[int]
+    owner: int  # the thread that waits for it
+    status: int  # slot: 0 running, 1 done, 2 error
+    count: int  # slot: paths ended
+    err: tuple[int, int, int]
+    ref: SourceRef | None
+
+
+@dataclass
+class PartDecl:
+    """A part instance whose result the runtime sets: a terminal reached in one of its
+    paths ends it (its paths are aborted), or its own flow thread ended."""
+
+    id: int
+    path: str
+    result: int  # slot: 0 running, else a result code
+    err: tuple[int, int, int]
+    threads: list[int]  # threads to abort when it ends from a path
+    waiter: int  # the thread running its top scope / waiting for its chain
+
+
+@dataclass
+class SeqProgram:
+    name: str
+    document: str
+    tick: float
+    slots: list[SlotDecl]
+    tables: list[list[int]]
+    functions: dict[str, Function]
+    threads: list[ThreadDecl]
+    blocks: list[BlockDecl]
+    parts: list[PartDecl]
+    commit: list[CommitEntry]
+    hal: list[HalBinding]
+    errors: list[ErrorSite]
+    events: list[EventSite]
+    root: int  # the first thread
+    program_part: int  # PartDecl of the program's own flow
+    states: dict[int, dict[int, str]]  # pc slot → pc → label
+    channels: dict[str, int]  # trace channel name → slot (program data, by path)
+    conflicts: dict[int, int] = field(default_factory=dict)  # shared slot → write-conflict site
+    notes: list[str] = field(default_factory=list)
+
+
+# ---------------------------------------------------------------------------- printer
+
+
+def expr_text(e: Expr) -> str:
+    if isinstance(e, Const):
+        return format_value(e.scalar, e.value)
+    if isinstance(e, Slot):
+        return f"S[{e.index}]"
+    if isinstance(e, Local):
+        return e.name
+    if isinstance(e, Tick):
+        return "k"
+    if isinstance(e, Now):
+        return "NOW"
+    if isinstance(e, Table):
+        return f"S[T{e.table}[{expr_text(e.index)} <{e.length} !{e.site}]]"
+    if isinstance(e, Un):
+        return f"{e.op}({expr_text(e.arg)})"
+    if isinstance(e, Bin):
+        site = f" !{e.site}" if e.site >= 0 else ""
+        return f"({expr_text(e.a)} {e.op}.{e.kind[0].lower()} {expr_text(e.b)}{site})"
+    if isinstance(e, Call):
+        site = f" !{e.site}" if e.site >= 0 else ""
+        return f"{e.func}({', '.join(expr_text(a) for a in e.args)}{site})"
+    if isinstance(e, Select):
+        return f"({expr_text(e.cond)} ? {expr_text(e.a)} : {expr_text(e.b)})"
+    if isinstance(e, CheckIndex):
+        return f"check({expr_text(e.index)} <{e.length} !{e.site})"
+    raise TypeError(e)
+
+
+def lvalue_text(lv: LValue) -> str:
+    if isinstance(lv, LSlot):
+        return f"S[{lv.index}]"
+    if isinstance(lv, LLocal):
+        return lv.name
+    return f"S[T{lv.table}[{expr_text(lv.index)} <{lv.length} !{lv.site}]]"
+
+
+def stmt_lines(s: Stmt, ind: str, prog: SeqProgram | None = None) -> list[str]:
+    def slot(i: int) -> str:
+        return f"  # {prog.slots[i].name}" if prog is not None else ""
+
+    if isinstance(s, Assign):
+        chk = f" check {s.check.describe()} !{s.site}" if s.check is not None else ""
+        note = slot(s.dst.index) if isinstance(s.dst, LSlot) else ""
+        return [f"{ind}{lvalue_text(s.dst)} := {expr_text(s.value)}{chk}{note}"]
+    if isinstance(s, If):
+        out = [f"{ind}if {expr_text(s.cond)}:"]
+        for x in s.then:
+            out += stmt_lines(x, ind + "  ", prog)
+        if s.orelse:
+            out.append(f"{ind}else:")
+            for x in s.orelse:
+                out += stmt_lines(x, ind + "  ", prog)
+        return out
+    if isinstance(s, Prim):
+        ins = "; ".join(
+            f"{p}=[{', '.join(expr_text(e) for e in es)}]" for p, es in s.inputs.items()
+        )
+        outs = "; ".join(f"{p}=[{', '.join(ls)}]" for p, ls in s.outputs.items())
+        attrs = ", ".join(
+            f"{k}={format_value(sc, v) if sc else v}" for k, (v, sc) in sorted(s.attrs.items())
+        )
+        n = f" n={s.length}" if s.length is not None else ""
+        return [
+            f"{ind}prim {s.symbol}{n} [{attrs}] ({s.instance}) !{s.site}",
+            f"{ind}  in  {ins}",
+            f"{ind}  out {outs}; event -> {s.event} of {s.events}",
+        ]
+    if isinstance(s, Attempt):
+        out = [f"{ind}attempt:"]
+        for x in s.body:
+            out += stmt_lines(x, ind + "  ", prog)
+        out.append(f"{ind}on error {s.error}:")
+        for x in s.handler:
+            out += stmt_lines(x, ind + "  ", prog)
+        return out
+    if isinstance(s, Raise):
+        return [f"{ind}raise !{s.site}"]
+    if isinstance(s, Log):
+        return [f"{ind}log C{s.entry}"]
+    if isinstance(s, Request):
+        return [f"{ind}request {s.kind}({', '.join(expr_text(a) for a in s.args)})"]
+    if isinstance(s, EventMark):
+        return [f"{ind}event E{s.event}"]
+    if isinstance(s, Return):
+        return [f"{ind}return {expr_text(s.value)}"]
+    if isinstance(s, CallStmt):
+        call = f"{s.function}({', '.join(expr_text(a) for a in s.args)})"
+        return [f"{ind}{s.dst} := {call}" if s.dst else f"{ind}{call}"]
+    if isinstance(s, Dispatch):
+        out = [f"{ind}dispatch pc S[{s.pc}] -> {s.result}:"]
+        for pc, label, body in s.cases:
+            out.append(f"{ind}  pc {pc}: # {label}")
+            for x in body:
+                out += stmt_lines(x, ind + "    ", prog)
+        return out
+    if isinstance(s, Goto):
+        return [f"{ind}goto {s.pc}"]
+    if isinstance(s, Stay):
+        return [f"{ind}stay {s.pc}"]
+    if isinstance(s, Leave):
+        return [f"{ind}leave {expr_text(s.code)}"]
+    if isinstance(s, Comment):
+        return [f"{ind}-- {s.text}"]
+    raise TypeError(s)
+
+
+def print_seq(prog: SeqProgram) -> str:
+    out = [f"sequential program {prog.name}  tick {prog.tick:g} s  root T{prog.root}", ""]
+    out.append(f"slots ({len(prog.slots)}):")
+    for s in prog.slots:
+        extra = ""
+        if s.role == "shadow":
+            extra = f"  shadow of S[{s.committed}] for T{s.thread}"
+        out.append(
+            f"  S[{s.index}] {s.role:8} {s.scalar.describe():8} = "
+            f"{format_value(s.scalar, s.init):8} {s.name}{extra}"
+        )
+    if prog.tables:
+        out.append("tables:")
+        for i, t in enumerate(prog.tables):
+            out.append(f"  T{i} = {t}")
+    out.append("threads:")
+    for t in prog.threads:
+        rate = "every tick" if t.rate[0] == 1 else f"every {t.rate[0]} from {t.rate[1]}"
+        out.append(
+            f"  T{t.id} {t.kind:6} {t.path} [{rate}] react={t.react} start={t.start} "
+            f"status=S[{t.status}] wake=S[{t.wake}] err=S{list(t.err)} mail=S{list(t.mail)} "
+            f"block={t.block} part={t.part} starter={t.starter} user={t.user} "
+            f"flow_part={t.flow_part} descendants={t.descendants}  # {ref_text(t.ref)}"
+        )
+    out.append("blocks:")
+    for b in prog.blocks:
+        out.append(
+            f"  B{b.id} {b.name} join {b.join} paths={b.paths} owner=T{b.owner} "
+            f"status=S[{b.status}] count=S[{b.count}] err=S{list(b.err)}"
+        )
+    out.append("parts:")
+    for p in prog.parts:
+        out.append(
+            f"  P{p.id} {p.path} result=S[{p.result}] err=S{list(p.err)} abort={p.threads} "
+            f"waiter=T{p.waiter}"
+        )
+    out.append("commit:")
+    for c in prog.commit:
+        out.append(f"  C{c.id} T{c.thread}: S[{c.committed}] := S[{c.shadow}]; refresh {c.others}")
+    out.append("hal:")
+    for h in prog.hal:
+        out.append(
+            f"  {h.symbol}[{h.channel}].{h.field} <-> S[{h.slot}] ({h.device}) faults "
+            f"{ {st: f'!{x}' for st, x in h.sites.items()} } -> T{h.user} readers={h.readers}"
+        )
+    if prog.conflicts:
+        out.append(
+            "write conflicts: " + ", ".join(f"S[{c}] !{x}" for c, x in prog.conflicts.items())
+        )
+    out.append("error sites:")
+    for e in prog.errors:
+        out.append(f"  !{e.id} {e.code} {e.element}  # {ref_text(e.ref)}")
+    out.append("event sites:")
+    for ev in prog.events:
+        out.append(f"  E{ev.id} {ev.element}.{ev.port}")
+    for f in prog.functions.values():
+        out.append("")
+        head = f"function {f.name}({', '.join(f.params)})"
+        if f.locals:
+            head += "  locals " + ", ".join(f"{n}:{s.kind}" for n, s in f.locals.items())
+        out.append(head + (f"  # {f.comment}" if f.comment else ""))
+        for s in f.body:
+            out += stmt_lines(s, "  ", prog)
+    return "\n".join(out) + "\n"

@@ -1,0 +1,255 @@
+"""`dualflow gen` and `dualflow run`: code generation and runs from the command line.
+
+    dualflow gen FILE --lang python --mapping M --out DIR [--scenario S] [--dump PASS]
+    dualflow run FILE --lang python --mapping M --scenario S [--trace OUT.npz] [--json]
+
+`register(subparsers)` adds both commands to the `dualflow` parser; `python -m
+server.cli_run ...` runs them alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import blocks
+from codegen import BACKENDS, PASS_NAMES, CheckFailed, CodegenError, RunError, generate, run
+from codegen.seq2map import load_table, print_map, task_table
+
+MAPPING_HELP = "sequential, single, multi[:N] or a mapping file (docs/targets.md)"
+
+
+def _load(path: str) -> tuple[blocks.Document | None, str | None]:
+    try:
+        return blocks.load(path), None
+    except OSError as exc:
+        return None, f"IO001 error {path}: cannot read: {exc.strerror or exc}"
+    except blocks.DocumentError as exc:
+        return None, f"IO002 error {path}: {exc.message}"
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, str]:
+    out: dict[str, str] = {}
+    if getattr(args, "scenario", None):
+        from codegen.runs import scenario_overrides
+
+        out.update(scenario_overrides(Path(args.scenario))[0])
+    for item in getattr(args, "attr", None) or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise CodegenError(f"--attr takes NAME=EXPRESSION, got {item!r}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _measured(path: str | None) -> dict[str, float] | None:
+    if not path:
+        return None
+    data = json.loads(Path(path).read_text(encoding="utf-8"))
+    m = data.get("measured") or {}
+    return {name: float(v["max_ns"]) for name, v in m.items()}
+
+
+def _fail(args: argparse.Namespace, code: str, message: str, t0: float) -> int:
+    print(message, file=sys.stderr if args.json else sys.stdout)
+    if getattr(args, "json", False):
+        print(
+            json.dumps(
+                {
+                    "event": "error",
+                    "error": {"code": code, "element": None, "tick": None, "message": message},
+                    "ticks": 0,
+                    "object": None,
+                    "fingers": None,
+                    "actuators": None,
+                    "max_push": None,
+                    "wall_s": time.perf_counter() - t0,
+                    "sim_s": 0.0,
+                }
+            )
+        )
+    return 1
+
+
+def _gen(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    doc, err = _load(args.file)
+    if doc is None:
+        return _fail(args, "io", err or "", t0)
+    try:
+        compiled = generate(
+            doc,
+            Path(args.out),
+            language=args.lang,
+            mapping=args.mapping,
+            overrides=_overrides(args),
+            provenance=not args.no_provenance,
+            measured=_measured(args.measured),
+            dump=args.dump,
+        )
+    except CheckFailed as exc:
+        for d in exc.diagnostics:
+            print(d.format())
+        return _fail(args, "check", exc.message, t0)
+    except (CodegenError, OSError, ValueError) as exc:
+        return _fail(args, "codegen", str(exc), t0)
+    for name in args.dump or []:
+        stage = _stage_of(name)
+        text = compiled.dumps.get(stage)
+        if text:
+            print(f"==== after {name} ====")
+            print(text)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "out": str(Path(args.out)),
+                    "files": sorted(compiled.files),
+                    "tasks": task_table(compiled.mapped),
+                    "processors": load_table(compiled.mapped),
+                    "passes": [{"pass": n, "s": s} for n, s in compiled.timings],
+                }
+            )
+        )
+    else:
+        print(print_map(compiled.mapped), end="")
+        print(f"wrote {len(compiled.files)} files to {args.out} (see its README.md)")
+    return 0
+
+
+def _stage_of(name: str) -> str:
+    from codegen.passes import _stage
+
+    return _stage(name)
+
+
+def _run(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    doc, err = _load(args.file)
+    if doc is None:
+        return _fail(args, "io", err or "", t0)
+    try:
+        result = run(
+            doc,
+            Path(args.scenario),
+            language=args.lang,
+            mapping=args.mapping,
+            trace=Path(args.trace) if args.trace else None,
+            timeout_s=args.timeout,
+            memory_bytes=int(args.memory * (1 << 20)),
+            keep=Path(args.keep) if args.keep else None,
+            measure=args.measure,
+            ticks=args.ticks,
+            dump=args.dump,
+        )
+    except CheckFailed as exc:
+        for d in exc.diagnostics:
+            print(d.format(), file=sys.stderr if args.json else sys.stdout)
+        return _fail(args, "check", exc.message, t0)
+    except RunError as exc:
+        detail = f"\n{exc.detail}" if exc.detail else ""
+        return _fail(args, "run_failed", exc.message + detail, t0)
+    except (CodegenError, OSError, ValueError) as exc:
+        return _fail(args, "codegen", str(exc), t0)
+    outcome: dict[str, Any] = result.outcome
+    outcome["wall_s"] = time.perf_counter() - t0
+    for name in args.dump or []:
+        text = result.compiled.dumps.get(_stage_of(name))
+        if text:
+            print(f"==== after {name} ====", file=sys.stderr if args.json else sys.stdout)
+            print(text, file=sys.stderr if args.json else sys.stdout)
+    if args.json:
+        print(json.dumps(outcome))
+    else:
+        err_text = ""
+        if outcome.get("error"):
+            e = outcome["error"]
+            err_text = f" {e.get('code')} at {e.get('element')} (tick {e.get('tick')})"
+        obj = outcome.get("object")
+        where = "no object" if obj is None else f"object at ({obj['x']:.4f}, {obj['y']:.4f}) m"
+        print(
+            f"{outcome['event']}{err_text}: {outcome['ticks']} ticks, {where}, fingers "
+            f"{outcome['fingers']:.4f} m, max push {outcome['max_push'] * 1000:.3f} mm, "
+            f"sim {outcome['sim_s']:.3f} s, wall {outcome['wall_s']:.2f} s"
+        )
+    return 0
+
+
+def register(sub: Any) -> None:
+    """Add `gen` and `run` to the `dualflow` command's subparsers."""
+    langs = sorted(BACKENDS)
+    g = sub.add_parser(
+        "gen",
+        help="generate code for a program",
+        description="Generate a self-contained directory (code, runtime, simulator, README) "
+        "and print the task table and the schedulability estimate.",
+    )
+    g.add_argument("file")
+    g.add_argument("--lang", default="python", choices=langs)
+    g.add_argument("--mapping", default="sequential", help=MAPPING_HELP)
+    g.add_argument("--out", required=True, help="output directory")
+    g.add_argument("--scenario", help="fold this scenario's attribute overrides in")
+    g.add_argument(
+        "--attr",
+        action="append",
+        metavar="NAME=EXPR",
+        help="override an attribute (repeatable; path.NAME for one instance)",
+    )
+    g.add_argument(
+        "--dump",
+        action="append",
+        metavar="PASS",
+        help=f"print the IR after a pass ({', '.join(PASS_NAMES)})",
+    )
+    g.add_argument(
+        "--no-provenance", action="store_true", help="no comments naming the diagram elements"
+    )
+    g.add_argument(
+        "--measured",
+        metavar="OUTCOME.json",
+        help="execution times measured by `dualflow run --measure`",
+    )
+    g.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    g.set_defaults(func=_gen)
+    r = sub.add_parser(
+        "run",
+        help="generate a program and run it against the simulated machine",
+        description="Generate the program with the scenario's attributes, run it in a separate "
+        "process with time and memory limits, print the outcome (with --json, the last line is "
+        "one JSON object).",
+    )
+    r.add_argument("file")
+    r.add_argument("--lang", default="python", choices=langs)
+    r.add_argument("--mapping", default="sequential", help=MAPPING_HELP)
+    r.add_argument("--scenario", required=True)
+    r.add_argument("--trace", help="write the trace (.npz)")
+    r.add_argument("--json", action="store_true")
+    r.add_argument("--timeout", type=float, default=300.0, help="wall-clock limit, s")
+    r.add_argument("--memory", type=float, default=4096.0, help="memory limit of the run, MiB")
+    r.add_argument("--keep", metavar="DIR", help="keep the generated directory here")
+    r.add_argument("--measure", action="store_true", help="measure the tasks' execution times")
+    r.add_argument("--ticks", type=int, help="run at most this many ticks")
+    r.add_argument(
+        "--dump",
+        action="append",
+        metavar="PASS",
+        help="print the IR after a pass (to stderr with --json)",
+    )
+    r.set_defaults(func=_run)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="dualflow", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,159 @@
+"""PickAndPlace on the simulated machine, through `dualflow run` (the generated code runs
+in a separate process): the acceptance of DESIGN §5.4, judged from the physics in the
+trace."""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from codegenlib import (
+    P2,
+    PICK,
+    SCENARIOS,
+    cli,
+    load_trace,
+    max_push,
+    object_error_to,
+    run_json,
+    scenario_file,
+)
+
+GOOD = ["nominal", "dx_minus10", "dx_minus5", "dx_plus5", "dx_plus10"]
+MAPPINGS = ["sequential", "single", "multi"]
+FAULTS = sorted(
+    p.stem
+    for p in SCENARIOS.glob("*.json")
+    if (json.loads(p.read_text()).get("expect") or {}).get("event") == "error"
+)
+
+
+@pytest.fixture(scope="module")
+def runs(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> dict[tuple[str, str], tuple[dict[str, Any], dict[str, np.ndarray]]]:
+    """Every (scenario, mapping) the tests look at, run once."""
+    tmp = tmp_path_factory.mktemp("runs")
+    out: dict[tuple[str, str], tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
+    todo = [(s, m) for s in GOOD for m in MAPPINGS] + [("no_object", m) for m in MAPPINGS]
+    todo += [(f, "sequential") for f in FAULTS if f != "no_object"]
+    files = {name: scenario_file(name, tmp) for name, _m in todo}
+
+    def one(job: tuple[str, str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        name, mapping = job
+        trace = tmp / f"{name}-{mapping}.npz"
+        outcome = run_json(
+            str(PICK), "--mapping", mapping, "--scenario", str(files[name]), "--trace", str(trace)
+        )
+        return outcome, load_trace(trace)
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        for job, result in zip(todo, pool.map(one, todo), strict=True):
+            out[job] = result
+    return out
+
+
+@pytest.mark.parametrize("mapping", MAPPINGS)
+@pytest.mark.parametrize("scenario", GOOD)
+def test_pick_and_place_places_the_object_at_p2(runs: Any, scenario: str, mapping: str) -> None:
+    outcome, tr = runs[(scenario, mapping)]
+    assert outcome["event"] == "done", outcome["error"]
+    assert outcome["error"] is None
+    # from the physics in the trace
+    assert object_error_to(tr, P2) <= 0.001
+    assert max_push(tr) <= 0.001
+    assert tr["fingers.pos"][-1] >= 0.05  # open (the object is 30 mm wide)
+    assert tr["object.gripped"][-1] == 0.0
+    assert tr["collision"].max() == 0.0
+    # and the outcome says the same
+    assert (
+        abs(outcome["object"]["x"] - P2[0]) <= 0.001
+        and abs(outcome["object"]["y"] - P2[1]) <= 0.001
+    )
+    assert outcome["max_push"] <= 0.001
+    assert outcome["actuators"] == [0.0, 0.0, 0.0]
+    for key in ("ticks", "fingers", "wall_s", "sim_s"):
+        assert key in outcome
+
+
+@pytest.mark.parametrize("scenario", [*GOOD, "no_object"])
+def test_every_mapping_gives_the_same_trace_element_for_element(runs: Any, scenario: str) -> None:
+    _o, base = runs[(scenario, "sequential")]
+    for mapping in MAPPINGS[1:]:
+        _o2, other = runs[(scenario, mapping)]
+        assert sorted(other) == sorted(base)
+        for name in base:
+            if name == "meta":
+                continue
+            assert np.array_equal(base[name], other[name], equal_nan=True), (mapping, name)
+
+
+def test_multi_runs_its_tasks_on_separate_os_threads(runs: Any) -> None:
+    outcome, _tr = runs[("nominal", "multi")]
+    ids = outcome["native_thread_ids"]
+    assert len(ids) == 4  # the fingers', x and y servo loops each on a processor, the rest on 0
+    assert len(set(ids.values())) == len(ids)
+
+
+@pytest.mark.parametrize("mapping", MAPPINGS)
+def test_no_object_ends_with_error_raised_by_the_grasps_missed(runs: Any, mapping: str) -> None:
+    outcome, tr = runs[("no_object", mapping)]
+    assert outcome["event"] == "error"
+    err = outcome["error"]
+    assert err["code"] == "missed" and err["element"] == "PickAndPlace/Grasp"
+    assert err["via"].endswith(".missed")
+    assert outcome["actuators"] == [0.0, 0.0, 0.0]
+    for axis in ("x", "y", "fingers"):
+        assert tr[f"{axis}.u"][-1] == 0.0
+    # the servos finished outward: every thread ended, none left running
+    assert all(tr[n][-1] != 1 for n in tr if n.startswith("thread:"))
+
+
+@pytest.mark.parametrize("scenario", [f for f in FAULTS if f != "no_object"])
+def test_every_fault_ends_with_error_its_code_and_element_and_every_actuator_at_zero(
+    runs: Any, scenario: str
+) -> None:
+    expect = json.loads((SCENARIOS / f"{scenario}.json").read_text())["expect"]
+    outcome, tr = runs[(scenario, "sequential")]
+    assert outcome["event"] == "error"
+    err = outcome["error"]
+    assert err["code"] == expect["code"]
+    assert expect["element"] in err["element"].split("/")
+    assert isinstance(err["tick"], int) and err["tick"] >= 0
+    assert outcome["actuators"] == [0.0, 0.0, 0.0]
+    for axis in ("x", "y", "fingers"):
+        assert tr[f"{axis}.u"][-1] == 0.0
+
+
+def test_the_trace_has_device_fields_by_path_threads_and_events(runs: Any) -> None:
+    _o, tr = runs[("nominal", "sequential")]
+    n = len(tr["t"])
+    for name in (
+        "x.pos",
+        "object.x",
+        "touch.left",
+        "PickAndPlace/xAxis.pos",
+        "PickAndPlace/xAxis/act.u",
+        "PickAndPlace/xAxis/sensor.x",
+        "thread:PickAndPlace/xAxis/loop",
+    ):
+        assert len(tr[name]) == n, name
+    meta = json.loads(str(tr["meta"]))
+    names = meta["events"]
+    taken = {names[s] for s in tr["events.site"]}
+    assert {"PickAndPlace:a20.grasped", "PickAndPlace:a32.done"} <= taken
+
+
+def test_run_json_last_line_on_a_broken_program(tmp_path: Path) -> None:
+    data = json.loads(PICK.read_text())
+    data["body"]["controlflow"]["connections"] = []
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    res = cli("run", str(bad), "--scenario", str(SCENARIOS / "nominal.json"), "--json")
+    assert res.returncode == 1
+    last = json.loads(res.stdout.strip().splitlines()[-1])
+    assert last["event"] == "error" and last["error"]["code"] == "check"
