@@ -18,6 +18,7 @@ from . import errors
 from .routers import drawings, libraries, meta, programs
 from .seed import seed
 from .settings import Settings
+from .static import mount_editor
 from .storage import Storage, open_storage
 
 DESCRIPTION = """Programs and libraries with their full revision history.
@@ -58,4 +59,5 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     # Outermost last: the size limit sees the request first, the last resort catches all.
     app.add_middleware(errors.LastResort)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
+    mount_editor(app)  # last: the editor at /, after every API route
     return app

@@ -1,0 +1,287 @@
+"""Editor benchmark (not a test): headless Chromium against a live server, with generated
+programs of 1,000 and 2,000 blocks.
+
+    .venv/bin/python bench/editor_bench.py [--blocks 1000 2000] [--frames 120]
+
+For each size it prints
+- load: from navigation to every data-flow block on screen (and the server's check time);
+- drag: frame times while a block is dragged across the data-flow view;
+- pan: frame times while the data-flow view is panned;
+with p50/p95 against the targets (2,000 blocks load ≤ 2 s, drag frame p95 ≤ 16.7 ms).
+
+Frame times are the intervals between animation frames with Chromium's frame-rate limit
+and vsync off, so an interval is what one frame really cost (at 60 Hz it would be
+rounded up to 16.7 ms). Needs the built editor (make web/dist/index.html), Debian's
+Chromium and playwright (make browser).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+import httpx  # noqa: E402
+from weblib import CHROMIUM, free_port, missing  # noqa: E402
+
+TARGET_LOAD_S = 2.0
+TARGET_DRAG_P95_MS = 16.7
+ARGS = [
+    "--disable-quic",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--disable-frame-rate-limit",
+    "--disable-gpu-vsync",
+]
+
+
+def program(name: str, blocks: int) -> dict[str, Any]:
+    """`blocks` data-flow nodes: expression evaluators and variables in a chain
+    (e_k.y → v_k → e_k+1.x), in a grid; the control flow runs the evaluators in order."""
+    n = blocks // 2
+    nodes: list[dict[str, Any]] = []
+    conns: list[dict[str, Any]] = []
+    flow_nodes: list[dict[str, Any]] = [{"id": "s1", "kind": "start"}]
+    flows: list[dict[str, Any]] = []
+    layout_df: dict[str, Any] = {}
+    layout_cf: dict[str, Any] = {"s1": {"x": 40.0, "y": 40.0}}
+    cols = 20
+    for k in range(n):
+        e, v = f"e{k}", f"v{k}"
+        nodes.append(
+            {
+                "id": e,
+                "kind": "instance",
+                "name": f"E{k}",
+                "function": "std.Expr",
+                "generic": {
+                    "inputs": [{"id": f"gx{k}", "name": "x", "type": "REAL"}],
+                    "outputs": [
+                        {
+                            "port": {"id": f"gy{k}", "name": "y", "type": "REAL"},
+                            "formula": "x + 1.0",
+                        }
+                    ],
+                },
+            }
+        )
+        nodes.append({"id": v, "kind": "variable", "name": f"v{k}", "type": "REAL"})
+        row, col = divmod(k, cols)
+        layout_df[e] = {"x": 40.0 + col * 420, "y": 40.0 + row * 90}
+        layout_df[v] = {"x": 240.0 + col * 420, "y": 50.0 + row * 90}
+        conns.append({"id": f"c{k}", "source": {"node": e, "path": ["y"]}, "sinks": [{"node": v}]})
+        if k + 1 < n:
+            conns.append(
+                {
+                    "id": f"d{k}",
+                    "source": {"node": v},
+                    "sinks": [{"node": f"e{k + 1}", "path": ["x"]}],
+                }
+            )
+        flow_nodes.append({"id": f"a{k}", "kind": "action", "instances": [e]})
+        layout_cf[f"a{k}"] = {"x": 40.0 + col * 200, "y": 130.0 + row * 90}
+        prev = ("s1", "out") if k == 0 else (f"a{k - 1}", "done")
+        flows.append(
+            {"id": f"f{k}", "source": {"node": prev[0], "port": prev[1]}, "target": f"a{k}"}
+        )
+    nodes.append({"id": "k0", "kind": "constant", "type": "REAL", "value": 0.0})
+    conns.append({"id": "ck", "source": {"node": "k0"}, "sinks": [{"node": "e0", "path": ["x"]}]})
+    layout_df["k0"] = {"x": 0.0, "y": 0.0}
+    flow_nodes.append({"id": "t1", "kind": "terminal", "event": "done"})
+    flows.append({"id": "fend", "source": {"node": f"a{n - 1}", "port": "done"}, "target": "t1"})
+    return {
+        "format": "dualflow",
+        "format_version": 1,
+        "kind": "program",
+        "id": "doc",
+        "name": name,
+        "next_id": 1,
+        "imports": [{"library": "std", "version": "1.0"}],
+        "body": {
+            "dataflow": {"id": "df", "nodes": nodes, "connections": conns},
+            "controlflow": {"id": "cf", "nodes": flow_nodes, "connections": flows, "uses": []},
+        },
+        "layout": {"df": layout_df, "cf": layout_cf},
+    }
+
+
+RECORD = """() => { window.__frames = []; let last = performance.now();
+  const tick = (t) => { window.__frames.push(t - last); last = t;
+    if (window.__recording) requestAnimationFrame(tick); };
+  window.__recording = true; requestAnimationFrame(tick); }"""
+STOP = "() => { window.__recording = false; return window.__frames.slice(2); }"
+
+
+def pct(values: list[float], p: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(p / 100 * (len(ordered) - 1)))]
+
+
+def frames_while(
+    page: Any, moves: list[tuple[float, float]], press: tuple[float, float]
+) -> list[float]:
+    page.mouse.move(*press)
+    page.mouse.down()
+    page.evaluate(RECORD)
+    for x, y in moves:
+        page.mouse.move(x, y)
+    page.mouse.up()
+    frames: list[float] = page.evaluate(STOP)
+    return frames
+
+
+class Server:
+    """`dualflow serve` in its own process (the checker of a large program must not hold
+    this process's interpreter while Playwright waits for the page)."""
+
+    def __init__(self, directory: Path) -> None:
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        cmd = [
+            str(ROOT / ".venv" / "bin" / "dualflow"),
+            "serve",
+            "--port",
+            str(self.port),
+            "--db",
+            str(directory / "bench.db"),
+            "--no-seed",
+        ]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def __enter__(self) -> Server:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{self.url}/api/health", timeout=1).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                time.sleep(0.1)
+        raise RuntimeError("the server did not start")
+
+    def __exit__(self, *exc: object) -> None:
+        self.proc.terminate()
+        self.proc.wait(timeout=10)
+
+    def http(self) -> httpx.Client:
+        return httpx.Client(base_url=self.url, timeout=120)
+
+
+def measure(page: Any, server: Server, blocks: int, steps: int) -> dict[str, Any]:
+    name = f"Bench{blocks}"
+    with server.http() as h:
+        r = h.post("/api/programs", json={"document": program(name, blocks)})
+        assert r.status_code == 201, r.text[:500]
+        t0 = time.perf_counter()
+        check = h.get(f"/api/programs/{name}/check").json()
+        check_s = time.perf_counter() - t0
+    page.goto("about:blank")
+    page.goto(f"{server.url}/edit/{name}")
+    count = blocks // 2 * 2 + 1
+    # Loaded: the editor holds every block's records and the data-flow view has drawn
+    # what is on screen (large views render only the visible blocks).
+    page.wait_for_function(
+        "() => { const s = window.dualflow?.editor.store; return s && s.doc &&"
+        f" s.view('df').nodes.length >= {count} &&"
+        ' document.querySelector(\'[data-view="df"] .react-flow__node[data-id="df/e0"]\')'
+        " ?.getBoundingClientRect().width > 0; }",
+        timeout=120_000,
+        polling="raf",
+    )
+    page.wait_for_function("() => new Promise(r => requestAnimationFrame(() => r(true)))")
+    load_s = page.evaluate("() => performance.now()") / 1000
+    phases = page.evaluate(
+        "() => Object.fromEntries(performance.getEntriesByType('mark')"
+        ".filter(m => m.name.startsWith('dualflow:'))"
+        ".map(m => [m.name.slice(9), Math.round(m.startTime)]))"
+    )
+
+    view = page.locator('[data-view="df"]').bounding_box()
+    assert view is not None
+    target = page.locator('[data-view="df"] .react-flow__node[data-id="df/e0"]')
+    target.wait_for(state="visible")
+    box = target.bounding_box()
+    assert box is not None
+    sx, sy = box["x"] + box["width"] / 2, box["y"] + 8
+    drag = frames_while(
+        page, [(sx + 300 * k / steps, sy + 150 * k / steps) for k in range(1, steps + 1)], (sx, sy)
+    )
+    px, py = view["x"] + view["width"] * 0.8, view["y"] + view["height"] * 0.85
+    pan = frames_while(
+        page, [(px - 400 * k / steps, py - 200 * k / steps) for k in range(1, steps + 1)], (px, py)
+    )
+    return {
+        "blocks": blocks,
+        "drawn_nodes": count + blocks // 2 + 2,
+        "diagnostics": len(check["diagnostics"]),
+        "check_s": round(check_s, 3),
+        "load_s": round(load_s, 3),
+        "load_phases_ms": phases,
+        "drag_p50_ms": round(statistics.median(drag), 2),
+        "drag_p95_ms": round(pct(drag, 95), 2),
+        "drag_frames": len(drag),
+        "pan_p50_ms": round(statistics.median(pan), 2),
+        "pan_p95_ms": round(pct(pan, 95), 2),
+        "pan_frames": len(pan),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--blocks", type=int, nargs="+", default=[1000, 2000])
+    parser.add_argument("--frames", type=int, default=120, help="mouse moves per gesture")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    args = parser.parse_args()
+    reason = missing()
+    if reason:
+        print(f"cannot run: {reason}", file=sys.stderr)
+        return 2
+    from playwright.sync_api import sync_playwright
+
+    results = []
+    with tempfile.TemporaryDirectory() as tmp, Server(Path(tmp)) as server, sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1600, "height": 900})
+        for blocks in args.blocks:
+            results.append(measure(page, server, blocks, args.frames))
+        browser.close()
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    print(
+        f"{'blocks':>6} {'load s':>7} {'check s':>7} {'drag p50':>9} {'drag p95':>9} "
+        f"{'pan p50':>8} {'pan p95':>8}"
+    )
+    for r in results:
+        print(
+            f"{r['blocks']:>6} {r['load_s']:>7.2f} {r['check_s']:>7.2f} {r['drag_p50_ms']:>9.2f}"
+            f" {r['drag_p95_ms']:>9.2f} {r['pan_p50_ms']:>8.2f} {r['pan_p95_ms']:>8.2f}"
+        )
+    for r in results:
+        print(f"{r['blocks']:>6} load phases (ms since navigation): {r['load_phases_ms']}")
+    for r in results:
+        if r["blocks"] == 2000:
+            load_ok = r["load_s"] <= TARGET_LOAD_S
+            drag_ok = r["drag_p95_ms"] <= TARGET_DRAG_P95_MS
+            print(
+                f"target 2,000 blocks load ≤ {TARGET_LOAD_S} s: {r['load_s']:.2f} s "
+                f"{'met' if load_ok else 'NOT met'}"
+            )
+            print(
+                f"target drag frame p95 ≤ {TARGET_DRAG_P95_MS} ms: {r['drag_p95_ms']:.2f} ms "
+                f"{'met' if drag_ok else 'NOT met'}"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

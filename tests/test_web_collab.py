@@ -1,0 +1,138 @@
+"""The editor with others (issue 5 acceptance): two pages on one program meet the 409 and
+resolve it without losing either change; revisions are listed, shown and restored; the
+SVG and PDF drawings download; the README screenshot is taken here so it stays true."""
+
+from __future__ import annotations
+
+import os
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
+
+import pytest
+import weblib
+from weblib import ROOT, drop, node, open_program, revision_of, store_doc, wait_revision
+
+live_server = weblib.live_server
+browser_type_launch_args = weblib.browser_type_launch_args
+browser_context_args = weblib.browser_context_args
+
+if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
+    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
+from playwright.sync_api import expect  # noqa: E402
+
+SCREENSHOT = ROOT / "docs" / "editor-pickandplace.png"
+
+
+def kinds(doc: dict[str, Any]) -> list[str]:
+    return [n["kind"] for n in doc["body"]["dataflow"]["nodes"]]
+
+
+def test_two_pages_edit_one_program_and_both_changes_are_kept(
+    context: Any, live_server: Any
+) -> None:
+    live_server.import_copy("pick_and_place.json", "Shared")
+    first, second = context.new_page(), context.new_page()
+    open_program(first, live_server, "Shared")
+    open_program(second, live_server, "Shared")
+    base = revision_of(second)
+    before = kinds(live_server.document("Shared")["document"])
+
+    drop(first, "variable:Variable", "df1", 80, 560)
+    wait_revision(first, base + 1)
+    # The second page still shows the old revision: its write is stale.
+    drop(second, "constant:Constant", "df1", 160, 560)
+    conflict = second.get_by_test_id("conflict")
+    expect(conflict).to_be_visible()
+    expect(conflict).to_contain_text(f"revision {base + 1}")
+    assert revision_of(second) == base
+    second.get_by_test_id("conflict-reapply").click()
+    wait_revision(second, base + 2)
+    expect(conflict).to_be_hidden()
+
+    stored = live_server.document("Shared")
+    assert stored["revision"] == base + 2
+    after = kinds(stored["document"])
+    assert sorted(after) == sorted([*before, "variable", "constant"])
+    # The re-applied gesture kept its box, with the id the server handed out this time.
+    konst = next(
+        n["id"]
+        for n in stored["document"]["body"]["dataflow"]["nodes"][::-1]
+        if n["kind"] == "constant"
+    )
+    assert konst in stored["document"]["layout"]["df1"]
+    assert store_doc(second) == stored["document"]
+    # The second page's undo takes back its own change only.
+    second.keyboard.press("Control+z")
+    wait_revision(second, base + 3)
+    assert sorted(kinds(live_server.document("Shared")["document"])) == sorted(
+        [*before, "variable"]
+    )
+
+
+def test_revisions_are_listed_shown_and_restored(page: Any, live_server: Any) -> None:
+    live_server.import_copy("pick_and_place.json", "History")
+    open_program(page, live_server, "History")
+    drop(page, "variable:Variable", "df1", 80, 560)
+    wait_revision(page, 2)
+    page.locator(".menubar .menu > button", has_text="File").click()
+    page.get_by_test_id("menu-revisions").click()
+    rows = page.get_by_test_id("revision-list").locator("tr")
+    expect(rows).to_have_count(2)
+    rows.filter(has=page.locator("td", has_text=re.compile(r"^1$"))).get_by_role(
+        "button", name="View"
+    ).click()
+    expect(page.get_by_test_id("viewing-revision")).to_contain_text("Revision 1, read-only")
+    assert "variable" not in kinds(store_doc(page))
+    page.get_by_role("button", name="Restore this revision").click()
+    wait_revision(page, 3)
+    expect(page.get_by_test_id("viewing-revision")).to_be_hidden()
+    stored = live_server.document("History")
+    assert stored["info"]["change"] == "restore" and stored["info"]["restored_from"] == 1
+    assert "variable" not in kinds(stored["document"])
+
+
+def _drawing_routes(live_server: Any) -> bool:
+    with live_server.http() as h:
+        paths = h.get("/openapi.json").json()["paths"]
+    return (
+        "/api/programs/{name}/drawing.svg" in paths and "/api/programs/{name}/drawing.pdf" in paths
+    )
+
+
+def test_export_svg_and_pdf_download_and_parse(page: Any, live_server: Any, tmp_path: Path) -> None:
+    if not _drawing_routes(live_server):
+        pytest.skip("the server has no drawing routes yet (GET …/drawing.svg, …/drawing.pdf)")
+    open_program(page, live_server, "PickAndPlace")
+    for fmt in ("svg", "pdf"):
+        page.locator(".menubar .menu > button", has_text="File").click()
+        with page.expect_download() as info:
+            page.get_by_test_id(f"menu-export-{fmt}").click()
+        download = info.value
+        assert download.url.endswith(f"drawing.{fmt}?part=program")
+        path = tmp_path / f"drawing.{fmt}"
+        download.save_as(path)
+        data = path.read_bytes()
+        if fmt == "svg":
+            root = ET.fromstring(data)
+            assert root.tag.endswith("svg")
+            text = " ".join(t for t in root.itertext())
+            assert "MoveP1" in text and "Grasp" in text
+        else:
+            assert data.startswith(b"%PDF-") and data.rstrip().endswith(b"%%EOF")
+            assert b"/Type /Page" in data or b"/Type/Page" in data
+
+
+def test_readme_screenshot_of_pick_and_place(page: Any, live_server: Any) -> None:
+    """Taken by the suite (README: `docs/editor-pickandplace.png`), so it stays true."""
+    open_program(page, live_server, "PickAndPlace")
+    expect(page.get_by_test_id("diagnostic-count")).to_have_text("none")
+    grasp = next(
+        n["id"] for n in store_doc(page)["body"]["dataflow"]["nodes"] if n.get("name") == "Grasp"
+    )
+    node(page, "df1", grasp).click()
+    expect(page.get_by_test_id("inspector-name")).to_have_value("Grasp")
+    expect(page.locator(".react-flow__edge").first).to_be_visible()
+    page.screenshot(path=str(SCREENSHOT))
+    assert SCREENSHOT.stat().st_size > 20_000

@@ -1,0 +1,211 @@
+"""Helpers for the browser tests of the editor (tests/test_web_*.py): a live server on a
+free 127.0.0.1 port with a temporary database seeded with examples/, the launch
+arguments of Debian's Chromium for pytest-playwright, and small gestures (drag from the
+palette, connect two ports, wait for a revision).
+
+The tests need three things that `make test` provides: the built editor (web/dist), the
+browser (/usr/bin/chromium) and the Python package playwright. When one is missing they
+are skipped with the reason, unless DUALFLOW_WEB_TESTS=require (set by `make test`), in
+which case they fail.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+DIST = ROOT / "web" / "dist"
+CHROMIUM = os.environ.get("DUALFLOW_CHROMIUM", "/usr/bin/chromium")
+LAUNCH_ARGS = ["--disable-quic", "--disable-sync", "--use-angle=swiftshader"]
+TIMEOUT_MS = 15_000
+
+
+def missing() -> str | None:
+    """Why the browser tests cannot run here, or None."""
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "the Python package playwright is not installed (pip install playwright==1.64.1)"
+    if not Path(CHROMIUM).exists() and not shutil.which("chromium"):
+        return f"no Chromium at {CHROMIUM} (make browser)"
+    if not (DIST / "index.html").is_file():
+        return "the editor is not built (make web/dist/index.html)"
+    return None
+
+
+def require_browser() -> None:
+    """Skip (or, under DUALFLOW_WEB_TESTS=require, fail) when the tests cannot run."""
+    reason = missing()
+    if reason is None:
+        return
+    if os.environ.get("DUALFLOW_WEB_TESTS") == "require":
+        pytest.fail(f"browser tests required but cannot run: {reason}")
+    pytest.skip(reason)
+
+
+# --------------------------------------------------------------------------------------
+# Fixtures (imported by the test modules)
+
+
+@pytest.fixture(scope="session")
+def browser_type_launch_args(browser_type_launch_args: dict[str, Any]) -> dict[str, Any]:
+    """Debian's Chromium, never a downloaded one (TECH-NOTES §3)."""
+    return {**browser_type_launch_args, "executable_path": CHROMIUM, "args": LAUNCH_ARGS}
+
+
+@pytest.fixture(scope="session")
+def browser_context_args(browser_context_args: dict[str, Any]) -> dict[str, Any]:
+    return {
+        **browser_context_args,
+        "viewport": {"width": 1600, "height": 900},
+        "accept_downloads": True,
+    }
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class LiveServer:
+    """The app served by uvicorn in a thread, on its own temporary database."""
+
+    def __init__(self, directory: Path) -> None:
+        import uvicorn
+
+        from server.app import create_app
+        from server.settings import Settings
+
+        self.port = free_port()
+        settings = Settings(
+            database=str(directory / "web.db"), port=self.port, examples_dir=str(ROOT / "examples")
+        )
+        self.app = create_app(settings)
+        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def __enter__(self) -> LiveServer:
+        self.thread.start()
+        deadline = time.monotonic() + 20
+        while not self.server.started:
+            if time.monotonic() > deadline or not self.thread.is_alive():
+                raise RuntimeError("the live server did not start")
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=10)
+
+    def http(self) -> httpx.Client:
+        return httpx.Client(base_url=self.url, timeout=30)
+
+    def import_copy(self, example: str, name: str) -> dict[str, Any]:
+        """Store a copy of an example program under another name (tests stay apart)."""
+        doc = json.loads((ROOT / "examples" / example).read_text(encoding="utf-8"))
+        doc["name"] = name
+        with self.http() as h:
+            r = h.post("/api/programs", json={"document": doc})
+            assert r.status_code == 201, r.text
+            return dict(r.json())
+
+    def document(self, name: str) -> dict[str, Any]:
+        with self.http() as h:
+            r = h.get(f"/api/programs/{name}")
+            assert r.status_code == 200, r.text
+            return dict(r.json())
+
+
+@pytest.fixture(scope="session")
+def live_server() -> Iterator[LiveServer]:
+    require_browser()
+    with tempfile.TemporaryDirectory() as tmp, LiveServer(Path(tmp)) as server:
+        yield server
+
+
+# --------------------------------------------------------------------------------------
+# Gestures
+
+
+def open_program(page: Any, server: LiveServer, name: str) -> None:
+    from playwright.sync_api import expect
+
+    page.set_default_timeout(TIMEOUT_MS)
+    page.goto(f"{server.url}/edit/{name}")
+    expect(page.get_by_test_id("revision")).to_contain_text(f"{name} · revision")
+    expect(page.locator(".react-flow__node").first).to_be_visible()
+
+
+def revision_of(page: Any) -> int:
+    text = page.get_by_test_id("revision").inner_text()
+    m = re.search(r"revision (\d+)$", text)
+    assert m, text
+    return int(m.group(1))
+
+
+def wait_revision(page: Any, revision: int) -> None:
+    from playwright.sync_api import expect
+
+    expect(page.get_by_test_id("revision")).to_have_text(re.compile(rf"· revision {revision}$"))
+    expect(page.get_by_test_id("status")).not_to_have_text("saving…")
+
+
+def view(page: Any, view_id: str) -> Any:
+    return page.locator(f'[data-view="{view_id}"]')
+
+
+def node(page: Any, view_id: str, element: str) -> Any:
+    return page.locator(f'[data-view="{view_id}"] .react-flow__node[data-id="{view_id}/{element}"]')
+
+
+def handle(page: Any, view_id: str, element: str, handle_id: str) -> Any:
+    return node(page, view_id, element).locator(f'.react-flow__handle[data-handleid="{handle_id}"]')
+
+
+def drop(page: Any, palette_key: str, view_id: str, x: float, y: float) -> None:
+    """Drag a palette item onto a view, at (x, y) from the view's top left corner."""
+    pane = view(page, view_id).locator(".react-flow__pane")
+    page.get_by_test_id(f"palette-{palette_key}").drag_to(pane, target_position={"x": x, "y": y})
+
+
+def _centre(locator: Any) -> tuple[float, float]:
+    locator.wait_for(state="visible")
+    box = locator.bounding_box()
+    assert box is not None
+    return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+
+def connect(page: Any, source: Any, target: Any) -> None:
+    """Press on a source handle, move in steps to the target handle, release (d3-drag
+    needs several moves, TECH-NOTES §3)."""
+    sx, sy = _centre(source)
+    tx, ty = _centre(target)
+    page.mouse.move(sx, sy)
+    page.mouse.down()
+    page.mouse.move((sx + tx) / 2, (sy + ty) / 2, steps=8)
+    page.mouse.move(tx, ty, steps=8)
+    page.mouse.up()
+
+
+def store_doc(page: Any) -> dict[str, Any]:
+    """The document the editor shows (what the server answered last)."""
+    return dict(page.evaluate("() => window.dualflow.editor.store.doc"))

@@ -1,0 +1,692 @@
+// The editor engine: commands that turn a user gesture into logical operations, send them
+// to the server with the revision they are based on, and apply its answer (document,
+// diff, diagnostics) to the store. Undo/redo go through the inverted diffs; a stale write
+// (409) becomes a conflict that is resolved by re-sending the same operations on the new
+// revision. No React here.
+import { ApiError, type Api, type Diagnostic, type Operation, type OperationsResult } from "../api/client";
+import { concat, invert, isEmpty } from "./diff";
+import { History } from "./history";
+import { FLOW_PREFIX, IdPredictor } from "./ids";
+import type { ControlFlowNode, DataFlowNode, Document, Endpoint, GenericSpec } from "./model";
+import type { PaletteItem } from "./palette";
+import type { ConnectionRecord, NodeRecord } from "./records";
+import { Store } from "./store";
+import { validateConnection, type Attempt } from "./validate";
+import { partId } from "./workspace";
+
+export interface Point {
+  x: number;
+  y: number;
+}
+
+export interface ClipboardGroup {
+  nodes: DataFlowNode[];
+  connections: { source: Endpoint; sinks: Endpoint[] }[];
+  boxes: Record<string, Point>;
+  flow: { kind: string; spec: Record<string, unknown>; at: Point }[];
+}
+
+/** The default spec of a new expression evaluator: one input, one output, `y = x`. */
+export function defaultGeneric(ids: IdPredictor): GenericSpec {
+  return {
+    inputs: [{ id: ids.fresh("g"), name: "x", type: "REAL", flow: "discrete", bidirectional: false, doc: "" }],
+    outputs: [{ port: { id: ids.fresh("g"), name: "y", type: "REAL", flow: "discrete", bidirectional: false, doc: "" }, formula: "x" }],
+  };
+}
+
+const endpoint = (node: string, handle: string): Endpoint => {
+  const name = handle.slice(handle.indexOf(":") + 1);
+  return { node, path: name ? [name] : [] };
+};
+
+/** A performance mark (load phases, read by bench/editor_bench.py); no-op without the API. */
+const mark = (name: string) => globalThis.performance?.mark?.(name);
+
+const elementOf = (recordId: string) => recordId.slice(recordId.indexOf("/") + 1);
+
+export class Editor {
+  readonly store = new Store();
+  readonly history = new History();
+  clipboard: ClipboardGroup | null = null;
+  private queue: Promise<unknown> = Promise.resolve();
+
+  constructor(readonly api: Api) {}
+
+  // ---- opening ----------------------------------------------------------------------
+
+  async open(name: string, revision?: number): Promise<void> {
+    const rev = await this.api.getDocument("program", name, revision);
+    mark("dualflow:document");
+    const doc = rev.document as unknown as Document;
+    await this.loadLibraries(doc);
+    mark("dualflow:libraries");
+    const s = this.store;
+    if (s.name !== name) {
+      this.history.clear();
+      s.session = { ...s.session, tabs: ["program"], activeTab: "program", selection: new Set(), conflict: null };
+    }
+    s.kind = "program";
+    s.name = name;
+    s.viewingRevision = revision !== undefined && revision !== rev.latest_revision ? rev.revision : null;
+    s.setDiagnostics([]);
+    s.setDocument(doc, rev.revision, null);
+    mark("dualflow:records");
+    s.session = { ...s.session, status: { text: "checking…", tone: "info" } };
+    s.emit();
+    mark("dualflow:rendered");
+    // The views are drawn at once; the diagnostics follow when the checker answers.
+    const check = await this.api.check("program", name, rev.revision);
+    if (s.name === name && s.revision === rev.revision) {
+      s.setDiagnostics(check.diagnostics);
+      s.session = { ...s.session, status: null };
+      s.emit();
+    }
+  }
+
+  private async loadLibraries(doc: Document) {
+    const want = [...doc.imports.map((i) => i.library)];
+    while (want.length) {
+      const lib = want.shift()!;
+      if (this.store.libraries.has(lib)) continue;
+      try {
+        const rev = await this.api.getDocument("library", lib);
+        const libDoc = rev.document as unknown as Document;
+        this.store.libraries.set(lib, libDoc);
+        want.push(...libDoc.imports.map((i) => i.library));
+      } catch {
+        // An unknown library: the checker reports the import.
+      }
+    }
+  }
+
+  /** A new program that imports `std`, opened. */
+  async create(name: string): Promise<void> {
+    const made = await this.api.createProgram({ name });
+    await this.api.applyOperations("program", name, {
+      base_revision: made.revision,
+      operations: [{ op: "add_import", library: "std", version: "1.0" }],
+      comment: "new program",
+    });
+    this.history.clear();
+    await this.open(name);
+  }
+
+  async importDocument(document: Record<string, unknown>): Promise<string> {
+    const made = await this.api.createProgram({ document });
+    await this.open(made.name);
+    return made.name;
+  }
+
+  // ---- the core: send operations, apply the answer -----------------------------------
+
+  /** Send one gesture's operations; on success record a history entry. Serialised, so
+   * every request is based on the answer to the one before. */
+  run(label: string, build: Operation[] | (() => Operation[] | null), record = true): Promise<OperationsResult | null> {
+    const job = this.queue.then(() => this.send(label, typeof build === "function" ? build : () => build, record));
+    this.queue = job.catch(() => undefined);
+    return job;
+  }
+
+  private async send(label: string, build: () => Operation[] | null, record: boolean): Promise<OperationsResult | null> {
+    const s = this.store;
+    if (s.readOnly) {
+      s.say(s.viewingRevision !== null ? `revision ${s.viewingRevision} is shown read-only: go back to the latest to edit` : "read-only", "error");
+      return null;
+    }
+    if (s.session.conflict) {
+      s.say("resolve the conflict first: re-apply or discard your change", "error");
+      return null;
+    }
+    const operations = s.doc ? build() : null;
+    if (!operations || !operations.length) return null;
+    s.patchSession({ busy: true });
+    try {
+      const result = await this.api.applyOperations("program", s.name, { base_revision: s.revision, operations });
+      this.accept(result);
+      if (record && !isEmpty(result.diff)) this.history.push({ label, diff: result.diff });
+      s.session = { ...s.session, status: null, busy: false };
+      s.emit();
+      return result;
+    } catch (err) {
+      s.session = { ...s.session, busy: false };
+      if (err instanceof ApiError && err.stale) {
+        s.session = {
+          ...s.session,
+          conflict: { label, operations, rebuild: build, currentRevision: err.info.current_revision ?? s.revision + 1 },
+          status: { text: `not saved: the program changed elsewhere (now revision ${err.info.current_revision})`, tone: "error" },
+        };
+        s.emit();
+        return null;
+      }
+      s.say(err instanceof ApiError ? `refused: ${err.info.message}` : String(err), "error");
+      throw err;
+    }
+  }
+
+  private accept(result: { document: unknown; revision: number; diagnostics: Diagnostic[] }) {
+    const doc = result.document as Document;
+    const s = this.store;
+    const libsBefore = s.libraries.size;
+    s.setDocument(doc, result.revision, result.diagnostics);
+    if (doc.imports.some((i) => !s.libraries.has(i.library))) {
+      void this.loadLibraries(doc).then(() => {
+        if (s.libraries.size !== libsBefore) {
+          s.setDocument(s.doc!, s.revision, null);
+          s.emit();
+        }
+      });
+    }
+  }
+
+  // ---- conflicts (409) ----------------------------------------------------------------
+
+  /** Re-read the latest revision and re-send the pending operations on top of it:
+   * operations are logical, so rebasing is sending them again with the new base. */
+  async resolveConflict(reapply: boolean): Promise<void> {
+    const s = this.store;
+    const conflict = s.session.conflict;
+    if (!conflict) return;
+    const rev = await this.api.getDocument("program", s.name);
+    s.session = { ...s.session, conflict: null };
+    s.setDocument(rev.document as unknown as Document, rev.revision, null);
+    this.history.dropRedo();
+    const check = await this.api.check("program", s.name, rev.revision);
+    s.setDiagnostics(check.diagnostics);
+    s.emit();
+    if (!reapply) {
+      s.say(`discarded "${conflict.label}"; showing revision ${rev.revision}`);
+      return;
+    }
+    const isUndo = conflict.operations.length === 1 && conflict.operations[0]!.op === "apply_diff";
+    try {
+      // The same logical operations on the new base; ids the gesture predicted (a new
+      // node's box) are predicted again from the new document.
+      const result = await this.run(conflict.label, conflict.rebuild ?? conflict.operations, !isUndo);
+      if (result) s.say(`"${conflict.label}" re-applied on revision ${rev.revision}: now revision ${result.revision}`);
+    } catch {
+      s.say(`"${conflict.label}" no longer applies to revision ${rev.revision}; it was dropped`, "error");
+    }
+  }
+
+  // ---- history ----------------------------------------------------------------------
+
+  async undo(): Promise<void> {
+    const entry = this.history.peekUndo();
+    if (!entry) return this.store.say("nothing to undo");
+    try {
+      const r = await this.run(`undo ${entry.label}`, [{ op: "apply_diff", diff: invert(entry.diff) }], false);
+      if (r) this.history.undone();
+    } catch (err) {
+      if (err instanceof ApiError && err.info.rule === "diff_mismatch") {
+        this.history.dropUndoTop();
+        this.history.dropRedo();
+        this.store.say(`cannot undo "${entry.label}": the program changed since`, "error");
+      }
+    }
+  }
+
+  async redo(): Promise<void> {
+    const entry = this.history.peekRedo();
+    if (!entry) return this.store.say("nothing to redo");
+    try {
+      const r = await this.run(`redo ${entry.label}`, [{ op: "apply_diff", diff: entry.diff }], false);
+      if (r) this.history.redone();
+    } catch (err) {
+      if (err instanceof ApiError && err.info.rule === "diff_mismatch") this.history.dropRedo();
+    }
+  }
+
+  /** Ask the server for the diagnostics of the shown revision. */
+  async recheck(): Promise<void> {
+    const s = this.store;
+    const check = await this.api.check("program", s.name, s.revision);
+    s.setDiagnostics(check.diagnostics);
+    s.say(check.errors || check.warnings ? `${check.errors} error(s), ${check.warnings} warning(s)` : "no diagnostics");
+  }
+
+  // ---- revisions --------------------------------------------------------------------
+
+  async viewRevision(revision: number) {
+    await this.open(this.store.name, revision);
+  }
+
+  async backToLatest() {
+    await this.open(this.store.name);
+  }
+
+  async restore(revision: number) {
+    const s = this.store;
+    const latest = await this.api.getDocument("program", s.name);
+    const result = await this.api.restoreRevision("program", s.name, revision, { base_revision: latest.revision });
+    this.history.clear();
+    s.viewingRevision = null;
+    s.setDocument(result.document as unknown as Document, result.revision, result.diagnostics);
+    s.say(`revision ${revision} restored as revision ${result.revision}`);
+  }
+
+  // ---- tabs and selection -----------------------------------------------------------
+
+  openTab(tab: string) {
+    const s = this.store;
+    if (!s.part(tab)) return;
+    const tabs = s.session.tabs.includes(tab) ? s.session.tabs : [...s.session.tabs, tab];
+    s.session = { ...s.session, tabs, activeTab: tab, selection: new Set() };
+    s.rederive();
+    s.emit();
+  }
+
+  closeTab(tab: string) {
+    const s = this.store;
+    if (tab === "program") return;
+    const tabs = s.session.tabs.filter((t) => t !== tab);
+    s.session = { ...s.session, tabs, activeTab: s.session.activeTab === tab ? "program" : s.session.activeTab };
+    s.rederive();
+    s.emit();
+  }
+
+  /** The tab of the implementation of an instance, device or action (its function or
+   * device type, in the document or an imported library), if it is composite. */
+  implementationTab(node: NodeRecord): string | null {
+    const s = this.store;
+    const part = s.part(node.part);
+    if (!part || !s.ws) return null;
+    const home = s.ws.home(part);
+    let el: DataFlowNode | undefined;
+    if (node.kind === "action") {
+      const action = part.controlflow.nodes.find((n) => n.id === node.element);
+      const first = action && action.kind === "action" ? action.instances[0] : undefined;
+      el = part.dataflow.nodes.find((n) => n.id === first);
+    } else el = part.dataflow.nodes.find((n) => n.id === node.element);
+    if (!el || (el.kind !== "instance" && el.kind !== "device")) return null;
+    const resolved = el.kind === "instance" ? s.ws.func(home, el.function) : s.ws.deviceType(home, el.device_type);
+    if (!resolved || resolved.decl.implementation?.kind !== "composite") return null;
+    const key = `${el.kind === "instance" ? "function" : "device_type"}:${resolved.decl.id}`;
+    const lib = resolved.library;
+    return lib ? `lib:${lib}:${key}` : key;
+  }
+
+  select(ids: Iterable<string>) {
+    this.store.select(ids);
+  }
+
+  selectAll(view: string) {
+    const v = this.store.view(view);
+    this.store.select([
+      ...v.nodes.filter((n) => n.kind !== "path").map((n) => n.id),
+      ...v.connections.flatMap((c) => c.sinks.map((_, k) => `${c.id}#${k}`)),
+    ]);
+  }
+
+  /** Select and reveal the element a diagnostic is about, in its view and tab. */
+  reveal(d: Diagnostic) {
+    const s = this.store;
+    const view = d.ref.view;
+    const element = d.ref.element;
+    if (!view || !element || !s.ws) return;
+    const part = s.ws.partOfView(view);
+    if (!part) return;
+    const tab = partId(part);
+    if (!s.session.tabs.includes(tab)) this.openTab(tab);
+    const id = `${view}/${element}`;
+    const rec = s.records.get(id);
+    const sel = rec?.typeName === "connection" ? rec.sinks.map((_, k) => `${id}#${k}`) : [id];
+    s.session = {
+      ...s.session,
+      activeTab: tab,
+      selection: new Set(sel),
+      reveal: { view, element, seq: (s.session.reveal?.seq ?? 0) + 1 },
+    };
+    s.emit();
+  }
+
+  // ---- connecting (the tool state lives in tools/; this is the rule and the command) --
+
+  validate(attempt: Attempt) {
+    return validateConnection(this.store, attempt);
+  }
+
+  async connect(attempt: Attempt): Promise<void> {
+    const verdict = this.validate(attempt);
+    const s = this.store;
+    if (!verdict.ok) {
+      s.say(`connection refused: ${verdict.reason}`, "error");
+      return;
+    }
+    let { source, sourceHandle, target, targetHandle } = attempt;
+    if (sourceHandle.startsWith("in")) [source, sourceHandle, target, targetHandle] = [target, targetHandle, source, sourceHandle];
+    const a = s.node(source)!;
+    const b = s.node(target)!;
+    if (a.viewKind === "controlflow") {
+      await this.run(`connect ${a.label}`, [
+        { op: "connect_flow", view: a.view, source: { node: a.element, port: sourceHandle.slice(4) }, target: b.element },
+      ]);
+      return;
+    }
+    const src = endpoint(a.element, sourceHandle);
+    const sink = endpoint(b.element, targetHandle);
+    const existing = s.view(a.view).connections.find(
+      (c) => c.source.node === a.id && JSON.stringify(c.source.path) === JSON.stringify(src.path),
+    );
+    const op: Operation = existing
+      ? { op: "add_sink", view: a.view, connection: existing.element, sink }
+      : { op: "connect", view: a.view, source: src, sinks: [sink] };
+    await this.run(`connect ${a.label} → ${b.label}`, [op]);
+  }
+
+  // ---- adding -----------------------------------------------------------------------
+
+  /** Drop a palette item onto a view at a point (flow coordinates). */
+  async drop(item: PaletteItem, view: string, at: Point): Promise<string[] | null> {
+    const s = this.store;
+    const part = s.ws?.partOfView(view);
+    if (!part || part.doc) {
+      s.say("this part is read-only", "error");
+      return null;
+    }
+    const inControl = part.controlflow.id === view;
+    const df = part.dataflow.id;
+    const cf = part.controlflow.id;
+    if (item.kind === "flow" && !inControl) {
+      s.say(`a ${item.label.toLowerCase()} belongs in the control-flow view: drop it there`, "error");
+      return null;
+    }
+    const box = { x: Math.round(at.x), y: Math.round(at.y) };
+    const result = await this.run(`add ${item.label}`, () => {
+      const ids = new IdPredictor(s.doc!);
+      const ops: Operation[] = [];
+      if ((item.kind === "function" || item.kind === "device") && item.library && !s.doc!.imports.some((i) => i.library === item.library)) {
+        ops.push({ op: "add_import", library: item.library, version: s.libraries.get(item.library)?.version ?? "" });
+      }
+      if (item.kind === "function") {
+        const generic = item.generic ? defaultGeneric(ids) : null;
+        const inst = ids.take("i");
+        const action = ids.take("a");
+        ops.push({ op: "add_instance", view: df, function: item.ref, generic, attributes: {} });
+        ops.push({ op: "set_box", view: inControl ? cf : df, element: inControl ? action : inst, box });
+      } else if (item.kind === "device") {
+        const dev = ids.take("d");
+        ops.push({ op: "add_device", view: df, device_type: item.ref, attributes: {} });
+        if (!inControl) ops.push({ op: "set_box", view: df, element: dev, box });
+      } else if (item.kind === "variable") {
+        const v = ids.take("v");
+        ops.push({ op: "add_variable", view: df, type: "REAL", name: this.freshName(part.dataflow.nodes, "v") });
+        if (!inControl) ops.push({ op: "set_box", view: df, element: v, box });
+      } else if (item.kind === "constant") {
+        const k = ids.take("k");
+        ops.push({ op: "add_constant", view: df, type: "REAL", value: 0.0 });
+        if (!inControl) ops.push({ op: "set_box", view: df, element: k, box });
+      } else {
+        const id = ids.take(FLOW_PREFIX[item.node.kind] ?? "x");
+        ops.push({ op: "add_flow_node", view: cf, node: item.node });
+        ops.push({ op: "set_box", view: cf, element: id, box });
+      }
+      return ops;
+    });
+    return result ? result.created : null;
+  }
+
+  private freshName(nodes: DataFlowNode[], stem: string): string {
+    const names = new Set(nodes.map((n) => ("name" in n ? n.name : null)));
+    for (let k = 1; ; k++) if (!names.has(`${stem}${k}`)) return `${stem}${k}`;
+  }
+
+  // ---- moving -----------------------------------------------------------------------
+
+  /** Store the boxes of moved nodes (one gesture). Moving a parallel block moves what
+   * its paths hold. */
+  async move(view: string, moves: { element: string; x: number; y: number }[]) {
+    const s = this.store;
+    const v = s.view(view);
+    const part = s.ws?.partOfView(view);
+    if (!part || part.doc || !moves.length) return;
+    const ops: Operation[] = [];
+    const seen = new Set<string>();
+    const put = (element: string, x: number, y: number) => {
+      if (seen.has(element)) return;
+      seen.add(element);
+      const old = v.layout.get(element);
+      ops.push({ op: "set_box", view, element, box: { x: Math.round(x), y: Math.round(y), w: old?.w ?? null, h: old?.h ?? null } });
+    };
+    for (const m of moves) {
+      const old = v.layout.get(m.element);
+      put(m.element, m.x, m.y);
+      const node = part.controlflow.nodes.find((n) => n.id === m.element);
+      if (node?.kind === "parallel" && old) {
+        const dx = m.x - old.x;
+        const dy = m.y - old.y;
+        for (const inner of this.descendants(part.controlflow.nodes, node.id)) {
+          const b = v.layout.get(inner);
+          if (b) put(inner, b.x + dx, b.y + dy);
+        }
+      }
+    }
+    await this.run(moves.length === 1 ? "move" : `move ${moves.length} nodes`, ops);
+  }
+
+  private descendants(nodes: ControlFlowNode[], parallel: string): string[] {
+    const out: string[] = [];
+    const p = nodes.find((n) => n.id === parallel);
+    if (!p || p.kind !== "parallel") return out;
+    for (const path of p.paths) {
+      for (const n of nodes.filter((x) => x.scope === path.id)) {
+        out.push(n.id);
+        if (n.kind === "parallel") out.push(...this.descendants(nodes, n.id));
+      }
+    }
+    return out;
+  }
+
+  // ---- deleting ---------------------------------------------------------------------
+
+  /** The operations that delete the selected elements of a view. */
+  deleteOps(view: string, selection: ReadonlySet<string>): Operation[] {
+    const s = this.store;
+    const v = s.view(view);
+    const part = s.ws?.partOfView(view);
+    if (!part) return [];
+    const control = part.controlflow.id === view;
+    const ops: Operation[] = [];
+    const removed = new Set<string>();
+    for (const n of v.nodes) {
+      if (!selection.has(n.id) || n.kind === "start") continue;
+      if (n.kind === "path") {
+        const par = n.parent ? s.node(n.parent) : null;
+        if (par && !selection.has(par.id)) ops.push({ op: "remove_path", view, node: par.element, path: n.element });
+        continue;
+      }
+      ops.push({ op: "remove_node", view, node: n.element });
+      removed.add(n.id);
+    }
+    for (const c of v.connections) {
+      const picked = c.sinks.map((_, k) => selection.has(`${c.id}#${k}`));
+      if (!picked.some(Boolean)) continue;
+      if (control) {
+        if (!removed.has(c.source.node) && !removed.has(c.sinks[0]!.node)) ops.push({ op: "disconnect_flow", view, connection: c.element });
+        continue;
+      }
+      if (removed.has(c.source.node)) continue;
+      if (picked.every(Boolean)) ops.push({ op: "disconnect", view, connection: c.element });
+      else {
+        c.sinks.forEach((sink, k) => {
+          if (picked[k] && !removed.has(sink.node)) {
+            ops.push({ op: "remove_sink", view, connection: c.element, sink: { node: elementOf(sink.node), path: sink.path } });
+          }
+        });
+      }
+    }
+    return ops;
+  }
+
+  async deleteSelection(view?: string) {
+    const s = this.store;
+    const sel = s.session.selection;
+    const views = view ? [view] : [...new Set([...sel].map((id) => id.slice(0, id.indexOf("/"))))];
+    const ops = views.flatMap((v) => this.deleteOps(v, sel));
+    if (!ops.length) return s.say("nothing selected to delete");
+    await this.run(ops.length === 1 ? `delete ${ops[0]!.op === "remove_node" ? "node" : "connection"}` : `delete ${ops.length} elements`, ops);
+    s.select([]);
+  }
+
+  // ---- data-flow editing ------------------------------------------------------------
+
+  /** Insert a variable into a connection (an edge `conn#k`): splits data triggering. */
+  async insertVariable(edgeId: string) {
+    const s = this.store;
+    const conn = s.records.get(edgeId.split("#")[0]!) as ConnectionRecord | undefined;
+    if (!conn || conn.control) return;
+    const port = s.port(conn.source.node, conn.source.handle);
+    const part = s.ws!.partOfView(conn.view)!;
+    const type = port?.type ?? "REAL";
+    await this.run("insert variable", [
+      { op: "insert_variable", view: conn.view, connection: conn.element, type, name: this.freshName(part.dataflow.nodes, "v") },
+    ]);
+  }
+
+  async rename(view: string | null, element: string, name: string) {
+    await this.run(`rename to ${name}`, [{ op: "rename", view, element, name }]);
+  }
+
+  async setAttribute(view: string, node: string, name: string, value: string | null) {
+    await this.run(`set ${name}`, [{ op: "set_attribute", view, node, name, value }]);
+  }
+
+  // ---- copy / paste -----------------------------------------------------------------
+
+  copy(view: string): boolean {
+    const s = this.store;
+    const part = s.ws?.partOfView(view);
+    if (!part) return false;
+    const sel = s.session.selection;
+    const v = s.view(view);
+    const boxes: Record<string, Point> = {};
+    const nodes: DataFlowNode[] = [];
+    const flow: ClipboardGroup["flow"] = [];
+    const elements = new Set(v.nodes.filter((n) => sel.has(n.id)).map((n) => n.element));
+    if (part.dataflow.id === view) {
+      for (const n of part.dataflow.nodes) if (elements.has(n.id)) nodes.push(structuredClone(n));
+    } else {
+      for (const n of part.controlflow.nodes) {
+        if (!elements.has(n.id)) continue;
+        const b = v.layout.get(n.id);
+        if (n.kind === "action") {
+          for (const i of n.instances) {
+            const inst = part.dataflow.nodes.find((x) => x.id === i);
+            if (inst) nodes.push(structuredClone(inst));
+          }
+        } else if (n.kind === "source") flow.push({ kind: "source", spec: { kind: "source", trigger: n.trigger }, at: b ?? { x: 0, y: 0 } });
+        else if (n.kind === "terminal") flow.push({ kind: "terminal", spec: { kind: "terminal", event: n.event }, at: b ?? { x: 0, y: 0 } });
+        else if (n.kind === "end") flow.push({ kind: "end", spec: { kind: "end" }, at: b ?? { x: 0, y: 0 } });
+        else if (n.kind === "case") flow.push({ kind: "case", spec: { kind: "case", branches: n.branches.map((x) => x.condition) }, at: b ?? { x: 0, y: 0 } });
+      }
+    }
+    const dfLayout = s.view(part.dataflow.id).layout;
+    for (const n of nodes) {
+      const b = dfLayout.get(n.id);
+      if (b) boxes[n.id] = { x: b.x, y: b.y };
+    }
+    const ids = new Set(nodes.map((n) => n.id));
+    const connections = part.dataflow.connections
+      .filter((c) => ids.has(c.source.node) && c.sinks.some((k) => ids.has(k.node)))
+      .map((c) => ({ source: c.source, sinks: c.sinks.filter((k) => ids.has(k.node)) }));
+    if (!nodes.length && !flow.length) {
+      s.say("select blocks to copy");
+      return false;
+    }
+    this.clipboard = { nodes, connections, boxes, flow };
+    s.say(`copied ${nodes.length + flow.length} element(s)`);
+    return true;
+  }
+
+  async cut(view: string) {
+    if (this.copy(view)) await this.deleteSelection(view);
+  }
+
+  /** Paste the clipboard into the active part, offset; one request, one history entry
+   * (the ids the server will hand out are predicted so connections and boxes can name
+   * the new elements). */
+  async paste(view: string, offset: Point = { x: 40, y: 40 }) {
+    const s = this.store;
+    const clip = this.clipboard;
+    const part = s.ws?.partOfView(view);
+    if (!clip || !part || part.doc) return;
+    const df = part.dataflow.id;
+    const cf = part.controlflow.id;
+    await this.run("paste", () => {
+      const ids = new IdPredictor(s.doc!);
+      const ops: Operation[] = [];
+      const map = new Map<string, string>();
+      const names = new Set(part.dataflow.nodes.map((n) => ("name" in n ? n.name : null)));
+      const rename = (name: string) => {
+        let k = 2;
+        const stem = name.replace(/\d+$/, "");
+        let candidate = name;
+        while (names.has(candidate)) candidate = `${stem}${k++}`;
+        names.add(candidate);
+        return candidate;
+      };
+      for (const n of clip.nodes) {
+        if (n.kind === "instance") {
+          map.set(n.id, ids.take("i"));
+          ids.take("a");
+          const generic = n.generic
+            ? {
+                inputs: n.generic.inputs.map((p) => ({ ...p, id: ids.fresh("g") })),
+                outputs: n.generic.outputs.map((o) => ({ ...o, port: { ...o.port, id: ids.fresh("g") } })),
+              }
+            : null;
+          ops.push({ op: "add_instance", view: df, function: n.function, name: rename(n.name), attributes: n.attributes ?? {}, array_length: n.array_length ?? null, generic });
+        } else if (n.kind === "device") {
+          map.set(n.id, ids.take("d"));
+          ops.push({ op: "add_device", view: df, device_type: n.device_type, name: rename(n.name), attributes: n.attributes ?? {} });
+        } else if (n.kind === "variable") {
+          map.set(n.id, ids.take("v"));
+          ops.push({ op: "add_variable", view: df, type: n.type, name: n.name ? rename(n.name) : null, initial: n.initial ?? null });
+        } else if (n.kind === "constant") {
+          map.set(n.id, ids.take("k"));
+          ops.push({ op: "add_constant", view: df, type: n.type, value: n.value });
+        }
+      }
+      for (const c of clip.connections) {
+        const src = map.get(c.source.node);
+        const sinks = c.sinks.map((k) => ({ node: map.get(k.node)!, path: k.path ?? [] }));
+        if (!src || sinks.some((k) => !k.node)) continue;
+        ids.take("c");
+        ops.push({ op: "connect", view: df, source: { node: src, path: c.source.path ?? [] }, sinks });
+      }
+      for (const [old, b] of Object.entries(clip.boxes)) {
+        const id = map.get(old);
+        if (id) ops.push({ op: "set_box", view: df, element: id, box: { x: b.x + offset.x, y: b.y + offset.y } });
+      }
+      for (const f of clip.flow) {
+        const id = ids.take(FLOW_PREFIX[f.kind] ?? "x");
+        ops.push({ op: "add_flow_node", view: cf, node: f.spec as never });
+        ops.push({ op: "set_box", view: cf, element: id, box: { x: f.at.x + offset.x, y: f.at.y + offset.y } });
+      }
+      return ops;
+    });
+  }
+
+  // ---- layout -----------------------------------------------------------------------
+
+  async applyLayout(view: string, positions: Map<string, Point>) {
+    const ops: Operation[] = [];
+    for (const [element, p] of positions) {
+      ops.push({ op: "set_box", view, element, box: { x: Math.round(p.x), y: Math.round(p.y) } });
+    }
+    await this.run("auto-layout", ops);
+  }
+
+  /** Merge two gestures' diffs into one history entry (used by composite commands). */
+  mergeLast(label: string) {
+    const a = this.history.peekUndo();
+    if (!a) return;
+    this.history.dropUndoTop();
+    const b = this.history.peekUndo();
+    if (!b) {
+      this.history.push(a);
+      return;
+    }
+    this.history.dropUndoTop();
+    this.history.push({ label, diff: concat(b.diff, a.diff) });
+  }
+}

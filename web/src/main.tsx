@@ -1,0 +1,37 @@
+import "@xyflow/react/dist/style.css";
+import "./ui/styles.css";
+import { StrictMode } from "react";
+import { createRoot } from "react-dom/client";
+import { httpApi } from "./api/client";
+import { Editor } from "./engine/editor";
+import { elkGraph, positionsOf } from "./engine/layout";
+import { selectTool } from "./engine/tools";
+import { App } from "./ui/App";
+import { Ctx } from "./ui/context";
+import { elkInWorker } from "./ui/elk";
+
+const editor = new Editor(httpApi());
+const tool = selectTool(editor);
+
+async function layout(view: string) {
+  if (!view) return;
+  editor.store.say("laying out…");
+  const result = await elkInWorker().layout(elkGraph(editor.store, view));
+  await editor.applyLayout(view, positionsOf(result, editor.store));
+}
+
+// For tests and benchmarks: the engine, reachable from the page.
+(window as unknown as { dualflow: unknown }).dualflow = { editor, tool, layout };
+
+const m = /^\/edit\/([^/]+)/.exec(window.location.pathname);
+if (m) {
+  editor.open(decodeURIComponent(m[1]!)).catch((e: unknown) => editor.store.say(`cannot open: ${e instanceof Error ? e.message : String(e)}`, "error"));
+}
+
+createRoot(document.getElementById("root")!).render(
+  <StrictMode>
+    <Ctx.Provider value={{ editor, tool, layout }}>
+      <App />
+    </Ctx.Provider>
+  </StrictMode>,
+);

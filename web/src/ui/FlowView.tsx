@@ -1,0 +1,246 @@
+// One canvas: a view of the open part, in its own ReactFlowProvider (unique id per view).
+// Pointer events go to the tool state machine; the canvas keeps only transient positions
+// while dragging.
+import {
+  Background,
+  Controls,
+  MiniMap,
+  ReactFlow,
+  ReactFlowProvider,
+  applyEdgeChanges,
+  applyNodeChanges,
+  useReactFlow,
+  type Connection,
+  type Edge,
+  type EdgeChange,
+  type NodeChange,
+} from "@xyflow/react";
+import { useCallback, useEffect, useMemo, useRef, useState, useSyncExternalStore, type DragEvent, type MouseEvent } from "react";
+import { ViewAdapter, type FlowEdge, type FlowNode } from "../adapter";
+import { paletteOf, paletteKey } from "../engine/palette";
+import { useEditor } from "./context";
+import { edgeTypes, Markers } from "./edges";
+import { nodeTypes } from "./nodes";
+
+export interface Menu {
+  x: number;
+  y: number;
+  items: { label: string; run: () => void; disabled?: boolean }[];
+}
+
+interface Props {
+  view: string;
+  title: string;
+  onMenu: (m: Menu | null) => void;
+}
+
+export function FlowView(props: Props) {
+  return (
+    <ReactFlowProvider>
+      <Canvas {...props} />
+    </ReactFlowProvider>
+  );
+}
+
+const BIG = 400;
+
+export const viewApis = new Map<string, ReturnType<typeof useReactFlow>>();
+
+function Canvas({ view, title, onMenu }: Props) {
+  const { editor, tool } = useEditor();
+  const store = editor.store;
+  const version = useSyncExternalStore(store.subscribe, store.getVersion);
+  const adapter = useMemo(() => new ViewAdapter(view), [view]);
+  const rf = useReactFlow<FlowNode, FlowEdge>();
+  const derivedNodes = useMemo(() => adapter.flowNodes(store), [adapter, store, version]);
+  const derivedEdges = useMemo(() => adapter.flowEdges(store), [adapter, store, version]);
+  const [nodes, setNodes] = useState(derivedNodes);
+  const [edges, setEdges] = useState(derivedEdges);
+  useEffect(() => setNodes(derivedNodes), [derivedNodes]);
+  useEffect(() => setEdges(derivedEdges), [derivedEdges]);
+  const wrapper = useRef<HTMLDivElement>(null);
+  // A large view opens at its top left corner at a readable zoom instead of fitting it
+  // all (which would draw every block at once, too small to read).
+  const bigAtMount = useRef(derivedNodes.length > BIG);
+
+  useEffect(() => {
+    viewApis.set(view, rf as never);
+    return () => {
+      viewApis.delete(view);
+    };
+  }, [rf, view]);
+
+  // Reveal an element (a diagnostic was clicked).
+  const reveal = store.session.reveal;
+  useEffect(() => {
+    if (!reveal || reveal.view !== view) return;
+    const box = store.view(view).layout.get(reveal.element);
+    const rec = store.node(`${view}/${reveal.element}`);
+    if (box) rf.setCenter(box.x + (rec?.width ?? 100) / 2, box.y + (rec?.height ?? 40) / 2, { zoom: Math.max(rf.getZoom(), 1), duration: 0 });
+    else {
+      const conn = store.records.get(`${view}/${reveal.element}`);
+      if (conn?.typeName === "connection") {
+        const a = store.view(view).layout.get(conn.source.node.split("/")[1]!);
+        if (a) rf.setCenter(a.x + 100, a.y + 30, { zoom: Math.max(rf.getZoom(), 1), duration: 0 });
+      }
+    }
+  }, [reveal?.seq]); // eslint-disable-line react-hooks/exhaustive-deps
+
+  const select = useCallback(
+    (changes: { id: string; selected: boolean }[]) => {
+      const sel = new Set([...store.session.selection].filter((id) => id.startsWith(`${view}/`)));
+      for (const c of changes) {
+        if (c.selected) sel.add(c.id);
+        else sel.delete(c.id);
+      }
+      store.session = { ...store.session, focusView: view };
+      editor.select(sel);
+    },
+    [editor, store, view],
+  );
+
+  const onNodesChange = useCallback(
+    (changes: NodeChange<FlowNode>[]) => {
+      const sel = changes.filter((c) => c.type === "select");
+      const local = changes.filter((c) => c.type === "position" || c.type === "dimensions");
+      if (local.length) setNodes((ns) => applyNodeChanges(local, ns));
+      if (sel.length) select(sel.map((c) => ({ id: c.id, selected: (c as { selected: boolean }).selected })));
+    },
+    [select],
+  );
+  const onEdgesChange = useCallback(
+    (changes: EdgeChange<FlowEdge>[]) => {
+      const sel = changes.filter((c) => c.type === "select");
+      if (sel.length) select(sel.map((c) => ({ id: c.id, selected: (c as { selected: boolean }).selected })));
+      const other = changes.filter((c) => c.type !== "select" && c.type !== "remove");
+      if (other.length) setEdges((es) => applyEdgeChanges(other, es));
+    },
+    [select],
+  );
+
+  const isValidConnection = useCallback(
+    (c: Connection | Edge) =>
+      tool.send({
+        type: "connect_over",
+        source: c.source,
+        sourceHandle: c.sourceHandle ?? "",
+        target: c.target,
+        targetHandle: c.targetHandle ?? "",
+      }) === true,
+    [tool],
+  );
+  const onConnect = useCallback(
+    (c: Connection) =>
+      tool.send({ type: "connect", source: c.source, sourceHandle: c.sourceHandle ?? "", target: c.target, targetHandle: c.targetHandle ?? "" }),
+    [tool],
+  );
+
+  const onDrop = useCallback(
+    (e: DragEvent) => {
+      e.preventDefault();
+      const key = e.dataTransfer.getData("application/x-dualflow");
+      if (!key || !store.ws) return;
+      const item = paletteOf(store.ws).flatMap((g) => g.items).find((i) => paletteKey(i) === key);
+      if (!item) return;
+      const at = rf.screenToFlowPosition({ x: e.clientX, y: e.clientY });
+      void editor.drop(item, view, at);
+    },
+    [editor, rf, store, view],
+  );
+
+  const onNodeContextMenu = useCallback(
+    (e: MouseEvent, node: FlowNode) => {
+      e.preventDefault();
+      const rec = node.data.record;
+      const impl = editor.implementationTab(rec);
+      if (!store.session.selection.has(rec.id)) editor.select([rec.id]);
+      onMenu({
+        x: e.clientX,
+        y: e.clientY,
+        items: [
+          { label: "Open implementation", run: () => impl && editor.openTab(impl), disabled: !impl },
+          { label: "Copy", run: () => editor.copy(view) },
+          { label: "Delete", run: () => void editor.deleteSelection(view), disabled: rec.readOnly || rec.kind === "start" },
+        ],
+      });
+    },
+    [editor, onMenu, store, view],
+  );
+  const onEdgeContextMenu = useCallback(
+    (e: MouseEvent, edge: FlowEdge) => {
+      e.preventDefault();
+      editor.select([edge.id]);
+      const rec = edge.data!.record;
+      onMenu({
+        x: e.clientX,
+        y: e.clientY,
+        items: [
+          { label: "Insert variable", run: () => void editor.insertVariable(edge.id), disabled: rec.control || store.readOnly },
+          { label: "Delete", run: () => void editor.deleteSelection(view), disabled: store.readOnly },
+        ],
+      });
+    },
+    [editor, onMenu, store, view],
+  );
+
+  // Large views: no minimap, and only what is on screen is rendered (TECH-NOTES §2).
+  const big = nodes.length > BIG;
+  const connecting = store.session.connecting;
+  const reason = connecting?.reason;
+  return (
+    <div className="view" data-view={view} ref={wrapper} onMouseDownCapture={() => (store.session = { ...store.session, focusView: view })}>
+      <div className="view-title">{title}</div>
+      <Markers view={view} />
+      <ReactFlow<FlowNode, FlowEdge>
+        id={`rf-${view}`}
+        nodes={nodes}
+        edges={edges}
+        nodeTypes={nodeTypes}
+        edgeTypes={edgeTypes}
+        onNodesChange={onNodesChange}
+        onEdgesChange={onEdgesChange}
+        isValidConnection={isValidConnection}
+        onConnect={onConnect}
+        onConnectStart={(_, p) => tool.send({ type: "connect_start", node: p.nodeId ?? "", handle: p.handleId ?? "" })}
+        onConnectEnd={() => tool.send({ type: "connect_end" })}
+        onNodeDragStart={(_, n, ns) => tool.send({ type: "drag_start", view, nodes: (ns.length ? ns : [n]).map((x) => x.id) })}
+        onNodeDragStop={(_, n, ns) =>
+          tool.send({
+            type: "drag_stop",
+            view,
+            moves: (ns.length ? ns : [n]).filter((x) => x.data.record.kind !== "path").map((x) => ({ element: x.data.record.element, x: x.position.x, y: x.position.y })),
+          })
+        }
+        onNodeContextMenu={onNodeContextMenu}
+        onEdgeContextMenu={onEdgeContextMenu}
+        onPaneClick={() => onMenu(null)}
+        onDragOver={(e) => {
+          e.preventDefault();
+          e.dataTransfer.dropEffect = "copy";
+        }}
+        onDrop={onDrop}
+        deleteKeyCode={null}
+        selectionKeyCode="Shift"
+        multiSelectionKeyCode={["Meta", "Control"]}
+        fitView={!bigAtMount.current}
+        fitViewOptions={{ padding: 0.15, maxZoom: 1.2 }}
+        defaultViewport={{ x: 20, y: 30, zoom: 0.9 }}
+        minZoom={0.05}
+        maxZoom={3}
+        proOptions={{ hideAttribution: true }}
+        connectionRadius={24}
+        onlyRenderVisibleElements={big}
+        elevateNodesOnSelect={false}
+      >
+        <Background gap={20} size={1} />
+        <Controls showInteractive={false} />
+        {!big && <MiniMap pannable zoomable nodeStrokeWidth={2} style={{ width: 120, height: 80 }} />}
+      </ReactFlow>
+      {reason && (
+        <div className="refusal" role="alert" data-testid="connect-refusal">
+          {reason}
+        </div>
+      )}
+    </div>
+  );
+}
