@@ -120,6 +120,25 @@ def same(a: JSON, b: JSON) -> bool:
     return bool(a == b)
 
 
+def matches(current: JSON, old: JSON) -> bool:
+    """Whether a value in the document is the one a change expects to find. Numbers compare
+    by value (a client that reads `200.0` back as `200` must still be able to undo), and
+    object keys in any order; a boolean is never a number."""
+    if isinstance(current, bool) or isinstance(old, bool):
+        return type(current) is type(old) and current == old
+    if isinstance(current, int | float) and isinstance(old, int | float):
+        return float(current) == float(old)
+    if type(current) is not type(old):
+        return False
+    if isinstance(current, dict):
+        return set(current) == set(old) and all(matches(current[k], old[k]) for k in current)
+    if isinstance(current, list):
+        return len(current) == len(old) and all(
+            matches(x, y) for x, y in zip(current, old, strict=True)
+        )
+    return bool(current == old)
+
+
 def _keyed_list(value: JSON) -> bool:
     """A list of records: every item an object with a string id, ids unique."""
     if not isinstance(value, list):
@@ -273,13 +292,13 @@ def _position(coll: JSON, key: str) -> int | None:
 def _apply_change(root: JSON, c: Change) -> JSON:
     if isinstance(c, ReplaceValue):
         if not c.path:
-            if not same(root, c.old):
+            if not matches(root, c.old):
                 raise DiffError("the document is not the one the diff was made from", [])
             return copy.deepcopy(c.new)
         parent = _resolve(root, c.path[:-1])
         key = c.path[-1]
         current = _step(parent, key, c.path[:-1])
-        if not same(current, c.old):
+        if not matches(current, c.old):
             raise DiffError(f"value at /{'/'.join(c.path)} has changed", c.path)
         if isinstance(parent, dict):
             parent[key] = copy.deepcopy(c.new)
@@ -313,7 +332,7 @@ def _apply_change(root: JSON, c: Change) -> JSON:
     if pos != c.index:
         raise DiffError(f"{c.key!r} is at index {pos} of {where}, not {c.index}", c.path)
     value = coll[c.key] if isinstance(coll, dict) else coll[pos]
-    if not same(value, c.value):
+    if not matches(value, c.value):
         raise DiffError(f"record {c.key!r} in {where} has changed", c.path)
     if isinstance(coll, dict):
         del coll[c.key]

@@ -880,3 +880,26 @@ def test_end_node_kind() -> None:
     r = run(base(), {"op": "add_flow_node", "view": "cf", "node": {"kind": "end"}})
     assert isinstance(cf(r.document).nodes[-1], EndNode)
     assert not any(isinstance(n, ParallelNode) for n in cf(r.document).nodes)
+
+
+def test_undo_applies_when_a_client_wrote_numbers_back_without_their_point() -> None:
+    # JavaScript reads 200.0 as 200; the inverted diff it sends back must still apply.
+    from blocks._diff import invert
+    from blocks._model import new_program
+    from blocks._ops import ApplyDiff, Diff, SetBox, apply_ops
+
+    doc = new_program("P")
+    moved = apply_ops(doc, SetBox(view="cf2", element="s3", box={"x": 200.0, "y": 10.0}))
+    wire = invert(moved.diff).model_dump(mode="json")
+
+    def strip(v: object) -> object:
+        if isinstance(v, float) and v.is_integer():
+            return int(v)
+        if isinstance(v, dict):
+            return {k: strip(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [strip(x) for x in v]
+        return v
+
+    undone = apply_ops(moved.document, ApplyDiff(diff=Diff.model_validate(strip(wire))))
+    assert undone.document.layout == doc.layout
