@@ -70,25 +70,39 @@ def set_of(view: DataFlowView, instance: str) -> frozenset[str]:
 def execution_order(view: DataFlowView, members: frozenset[str]) -> list[str] | list[list[str]]:
     """Topological order of a set (ties broken by view order). A cycle returns the list
     of cycles found instead (each a list of instance ids), for the checker to report."""
-    ids = [i for i in instance_ids(view) if i in members]
-    succ: dict[str, list[str]] = defaultdict(list)
-    indeg = dict.fromkeys(ids, 0)
-    for e in direct_edges(view):
-        if e.source in members and e.sink in members and e.sink not in succ[e.source]:
-            succ[e.source].append(e.sink)
-            indeg[e.sink] += 1
-    ready = [i for i in ids if indeg[i] == 0]
-    out: list[str] = []
-    while ready:
-        i = ready.pop(0)
-        out.append(i)
-        for j in succ[i]:
-            indeg[j] -= 1
-            if indeg[j] == 0:
-                ready.append(j)
-    if len(out) == len(ids):
-        return out
-    return _cycles({i for i in ids if i not in out}, succ)
+    return DataTriggering(view).order(members)
+
+
+class DataTriggering:
+    """The direct edges and instance order of one view, computed once, for callers that
+    order many sets of the same view (the code generator: one per action)."""
+
+    def __init__(self, view: DataFlowView) -> None:
+        self.position = {i: k for k, i in enumerate(instance_ids(view))}
+        self.succ: dict[str, list[str]] = defaultdict(list)
+        for e in direct_edges(view):
+            if e.sink not in self.succ[e.source]:
+                self.succ[e.source].append(e.sink)
+
+    def order(self, members: frozenset[str]) -> list[str] | list[list[str]]:
+        ids = sorted((i for i in members if i in self.position), key=self.position.__getitem__)
+        succ = {i: [j for j in self.succ.get(i, []) if j in members] for i in ids}
+        indeg = dict.fromkeys(ids, 0)
+        for i in ids:
+            for j in succ[i]:
+                indeg[j] += 1
+        ready = [i for i in ids if indeg[i] == 0]
+        out: list[str] = []
+        while ready:
+            i = ready.pop(0)
+            out.append(i)
+            for j in succ[i]:
+                indeg[j] -= 1
+                if indeg[j] == 0:
+                    ready.append(j)
+        if len(out) == len(ids):
+            return out
+        return _cycles({i for i in ids if i not in out}, succ)
 
 
 def _cycles(nodes: set[str], succ: dict[str, list[str]]) -> list[list[str]]:

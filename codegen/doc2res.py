@@ -20,11 +20,18 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from blocks import Document, LibraryLoader, SourceRef, Workspace, execution_order, package_libraries
+from blocks import (
+    Document,
+    LibraryLoader,
+    SourceRef,
+    Workspace,
+    package_libraries,
+)
 from blocks import _expr as ex
 from blocks import _types as ty
 from blocks._check._context import TICK, AttrInfo, Context, specialise
 from blocks._check._flow import out_ports
+from blocks._dataflow import DataTriggering
 from blocks._model import (
     ActionNode,
     AttributeDecl,
@@ -966,6 +973,7 @@ class _Elaborator:
                 )
             return k
 
+        triggering: DataTriggering | None = None
         for n in dp.controlflow.nodes:
             r = SourceRef(document=doc.name, view=view, element=n.id)
             ports = out_ports(self.ctx, dp, n)
@@ -982,7 +990,9 @@ class _Elaborator:
             if isinstance(n, StartNode):
                 starts[n.scope] = n.id
             elif isinstance(n, ActionNode):
-                order = execution_order(dp.dataflow, frozenset(n.instances))
+                if triggering is None:
+                    triggering = DataTriggering(dp.dataflow)
+                order = triggering.order(frozenset(n.instances))
                 if order and isinstance(order[0], list):
                     raise CodegenError("cycle of data triggering", r)
                 rn.instances = [children[i].path for i in order]  # type: ignore[index]

@@ -115,6 +115,7 @@ class Context:
         self._attrs: dict[str, dict[str, AttrInfo]] = {}
         self._parts: list[Part] | None = None
         self._nodes: dict[str, dict[str, DataFlowNode]] = {}
+        self._scopes: dict[str, dict[str, ex.Symbol]] = {}
 
     # ---- diagnostics -----------------------------------------------------------------
 
@@ -605,6 +606,11 @@ class Context:
             for name, t in inputs_only.items():
                 names[name] = ex.Symbol(kind="input", type=t)
             return names.get
+        # Built once per part: rules ask for it once per expression.
+        cached = self._scopes.get(part.dataflow.id)
+        if cached is not None:
+            return cached.get
+        self._scopes[part.dataflow.id] = names
         for pname, info in self.part_ports(part).items():
             if isinstance(info, EndpointInfo):
                 kind = "input" if info.can_source and not info.can_sink else "output"
@@ -655,6 +661,7 @@ class TypeEnv:
         for d in doc.types:
             self.decls.setdefault(d.name, d)
         self.built: dict[str, ty.Type | str] = {}
+        self._resolved: dict[str, ty.Type | str] = {}
         self._building: set[str] = set()
 
     def lookup(self, name: str) -> ty.Type | None:
@@ -693,12 +700,16 @@ class TypeEnv:
         return built
 
     def resolve(self, text: str) -> ty.Type | str:
-        try:
-            return ty.resolve_type_expr(text, self._lookup_strict)
-        except ty.TypeExprError as exc:
-            return exc.message
-        except _Unresolved as exc:
-            return exc.message
+        got = self._resolved.get(text)
+        if got is None:
+            try:
+                got = ty.resolve_type_expr(text, self._lookup_strict)
+            except ty.TypeExprError as exc:
+                got = exc.message
+            except _Unresolved as exc:
+                got = exc.message
+            self._resolved[text] = got
+        return got
 
     def _lookup_strict(self, name: str) -> ty.Type | None:
         got = self.lookup_or_error(name)
