@@ -9,13 +9,15 @@ seeded with the example documents.
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
 from . import errors
-from .routers import drawings, libraries, meta, programs
+from .jobs import JobManager
+from .routers import codegen, drawings, libraries, meta, programs, runs
 from .seed import seed
 from .settings import Settings
 from .static import mount_editor
@@ -36,10 +38,12 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     owned = storage is None
     store: Storage = storage if storage is not None else open_storage(settings.database)
     seed(store, settings.examples_dir)
+    jobs = JobManager()  # runs: child processes, stopped at shutdown
 
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         yield
+        await asyncio.to_thread(jobs.shutdown)
         if owned:
             store.close()
 
@@ -51,11 +55,14 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     )
     app.state.settings = settings
     app.state.storage = store
+    app.state.jobs = jobs
     errors.install(app)
     app.include_router(programs.router)
     app.include_router(libraries.router)
     app.include_router(drawings.router)
     app.include_router(meta.router)
+    app.include_router(codegen.router)
+    app.include_router(runs.router)
     # Outermost last: the size limit sees the request first, the last resort catches all.
     app.add_middleware(errors.LastResort)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)

@@ -1,0 +1,339 @@
+"""Runs as background jobs: each in its own child process, with progress, cancellation,
+wall-time and memory limits, outcome and trace.
+
+    manager = JobManager(JobLimits(...))     # one per app, made by the app factory
+    job = manager.submit(work, main, scenario_path, ticks, meta)   # → Job (queued)
+    manager.cancel(job.id); manager.shutdown()
+
+The generated directory is written by the caller (`codegen.generate`, as `codegen.run`
+does); the job then starts the same child as `codegen.runs.run` — the generated
+`dualflow_rt.runner`, same environment, same rlimits (`codegen.runs._limits`) — but
+through a small wrapper that also prints the simulated time every 100 ms on stdout, so
+the server can report progress. Nothing generated is ever imported by the server.
+
+Each job keeps an append-only, numbered event log (`state`, `progress`, `outcome`);
+SSE subscribers read it from any point (`Last-Event-ID`). At most `concurrency` children
+run at once; up to `max_queued` more wait, further submissions are refused (429).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from codegen.runs import _limits
+
+State = Literal["queued", "running", "done", "error", "failed", "cancelled"]
+TERMINAL: frozenset[str] = frozenset({"done", "error", "failed", "cancelled"})
+PROGRESS_PREFIX = "@@dualflow-progress "
+
+# Runs in the child: the generated runner, with a thread reporting the machine's time.
+_WRAPPER = f"""
+import json, sys, threading, time
+import dualflow_rt.runner as runner
+_orig = runner._simulator
+_machines = []
+def _simulator():
+    Machine, load_scenario = _orig()
+    class Watched(Machine):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            _machines.append(self)
+    Watched.__module__ = Machine.__module__
+    Watched.__name__ = Machine.__name__
+    return Watched, load_scenario
+runner._simulator = _simulator
+def _report():
+    while True:
+        time.sleep(0.1)
+        if _machines:
+            sys.stdout.write({PROGRESS_PREFIX!r} + json.dumps({{"t": _machines[0].t}}) + "\\n")
+            sys.stdout.flush()
+threading.Thread(target=_report, daemon=True).start()
+sys.exit(runner.main(sys.argv[1:]))
+"""
+
+
+@dataclass(frozen=True)
+class JobLimits:
+    wall_s: float = 120.0  # per run, from the child's start
+    memory_bytes: int = 1 << 30  # RLIMIT_AS of the child
+    concurrency: int = 2  # children at once
+    max_queued: int = 8  # waiting runs beyond which submissions get 429
+    keep_finished: int = 32  # finished jobs (and their traces) kept
+
+
+@dataclass
+class Event:
+    id: int
+    event: str
+    data: dict[str, Any]
+
+
+@dataclass
+class Job:
+    id: str
+    meta: dict[str, Any]
+    work: Path
+    main: str
+    scenario: Path
+    duration: float
+    ticks: int
+    state: State = "queued"
+    progress: float = 0.0
+    sim_t: float = 0.0
+    outcome: dict[str, Any] | None = None
+    failure: dict[str, Any] | None = None
+    pid: int | None = None
+    created: float = field(default_factory=time.time)
+    started: float | None = None
+    finished: float | None = None
+    events: list[Event] = field(default_factory=list)
+    cancel_requested: threading.Event = field(default_factory=threading.Event)
+    proc: subprocess.Popen[str] | None = None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    @property
+    def trace(self) -> Path:
+        return self.work / "trace.npz"
+
+    def snapshot(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            **self.meta,
+            "state": self.state,
+            "progress": self.progress,
+            "sim_t": self.sim_t,
+            "duration": self.duration,
+            "ticks": self.ticks,
+            "created": self.created,
+            "pid": self.pid,
+            "started": self.started,
+            "finished": self.finished,
+            "outcome": self.outcome,
+            "failure": self.failure,
+            "trace": self.state in ("done", "error") and self.trace.is_file(),
+        }
+
+    def _emit(self, event: str, data: dict[str, Any]) -> None:
+        self.events.append(Event(len(self.events) + 1, event, data))
+
+    def events_after(self, last: int) -> list[Event]:
+        with self.lock:
+            return self.events[last:]
+
+
+class QueueFull(Exception):
+    pass
+
+
+class JobManager:
+    def __init__(self, limits: JobLimits | None = None) -> None:
+        self.limits = limits or JobLimits()
+        self.jobs: dict[str, Job] = {}
+        self._lock = threading.Lock()
+        self._pool = ThreadPoolExecutor(
+            max_workers=self.limits.concurrency, thread_name_prefix="dualflow-run"
+        )
+        self._closed = False
+        self._seq = itertools.count(1)
+
+    # ------------------------------------------------------------------ submission
+
+    def submit(
+        self,
+        work: Path,
+        main: str,
+        scenario: Path,
+        duration: float,
+        ticks: int,
+        meta: dict[str, Any],
+    ) -> Job:
+        with self._lock:
+            if self._closed:
+                raise QueueFull("the server is shutting down")
+            queued = sum(1 for j in self.jobs.values() if j.state == "queued")
+            if queued >= self.limits.max_queued:
+                raise QueueFull(
+                    f"{queued} runs are already waiting (at most {self.limits.max_queued})"
+                )
+            job = Job(
+                id=f"r{next(self._seq)}-{uuid.uuid4().hex[:8]}",
+                meta=meta,
+                work=work,
+                main=main,
+                scenario=scenario,
+                duration=duration,
+                ticks=ticks,
+            )
+            job._emit("state", job.snapshot())
+            self.jobs[job.id] = job
+            self._prune()
+        self._pool.submit(self._run, job)
+        return job
+
+    def get(self, job_id: str) -> Job | None:
+        return self.jobs.get(job_id)
+
+    def _prune(self) -> None:
+        done = sorted(
+            (j for j in self.jobs.values() if j.state in TERMINAL), key=lambda j: j.created
+        )
+        for j in done[: max(0, len(done) - self.limits.keep_finished)]:
+            del self.jobs[j.id]
+            shutil.rmtree(j.work, ignore_errors=True)
+
+    # ------------------------------------------------------------------ state changes
+
+    def _set(self, job: Job, state: State, **changes: Any) -> None:
+        with job.lock:
+            if job.state in TERMINAL:
+                return
+            job.state = state
+            for k, v in changes.items():
+                setattr(job, k, v)
+            if state in TERMINAL:
+                job.finished = time.time()
+                job._emit("state", job.snapshot())
+                job._emit("outcome", job.snapshot())
+            else:
+                job._emit("state", job.snapshot())
+
+    def cancel(self, job_id: str) -> Job | None:
+        job = self.jobs.get(job_id)
+        if job is None:
+            return None
+        job.cancel_requested.set()
+        with job.lock:
+            proc = job.proc
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+        if job.state == "queued":
+            self._set(job, "cancelled")
+        return job
+
+    def shutdown(self) -> None:
+        """Stop every child, drop the queue, remove the work directories."""
+        with self._lock:
+            self._closed = True
+            jobs = list(self.jobs.values())
+        for job in jobs:
+            self.cancel(job.id)
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        for job in jobs:
+            shutil.rmtree(job.work, ignore_errors=True)
+
+    # ------------------------------------------------------------------ the child
+
+    def _command(self, job: Job) -> list[str]:
+        cmd = [sys.executable, "-c", _WRAPPER, "--program", str(job.work / job.main)]
+        cmd += ["--scenario", str(job.scenario), "--outcome", str(job.work / "outcome.json")]
+        cmd += ["--trace", str(job.trace)]
+        return cmd
+
+    def _run(self, job: Job) -> None:
+        if job.cancel_requested.is_set() or job.state != "queued":
+            self._set(job, "cancelled")
+            return
+        env = dict(os.environ)
+        project = str(Path(__file__).resolve().parent.parent)
+        program_dir = (job.work / job.main).parent  # the generated directory
+        env["PYTHONPATH"] = str(program_dir) + os.pathsep + project
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        env.setdefault("OMP_NUM_THREADS", "1")
+        env["PYTHONUNBUFFERED"] = "1"
+        limits = self.limits
+        stderr_path = job.work / "stderr.txt"
+        timed_out = threading.Event()
+        try:
+            with stderr_path.open("w", encoding="utf-8") as err:
+                proc = subprocess.Popen(
+                    self._command(job),
+                    cwd=job.work,
+                    env=env,
+                    stdin=subprocess.DEVNULL,
+                    stdout=subprocess.PIPE,
+                    stderr=err,
+                    text=True,
+                    preexec_fn=_limits(limits.memory_bytes, limits.wall_s),
+                )
+        except OSError as exc:
+            self._set(job, "failed", failure={"code": "start_failed", "message": str(exc)})
+            return
+        with job.lock:
+            job.proc = proc
+        if job.cancel_requested.is_set():
+            proc.kill()
+        self._set(job, "running", pid=proc.pid, started=time.time())
+
+        def on_timeout() -> None:
+            if proc.poll() is None:
+                timed_out.set()
+                proc.kill()
+
+        timer = threading.Timer(limits.wall_s, on_timeout)
+        timer.daemon = True
+        timer.start()
+        try:
+            assert proc.stdout is not None
+            for line in proc.stdout:
+                if line.startswith(PROGRESS_PREFIX):
+                    self._progress(job, line[len(PROGRESS_PREFIX) :])
+            rc = proc.wait()
+        finally:
+            timer.cancel()
+        self._finish(job, rc, timed_out.is_set(), stderr_path)
+
+    def _progress(self, job: Job, text: str) -> None:
+        try:
+            t = float(json.loads(text)["t"])
+        except (ValueError, KeyError, TypeError):
+            return
+        with job.lock:
+            if job.state != "running" or t == job.sim_t:
+                return
+            job.sim_t = t
+            job.progress = min(1.0, t / job.duration) if job.duration > 0 else 0.0
+            job._emit(
+                "progress",
+                {"id": job.id, "progress": job.progress, "sim_t": t, "duration": job.duration},
+            )
+
+    def _finish(self, job: Job, rc: int, timed_out: bool, stderr_path: Path) -> None:
+        outcome_file = job.work / "outcome.json"
+        if job.cancel_requested.is_set():
+            self._set(job, "cancelled")
+            return
+        if timed_out:
+            failure = {
+                "code": "timeout",
+                "message": f"the run took longer than {self.limits.wall_s:g} s and was stopped",
+            }
+            self._set(job, "failed", failure=failure)
+            return
+        if rc != 0 or not outcome_file.is_file():
+            tail = stderr_path.read_text(encoding="utf-8", errors="replace")[-4000:]
+            memory = "MemoryError" in tail or "Cannot allocate" in tail
+            failure = {
+                "code": "out_of_memory" if memory else "run_failed",
+                "message": f"the run failed (exit status {rc})",
+                "detail": tail,
+            }
+            self._set(job, "failed", failure=failure)
+            return
+        outcome = json.loads(outcome_file.read_text(encoding="utf-8"))
+        if job.started is not None:
+            outcome["wall_s"] = time.time() - job.started
+        state: State = "done" if outcome.get("event") == "done" else "error"
+        self._set(job, state, outcome=outcome, progress=1.0)

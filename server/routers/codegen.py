@@ -1,0 +1,214 @@
+"""Code generation over HTTP: the generated files, task table and schedulability report
+of a stored program revision, and the generated directory as a zip.
+
+    POST /api/programs/{name}/generate      {revision?, language, mapping, scenario?}
+    GET  /api/programs/{name}/generate.zip  ?revision&language&mapping&scenario
+
+Generation writes text only; the generated code is never imported or run by the server
+(runs start a child process: server/routers/runs.py).
+"""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query, Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from blocks import Document, LibraryLoader, loads
+from codegen import BACKENDS, CheckFailed, CodegenError, Compiled, compile_program
+from codegen.seq2map import load_table, task_table
+
+from ..errors import ERROR_RESPONSES, ApiError
+from ..settings import DEFAULT_EXAMPLES, Settings
+from ..storage import Storage
+from ._documents import NamePath, RevisionQuery
+from .deps import LoaderDep, SettingsDep, StorageDep
+
+router = APIRouter(prefix="/api/programs", tags=["codegen"], responses=ERROR_RESPONSES)
+
+MAPPING_PATTERN = r"^[A-Za-z0-9_:.\-]{1,64}$"
+SCENARIO_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
+
+
+class GenerateRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    revision: int | None = Field(None, ge=1, le=2**53)
+    language: str = Field("python", max_length=32)
+    mapping: str = Field("sequential", pattern=MAPPING_PATTERN)
+    scenario: str | None = Field(
+        None, pattern=SCENARIO_PATTERN, description="fold this scenario's attributes in"
+    )
+
+
+class GeneratedFile(BaseModel):
+    path: str
+    bytes: int
+
+
+class GenerateResult(BaseModel):
+    program: str
+    revision: int
+    language: str
+    mapping: str
+    main: str
+    files: list[GeneratedFile]
+    tasks: list[dict[str, Any]]
+    processors: list[dict[str, Any]]
+    passes: list[dict[str, Any]]
+
+
+# --------------------------------------------------------------------------------------
+# Helpers shared with the runs router (no HTTP here beyond ApiError)
+
+
+def scenarios_dir(settings: Settings) -> Path:
+    return Path(settings.examples_dir or DEFAULT_EXAMPLES) / "scenarios"
+
+
+def scenario_file(settings: Settings, name: str) -> Path:
+    path = scenarios_dir(settings) / f"{name}.json"
+    if not path.is_file():
+        raise ApiError(
+            404, "unknown_scenario", f"no scenario {name!r}", element=name, rule="scenario"
+        )
+    return path
+
+
+def check_language(language: str) -> None:
+    if language not in BACKENDS:
+        raise ApiError(
+            422,
+            "unknown_language",
+            f"no back end for language {language!r} (have: {', '.join(sorted(BACKENDS))})",
+            element="language",
+            rule="language",
+        )
+
+
+def load_program(storage: Storage, name: str, revision: int | None) -> tuple[Document, int]:
+    rev = storage.get_revision("program", name, revision)  # NotFound → 404
+    return loads(rev.document), rev.meta.revision
+
+
+def compile_or_refuse(
+    doc: Document,
+    *,
+    language: str,
+    mapping: str,
+    overrides: dict[str, str],
+    loader: LibraryLoader,
+) -> Compiled:
+    check_language(language)
+    try:
+        return compile_program(
+            doc, language=language, mapping=mapping, overrides=overrides, loader=loader
+        )
+    except CheckFailed as exc:
+        errors = [d for d in exc.diagnostics if d.severity == "error"]
+        raise ApiError(
+            422,
+            "check_failed",
+            exc.message,
+            element=str(errors[0].ref) if errors else None,
+            rule=errors[0].code if errors else None,
+            details=[(str(d.ref), d.format()) for d in errors[:50]],
+        ) from None
+    except (CodegenError, ValueError, KeyError) as exc:
+        text = str(exc)
+        code = "invalid_mapping" if "mapping" in text.lower() else "codegen_failed"
+        raise ApiError(422, code, text, element="mapping", rule=code) from None
+
+
+def _overrides(settings: Settings, scenario: str | None) -> dict[str, str]:
+    if scenario is None:
+        return {}
+    from codegen.runs import scenario_overrides
+
+    return scenario_overrides(scenario_file(settings, scenario))[0]
+
+
+def _generate(
+    storage: Storage,
+    settings: Settings,
+    loader: LibraryLoader,
+    name: str,
+    req: GenerateRequest,
+) -> tuple[Compiled, int]:
+    doc, revision = load_program(storage, name, req.revision)
+    compiled = compile_or_refuse(
+        doc,
+        language=req.language,
+        mapping=req.mapping,
+        overrides=_overrides(settings, req.scenario),
+        loader=loader,
+    )
+    return compiled, revision
+
+
+# --------------------------------------------------------------------------------------
+# Routes
+
+
+@router.post(
+    "/{name}/generate",
+    operation_id="generateProgram",
+    summary="Generate code for a program revision",
+)
+def generate_program(
+    name: NamePath,
+    body: GenerateRequest,
+    storage: StorageDep,
+    settings: SettingsDep,
+    loader: LoaderDep,
+) -> GenerateResult:
+    compiled, revision = _generate(storage, settings, loader, name, body)
+    return GenerateResult(
+        program=name,
+        revision=revision,
+        language=body.language,
+        mapping=body.mapping,
+        main=BACKENDS[body.language].main,
+        files=[
+            GeneratedFile(path=p, bytes=len(t.encode("utf-8")))
+            for p, t in sorted(compiled.files.items())
+        ],
+        tasks=task_table(compiled.mapped),
+        processors=load_table(compiled.mapped),
+        passes=[{"pass": n, "s": s} for n, s in compiled.timings],
+    )
+
+
+@router.get(
+    "/{name}/generate.zip",
+    operation_id="generateProgramZip",
+    summary="The generated directory as a zip",
+    response_class=Response,
+    responses={200: {"content": {"application/zip": {}}}},
+)
+def generate_program_zip(
+    name: NamePath,
+    storage: StorageDep,
+    settings: SettingsDep,
+    loader: LoaderDep,
+    revision: RevisionQuery = None,
+    language: Annotated[str, Query(max_length=32)] = "python",
+    mapping: Annotated[str, Query(pattern=MAPPING_PATTERN)] = "sequential",
+    scenario: Annotated[str | None, Query(pattern=SCENARIO_PATTERN)] = None,
+) -> Response:
+    req = GenerateRequest(revision=revision, language=language, mapping=mapping, scenario=scenario)
+    compiled, rev = _generate(storage, settings, loader, name, req)
+    top = f"{name}-r{rev}-{language}"
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path, text in sorted(compiled.files.items()):
+            zf.writestr(f"{top}/{path}", text)
+    return Response(
+        buf.getvalue(),
+        media_type="application/zip",
+        headers={"Content-Disposition": f'attachment; filename="{top}.zip"'},
+    )

@@ -1,0 +1,284 @@
+"""Runs as background jobs (server/jobs.py): start, watch (SSE), cancel, outcome, trace.
+
+    POST   /api/runs                 {program, revision?, language, mapping, scenario} → 202
+    GET    /api/runs/{id}            state, progress, outcome
+    GET    /api/runs/{id}/events     SSE: current state first, progress, a final `outcome`
+    DELETE /api/runs/{id}            cancel (kills the child)
+    GET    /api/runs/{id}/trace      the .npz, or ?format=json&channels=a,b&every=N
+    GET    /api/scenarios            the scenarios under examples/scenarios
+
+The program is checked and generated here (text only) into the job's directory; the
+job's child process runs it, never the server.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import re
+import shutil
+import tempfile
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse
+from fastapi.sse import EventSourceResponse, ServerSentEvent
+from pydantic import BaseModel, ConfigDict, Field
+
+from blocks import LibraryLoader
+from blocks._scenario import ScenarioError, load_scenario
+from codegen import BACKENDS
+from codegen.runs import write_files
+
+from ..errors import ERROR_RESPONSES, ApiError
+from ..jobs import TERMINAL, Job, JobManager, QueueFull
+from ..settings import Settings
+from ..storage import Storage
+from ..wire import NAME_PATTERN
+from .codegen import (
+    MAPPING_PATTERN,
+    SCENARIO_PATTERN,
+    check_language,
+    compile_or_refuse,
+    load_program,
+    scenario_file,
+    scenarios_dir,
+)
+from .deps import LoaderDep, SettingsDep, StorageDep
+
+router = APIRouter(tags=["runs"], responses=ERROR_RESPONSES)
+
+
+class RunRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    program: str = Field(pattern=NAME_PATTERN, max_length=64)
+    revision: int | None = Field(None, ge=1, le=2**53)
+    language: str = Field("python", max_length=32)
+    mapping: str = Field("sequential", pattern=MAPPING_PATTERN)
+    scenario: str | dict[str, Any] = Field(
+        description="a name from GET /api/scenarios, or a scenario document"
+    )
+
+
+class RunCreated(BaseModel):
+    id: str
+    state: str
+
+
+class ScenarioSummary(BaseModel):
+    name: str
+    doc: str
+    duration: float
+    expect: dict[str, Any] | None
+
+
+def manager_of(request: Request) -> JobManager:
+    jobs: JobManager = request.app.state.jobs
+    return jobs
+
+
+def _job(request: Request, run_id: str) -> Job:
+    job = manager_of(request).get(run_id)
+    if job is None:
+        raise ApiError(404, "not_found", f"no run {run_id!r}", element=run_id, rule="run")
+    return job
+
+
+@router.get("/api/scenarios", operation_id="listScenarios", summary="List the scenarios")
+def list_scenarios(settings: SettingsDep) -> list[ScenarioSummary]:
+    out = []
+    for path in sorted(scenarios_dir(settings).glob("*.json")):
+        try:
+            sc = load_scenario(path)
+        except ScenarioError:
+            continue
+        out.append(
+            ScenarioSummary(
+                name=sc.name,
+                doc=sc.doc,
+                duration=sc.duration,
+                expect=sc.expect.model_dump() if sc.expect else None,
+            )
+        )
+    return out
+
+
+def _prepare(
+    body: RunRequest, storage: Storage, settings: Settings, loader: LibraryLoader
+) -> tuple[Path, str, Path, float, int, dict[str, Any]]:
+    """Check and generate the program into a fresh directory (refusing with 4xx)."""
+    check_language(body.language)
+    doc, revision = load_program(storage, body.program, body.revision)
+    work = Path(tempfile.mkdtemp(prefix="dualflow-job-"))
+    try:
+        if isinstance(body.scenario, str):
+            if not re.match(SCENARIO_PATTERN, body.scenario):
+                raise ApiError(422, "unknown_scenario", "bad scenario name", element="scenario")
+            path = scenario_file(settings, body.scenario).resolve()
+        else:
+            path = work / "scenario.json"
+            path.write_text(json.dumps(body.scenario), encoding="utf-8")
+        try:
+            sc = load_scenario(path)
+        except ScenarioError as exc:
+            raise ApiError(
+                422,
+                "invalid_scenario",
+                str(exc),
+                element="scenario",
+                rule="scenario",
+                details=[(loc, msg) for loc, msg in getattr(exc, "errors", [])][:50],
+            ) from None
+        compiled = compile_or_refuse(
+            doc,
+            language=body.language,
+            mapping=body.mapping,
+            overrides=dict(sc.attributes),
+            loader=loader,
+        )
+        if abs(compiled.mapped.seq.tick - sc.tick) > 1e-12:
+            raise ApiError(
+                422,
+                "tick_mismatch",
+                f"the scenario's tick ({sc.tick:g} s) differs from the program's "
+                f"({compiled.mapped.seq.tick:g} s)",
+                element="scenario",
+                rule="tick",
+            )
+        write_files(compiled.files, work / "program")
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    meta = {
+        "program": body.program,
+        "revision": revision,
+        "language": body.language,
+        "mapping": body.mapping,
+        "scenario": sc.name,
+    }
+    main = str(Path("program") / BACKENDS[body.language].main)
+    return work, main, path, sc.duration, sc.ticks, meta
+
+
+@router.post(
+    "/api/runs",
+    operation_id="startRun",
+    summary="Start a run as a background job",
+    status_code=202,
+    responses={429: {"description": "Too many runs waiting"}},
+)
+async def start_run(
+    request: Request,
+    body: RunRequest,
+    storage: StorageDep,
+    settings: SettingsDep,
+    loader: LoaderDep,
+) -> RunCreated:
+    work, main, scenario, duration, ticks, meta = await run_in_threadpool(
+        _prepare, body, storage, settings, loader
+    )
+    try:
+        job = manager_of(request).submit(work, main, scenario, duration, ticks, meta)
+    except QueueFull as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        raise ApiError(429, "too_many_runs", str(exc), rule="queue") from None
+    return RunCreated(id=job.id, state=job.state)
+
+
+@router.get("/api/runs/{run_id}", operation_id="getRun", summary="A run's state and outcome")
+def get_run(request: Request, run_id: str) -> dict[str, Any]:
+    return _job(request, run_id).snapshot()
+
+
+@router.delete("/api/runs/{run_id}", operation_id="cancelRun", summary="Cancel a run")
+def cancel_run(request: Request, run_id: str) -> dict[str, Any]:
+    job = _job(request, run_id)
+    manager_of(request).cancel(run_id)
+    return job.snapshot()
+
+
+@router.get(
+    "/api/runs/{run_id}/events",
+    operation_id="runEvents",
+    summary="A run's events (SSE)",
+    response_class=EventSourceResponse,
+)
+async def run_events(
+    request: Request,
+    run_id: str,
+    last_event_id: Annotated[str | None, Header()] = None,
+) -> AsyncIterator[ServerSentEvent]:
+    job = _job(request, run_id)
+    try:
+        seen = max(0, int(last_event_id)) if last_event_id else 0
+    except ValueError:
+        seen = 0
+    if seen == 0:
+        # the current state first, numbered as the latest event so far
+        with job.lock:
+            seen = len(job.events)
+            first = job.snapshot()
+        yield ServerSentEvent(data=first, event="state", id=str(seen), retry=1000)
+        if first["state"] in TERMINAL:
+            yield ServerSentEvent(data=first, event="outcome", id=str(seen))
+            return
+    while True:
+        for ev in job.events_after(seen):
+            seen = ev.id
+            yield ServerSentEvent(data=ev.data, event=ev.event, id=str(ev.id))
+            if ev.event == "outcome":
+                return
+        if await request.is_disconnected():
+            return
+        await asyncio.sleep(0.05)
+
+
+@router.get(
+    "/api/runs/{run_id}/trace",
+    operation_id="getRunTrace",
+    summary="A run's trace (.npz, or a JSON subset)",
+    response_model=None,
+    responses={200: {"content": {"application/octet-stream": {}, "application/json": {}}}},
+)
+def get_trace(
+    request: Request,
+    run_id: str,
+    format: Annotated[str, Query(pattern="^(npz|json)$")] = "npz",
+    channels: Annotated[str | None, Query(max_length=4000)] = None,
+    every: Annotated[int, Query(ge=1, le=1_000_000)] = 1,
+) -> Any:
+    job = _job(request, run_id)
+    if job.state not in ("done", "error") or not job.trace.is_file():
+        raise ApiError(
+            409, "no_trace", f"run {run_id} has no trace (state {job.state})", rule="state"
+        )
+    if format == "npz":
+        return FileResponse(
+            job.trace, media_type="application/octet-stream", filename=f"{run_id}.npz"
+        )
+    import numpy as np
+
+    with np.load(job.trace, allow_pickle=False) as data:
+        names = [n for n in data.files if data[n].ndim == 1]
+        wanted = [c for c in channels.split(",") if c] if channels else names
+        unknown = [c for c in wanted if c not in names]
+        if unknown:
+            raise ApiError(
+                422,
+                "unknown_channel",
+                f"no channel {unknown[0]!r} in the trace",
+                element=unknown[0],
+                rule="channels",
+            )
+        out = {c: _finite(data[c][::every].tolist()) for c in wanted}
+        length = int(data[names[0]].shape[0]) if names else 0
+    return {"id": run_id, "every": every, "ticks": length, "channels": out}
+
+
+def _finite(values: list[Any]) -> list[Any]:
+    return [None if isinstance(v, float) and not math.isfinite(v) else v for v in values]
