@@ -135,7 +135,7 @@ def run(
             )
         be = backend(language)
         outcome_file = work / "outcome.json"
-        cmd = [sys.executable, "-m", "dualflow_rt.runner", "--program", str(work / be.main)]
+        cmd = [sys.executable, "-m", be.runner, "--program", str(work / be.main)]
         cmd += ["--scenario", str(Path(scenario).resolve()), "--outcome", str(outcome_file)]
         if trace is not None:
             cmd += ["--trace", str(Path(trace).resolve())]

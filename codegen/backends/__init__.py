@@ -16,6 +16,7 @@ class Backend:
     src2dst: str  # its pass name (map2py)
     files: Callable[[MappedProgram, bool], dict[str, str]]  # (program, provenance) → path → text
     main: str  # the generated program's file in the output
+    runner: str = "dualflow_rt.runner"  # the output's runner module (same arguments)
 
 
 def _python(m: MappedProgram, provenance: bool) -> dict[str, str]:
@@ -24,8 +25,15 @@ def _python(m: MappedProgram, provenance: bool) -> dict[str, str]:
     return output_files(m, provenance)
 
 
+def _c(m: MappedProgram, provenance: bool) -> dict[str, str]:
+    from ..c import output_files
+
+    return output_files(m, provenance)
+
+
 BACKENDS: dict[str, Backend] = {
     "python": Backend("python", "map2py", _python, "program.py"),
+    "c": Backend("c", "map2c", _c, "program.c", runner="dualflow_c.runner"),
 }
 
 

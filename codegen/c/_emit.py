@@ -1,0 +1,1360 @@
+"""The C back end (`map2c`): a mapped sequential program → C99 sources.
+
+Reads only the IR (`codegen.seq`, the task table of `codegen.seq2map`): the program's
+state becomes typed arrays (no heap), every IR function a C function (no recursion: the
+IR's call graph is acyclic), the tables the runtime needs (threads, blocks, parts,
+commit entries, HAL bindings, error and event sites, tasks) const arrays. The runtime
+(runtime/dualflow_rt.c) does the rest from the tables, as the Python runtime does.
+
+Expressions are evaluated exactly as blocks/_expr.py defines them. A checked operation
+(32-bit INTEGER arithmetic, DIV, MOD, REAL division, SQRT, LN, TRUNC, ABS, array index,
+subrange store) is computed into a temporary in evaluation order and, when it fails,
+sets the error local of the innermost `Attempt` and jumps to its handler, so that the
+first failing operation wins, as in Python; everything else is plain C.
+
+No user text reaches the code except inside comments (`comment`: no `*/`, no line
+breaks, printable ASCII) and string literals (`c_string`: octal escapes, no trigraphs);
+every identifier is generated (`f_react_S9`, `P->r[12]`, `v_Hold_x_0`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+from .._common import NEVER, CodegenError, Scalar, ref_text
+from ..seq import (
+    Assign,
+    Attempt,
+    Bin,
+    Call,
+    CallStmt,
+    CheckIndex,
+    Comment,
+    Const,
+    Dispatch,
+    EventMark,
+    Expr,
+    Function,
+    Goto,
+    If,
+    Leave,
+    LLocal,
+    Local,
+    Log,
+    LSlot,
+    LValue,
+    Now,
+    Prim,
+    Raise,
+    Request,
+    Return,
+    Select,
+    SeqProgram,
+    Slot,
+    SlotDecl,
+    Stay,
+    Stmt,
+    Table,
+    Tick,
+    Un,
+)
+from . import _prims
+
+# C scalar types of values: d double, i int32_t (INTEGER, enumeration data), l int64_t
+# (control: ticks, pcs, sites), b bool, c uint8_t (CHAR), s string
+CTYPE = {"d": "double", "i": "int32_t", "l": "int64_t", "b": "bool", "c": "uint8_t"}
+ARRAY = {"d": "r", "i": "i", "l": "l", "b": "b", "c": "c", "s": "s"}
+KIND_CODE = {"d": 0, "i": 1, "l": 2, "b": 3, "c": 4, "s": 5}
+CONTROL_ROLES = {
+    "pc",
+    "due",
+    "wake",
+    "nextwake",
+    "status",
+    "error",
+    "mail",
+    "block",
+    "result",
+    "count",
+}
+REQUEST_CODES = {"fork": 0, "start": 1, "abort": 2, "end": 3, "forward": 4}
+REQUEST_NAMES = {
+    "fork": "DF_REQ_FORK",
+    "start": "DF_REQ_START",
+    "abort": "DF_REQ_ABORT",
+    "end": "DF_REQ_END",
+    "forward": "DF_REQ_FORWARD",
+}
+THREAD_KINDS = {"device": 0, "flow": 1, "path": 2}
+
+
+def comment(text: str) -> str:
+    """User-derived text, safe inside a C block comment: printable ASCII on one line,
+    no comment delimiters, no trigraphs, no line splicing."""
+    clean = "".join(ch if " " <= ch <= "~" else "?" for ch in text)
+    clean = clean.replace("\\", "/")
+    while "*/" in clean or "/*" in clean or "??" in clean:
+        clean = clean.replace("*/", "* /").replace("/*", "/ *").replace("??", "?-?")
+    clean = clean[:160]
+    return clean[:-1] + "-" if clean.endswith(("/", "?")) else clean
+
+
+def c_string(text: str) -> str:
+    """A C string literal holding `text` (encoded as UTF-8, every byte outside plain
+    printable ASCII, and `"`, `\\`, `?`, as an octal escape)."""
+    out = ['"']
+    for byte in text.encode("utf-8"):
+        ch = chr(byte)
+        if " " <= ch <= "~" and ch not in '"\\?':
+            out.append(ch)
+        else:
+            out.append(f"\\{byte:03o}")
+    out.append('"')
+    return "".join(out)
+
+
+def c_real(v: float) -> str:
+    v = float(v)
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    text = repr(v)  # the shortest decimal that reads back to the same double
+    if "e" not in text and "." not in text:
+        text += ".0"
+    return f"({text})" if text.startswith("-") else text
+
+
+def c_int(v: int, ty: str = "i") -> str:
+    v = int(v)
+    if ty == "l" or not -(2**31) <= v < 2**31:
+        return f"INT64_C({v})" if v >= 0 else f"(-INT64_C({-v}))"
+    if v == -(2**31):
+        return "INT32_MIN"
+    return str(v) if v >= 0 else f"({v})"
+
+
+def slot_type(s: SlotDecl) -> str:
+    k = s.scalar.kind
+    if k == "REAL":
+        return "d"
+    if k == "BOOLEAN":
+        return "b"
+    if k == "CHAR":
+        return "c"
+    if k == "STRING":
+        return "s"
+    if k == "INTEGER" and s.role in CONTROL_ROLES:
+        return "l"
+    return "i"  # INTEGER data, enumerations
+
+
+def scalar_type(sc: Scalar) -> str:
+    return {"REAL": "d", "BOOLEAN": "b", "CHAR": "c", "STRING": "s"}.get(sc.kind, "i")
+
+
+class _Fail(Exception):
+    pass
+
+
+@dataclass
+class _Fn:
+    """What the emitter knows while it writes one function."""
+
+    name: str
+    thread: int
+    task: int
+    locals: dict[str, str]  # IR local -> C type code
+    cnames: dict[str, str]  # IR local -> C identifier
+    temps: list[tuple[str, str]] = field(default_factory=list)
+    attempts: list[list[Any]] = field(default_factory=list)  # [error C name, label, used]
+    dispatch: list[tuple[str, str, str, int]] = field(
+        default_factory=list
+    )  # (pc var, result, end label, pc slot)
+    labels: int = 0
+    returns: str = "int64_t"
+
+    def temp(self, ty: str) -> str:
+        name = f"t{len(self.temps)}"
+        self.temps.append((name, ty))
+        return name
+
+    def label(self, prefix: str) -> str:
+        self.labels += 1
+        return f"{prefix}{self.labels}"
+
+
+class CEmitter:
+    def __init__(self, seq: SeqProgram, mapping: Any, provenance: bool = True) -> None:
+        self.seq = seq
+        self.mapping = mapping
+        self.provenance = provenance
+        self.thread_task = {t: task.id for task in mapping.tasks for t in task.threads}
+        # typed arrays: IR slot -> (type code, index in its array)
+        self.layout: list[tuple[str, int]] = []
+        counts = dict.fromkeys(ARRAY, 0)
+        self.str_off: list[int] = [0]
+        for s in seq.slots:
+            ty = slot_type(s)
+            self.layout.append((ty, counts[ty]))
+            counts[ty] += 1
+            if ty == "s":
+                self.str_off.append(self.str_off[-1] + s.scalar.capacity + 1)
+        self.counts = counts
+        self.fnames = {name: "f_" + _ident(name) for name in seq.functions}
+        if len(set(self.fnames.values())) != len(self.fnames):
+            raise CodegenError("two IR functions map to one C name")
+        self.qcap = self._queue_capacity()
+
+    # ---- helpers -----------------------------------------------------------------------
+
+    def slot(self, index: int) -> str:
+        ty, i = self.layout[index]
+        return f"P->{ARRAY[ty]}[{i}]"
+
+    def note(self, index: int) -> str:
+        return f" /* {comment(self.seq.slots[index].name)} */" if self.provenance else ""
+
+    def _queue_capacity(self) -> int:
+        n = 0
+
+        def count(body: list[Stmt]) -> None:
+            nonlocal n
+            for s in body:
+                if isinstance(s, Log | Request | EventMark):
+                    n += 1
+                elif isinstance(s, If):
+                    count(s.then)
+                    count(s.orelse)
+                elif isinstance(s, Attempt):
+                    count(s.body)
+                    count(s.handler)
+                elif isinstance(s, Dispatch):
+                    for _pc, _l, b in s.cases:
+                        count(b)
+
+        for f in self.seq.functions.values():
+            count(f.body)
+        return 4 * n + 64
+
+    # ---- types of expressions ----------------------------------------------------------
+
+    def ty(self, e: Expr, fn: _Fn) -> str:
+        if isinstance(e, Const):
+            k = e.scalar.kind
+            if k == "INTEGER":
+                return "i" if -(2**31) <= int(e.value) < 2**31 else "l"
+            return scalar_type(e.scalar)
+        if isinstance(e, Slot):
+            return self.layout[e.index][0]
+        if isinstance(e, Local):
+            got = fn.locals.get(e.name)
+            if got is None:
+                raise _Fail(e.name)
+            return got
+        if isinstance(e, Tick):
+            return "l"
+        if isinstance(e, Now):
+            return "d"
+        if isinstance(e, Table):
+            return self.layout[self.seq.tables[e.table][0]][0]
+        if isinstance(e, CheckIndex):
+            return "l"
+        if isinstance(e, Select):
+            a, b = self.ty(e.a, fn), self.ty(e.b, fn)
+            return "l" if "l" in (a, b) else a
+        if isinstance(e, Un):
+            if e.op == "not":
+                return "b"
+            if e.kind == "INTEGER":
+                return "i" if e.site >= 0 else self.ty(e.arg, fn)
+            return "d"
+        if isinstance(e, Bin):
+            if e.op in ("eq", "ne", "lt", "le", "gt", "ge", "and", "or"):
+                return "b"
+            if e.op == "rdiv" or e.kind == "REAL":
+                return "d"
+            if e.site >= 0:
+                return "i"
+            a, b = self.ty(e.a, fn), self.ty(e.b, fn)
+            return "l" if "l" in (a, b) or e.kind == "INTEGER" else a
+        if isinstance(e, Call):
+            if e.func in ("MIN", "MAX", "LIMIT") and e.kind not in ("REAL", "INTEGER"):
+                return self.ty(e.args[0], fn)
+            return {"REAL": "d", "INTEGER": "i", "BOOLEAN": "b", "CHAR": "c"}.get(e.kind, "i")
+        raise TypeError(e)
+
+    def infer_locals(self, f: Function) -> dict[str, str]:
+        out: dict[str, str] = dict.fromkeys(f.params, "l")
+        for name, sc in f.locals.items():
+            out[name] = "l" if sc.kind == "INTEGER" else scalar_type(sc)
+        pending: list[tuple[str, Expr]] = []
+
+        def walk(body: list[Stmt]) -> None:
+            for s in body:
+                if isinstance(s, Assign) and isinstance(s.dst, LLocal):
+                    pending.append((s.dst.name, s.value))
+                elif isinstance(s, Prim):
+                    for port, names in s.outputs.items():
+                        for i, n in enumerate(names):
+                            out.setdefault(n, scalar_type(s.scalars[port][i]))
+                    out.setdefault(s.event, "l")
+                elif isinstance(s, If):
+                    walk(s.then)
+                    walk(s.orelse)
+                elif isinstance(s, Attempt):
+                    out.setdefault(s.error, "l")
+                    walk(s.body)
+                    walk(s.handler)
+                elif isinstance(s, Dispatch):
+                    out.setdefault(s.result, "l")
+                    for _pc, _l, b in s.cases:
+                        walk(b)
+                elif isinstance(s, CallStmt) and s.dst:
+                    out.setdefault(s.dst, "l")
+
+        walk(f.body)
+        probe = _Fn(f.name, -1, 0, out, {})
+        for _ in range(len(pending) + 1):
+            changed = False
+            for name, value in pending:
+                if name in out:
+                    continue
+                try:
+                    out[name] = self.ty(value, probe)
+                    changed = True
+                except _Fail:
+                    pass
+            if not changed:
+                break
+        missing = [n for n, _v in pending if n not in out]
+        if missing:
+            raise CodegenError(f"cannot type the local {missing[0]!r} of {f.name}")
+        return out
+
+    # ---- expressions -------------------------------------------------------------------
+
+    def fail(self, fn: _Fn, site: int, out: list[str], ind: str) -> None:
+        if fn.attempts:
+            err, label, _used = fn.attempts[-1]
+            fn.attempts[-1][2] = True
+            out.append(f"{ind}{{ {err} = {site}; goto {label}; }}")
+        else:
+            default = "0" if fn.returns != "void" else ""
+            out.append(
+                f"{ind}{{ df_unchecked(P, {site}); return {default}; }}".replace(
+                    "return ;", "return;"
+                )
+            )
+
+    def cast(self, code: str, src: str, dst: str) -> str:
+        if src == dst or dst == "s":
+            return code
+        if dst == "b":
+            return code if src == "b" else f"({code} != 0)"
+        if dst == "d":
+            return f"(double){code}" if src != "d" else code
+        if src == "d":
+            raise CodegenError("a REAL value where an integer is expected")
+        if (src, dst) in (("i", "l"), ("c", "l"), ("c", "i"), ("b", "l"), ("b", "i")):
+            return code  # widening
+        return f"({CTYPE[dst]}){code}"
+
+    def pure(self, e: Expr) -> bool:
+        """No checked operation inside (it can be written as one C expression)."""
+        if isinstance(e, Const | Slot | Local | Tick | Now):
+            return True
+        if isinstance(e, Table | CheckIndex):
+            return False
+        if isinstance(e, Select):
+            return self.pure(e.cond) and self.pure(e.a) and self.pure(e.b)
+        if isinstance(e, Un):
+            return e.site < 0 and self.pure(e.arg)
+        if isinstance(e, Bin):
+            if e.site >= 0 or e.op in ("rdiv", "idiv", "imod"):
+                return False
+            return self.pure(e.a) and self.pure(e.b)
+        if isinstance(e, Call):
+            if e.site >= 0 or e.func in ("SQRT", "LN", "TRUNC"):
+                return False
+            return all(self.pure(a) for a in e.args)
+        raise TypeError(e)
+
+    def ex(self, e: Expr, fn: _Fn, out: list[str], ind: str) -> tuple[str, str]:
+        """C code of `e` and its type; checked operations are computed into temporaries
+        (statements appended to `out`, in evaluation order)."""
+        ty = self.ty(e, fn)
+        if isinstance(e, Const):
+            k = e.scalar.kind
+            if k == "REAL":
+                return c_real(e.value), "d"
+            if k == "BOOLEAN":
+                return ("true" if e.value else "false"), "b"
+            if k == "STRING":
+                return c_string(str(e.value)), "s"
+            if k == "CHAR":
+                return f"(uint8_t){int(e.value)}", "c"
+            return c_int(int(e.value), ty), ty
+        if isinstance(e, Slot):
+            if ty == "s":
+                return f"(P->s + {self.str_off[self.layout[e.index][1]]})", "s"
+            return self.slot(e.index), ty
+        if isinstance(e, Local):
+            return fn.cnames[e.name], ty
+        if isinstance(e, Tick):
+            return "k", "l"
+        if isinstance(e, Now):
+            return f"((double)k * {c_real(self.seq.tick)})", "d"
+        if isinstance(e, CheckIndex | Table):
+            idx, ity = self.ex(e.index, fn, out, ind)
+            t = fn.temp("l")
+            out.append(f"{ind}{t} = {idx};")
+            out.append(f"{ind}if (!(0 <= {t} && {t} < {e.length}))")
+            self.fail(fn, e.site, out, ind + "    ")
+            del ity
+            if isinstance(e, CheckIndex):
+                return t, "l"
+            slots = self.seq.tables[e.table]
+            arr = ARRAY[self.layout[slots[0]][0]]
+            if any(ARRAY[self.layout[s][0]] != arr for s in slots):
+                raise CodegenError("an array of mixed leaf types")
+            if arr == "s":
+                raise CodegenError("the C back end cannot index an array of STRING at run time")
+            return f"P->{arr}[TB{e.table}[{t}]]", ty
+        if isinstance(e, Select):
+            if self.pure(e.a) and self.pure(e.b):
+                c, _ = self.ex(e.cond, fn, out, ind)
+                a, at = self.ex(e.a, fn, out, ind)
+                b, bt = self.ex(e.b, fn, out, ind)
+                return f"({c} ? {self.cast(a, at, ty)} : {self.cast(b, bt, ty)})", ty
+            c, _ = self.ex(e.cond, fn, out, ind)
+            t = fn.temp(ty)
+            out.append(f"{ind}if ({c}) {{")
+            a, at = self.ex(e.a, fn, out, ind + "    ")
+            out.append(f"{ind}    {t} = {self.cast(a, at, ty)};")
+            out.append(f"{ind}}} else {{")
+            b, bt = self.ex(e.b, fn, out, ind + "    ")
+            out.append(f"{ind}    {t} = {self.cast(b, bt, ty)};")
+            out.append(f"{ind}}}")
+            return t, ty
+        if isinstance(e, Un):
+            a, at = self.ex(e.arg, fn, out, ind)
+            if e.op == "not":
+                return f"(!{a})", "b"
+            if e.kind == "INTEGER" and e.site >= 0:
+                t = fn.temp("i")
+                out.append(f"{ind}if (!df_neg_i32(&{t}, {self.cast(a, at, 'i')}))")
+                self.fail(fn, e.site, out, ind + "    ")
+                return t, "i"
+            return f"(-{a})", ty
+        if isinstance(e, Bin):
+            return self.binary(e, ty, fn, out, ind)
+        if isinstance(e, Call):
+            return self.call(e, ty, fn, out, ind)
+        raise TypeError(e)
+
+    def binary(self, e: Bin, ty: str, fn: _Fn, out: list[str], ind: str) -> tuple[str, str]:
+        op = e.op
+        if op in ("and", "or"):
+            a, _ = self.ex(e.a, fn, out, ind)
+            if self.pure(e.b):
+                b, _ = self.ex(e.b, fn, out, ind)
+                return f"({a} {'&&' if op == 'and' else '||'} {b})", "b"
+            t = fn.temp("b")
+            out.append(f"{ind}{t} = {a};")
+            out.append(f"{ind}if ({'' if op == 'and' else '!'}{t}) {{")
+            b, _ = self.ex(e.b, fn, out, ind + "    ")
+            out.append(f"{ind}    {t} = {b};")
+            out.append(f"{ind}}}")
+            return t, "b"
+        a, at = self.ex(e.a, fn, out, ind)
+        b, bt = self.ex(e.b, fn, out, ind)
+        rel = {"eq": "==", "ne": "!=", "lt": "<", "le": "<=", "gt": ">", "ge": ">="}
+        if op in rel:
+            if at == "s" or bt == "s":
+                return f"(strcmp({a}, {b}) {rel[op]} 0)", "b"
+            return f"({a} {rel[op]} {b})", "b"
+        if op == "rdiv":
+            t = fn.temp("d")
+            out.append(
+                f"{ind}if (!df_rdiv(&{t}, {self.cast(a, at, 'd')}, {self.cast(b, bt, 'd')}))"
+            )
+            self.fail(fn, e.site, out, ind + "    ")
+            return t, "d"
+        sym = {"add": "+", "sub": "-", "mul": "*", "idiv": "/", "imod": "%"}[op]
+        if e.kind == "REAL":
+            return f"({a} {sym} {b})", "d"
+        if e.site >= 0:
+            helper = {"add": "add", "sub": "sub", "mul": "mul", "idiv": "div", "imod": "mod"}[op]
+            t = fn.temp("i")
+            out.append(
+                f"{ind}if (!df_{helper}_i32(&{t}, {self.cast(a, at, 'i')}, "
+                f"{self.cast(b, bt, 'i')}))"
+            )
+            self.fail(fn, e.site, out, ind + "    ")
+            return t, "i"
+        # unchecked integer arithmetic (control: ticks, table indices) in 64 bits
+        return f"({self.cast(a, at, 'l')} {sym} {self.cast(b, bt, 'l')})", "l"
+
+    def call(self, e: Call, ty: str, fn: _Fn, out: list[str], ind: str) -> tuple[str, str]:
+        args = [self.ex(x, fn, out, ind) for x in e.args]
+        f = e.func
+        a0, t0 = args[0]
+        if f == "ABS":
+            if e.kind == "INTEGER":
+                t = fn.temp("i")
+                out.append(f"{ind}if (!df_abs_i32(&{t}, {self.cast(a0, t0, 'i')}))")
+                self.fail(fn, e.site, out, ind + "    ")
+                return t, "i"
+            return f"fabs({a0})", "d"
+        if f in ("SQRT", "LN"):
+            t = fn.temp("d")
+            out.append(
+                f"{ind}if (!df_{'sqrt' if f == 'SQRT' else 'ln'}(&{t}, {self.cast(a0, t0, 'd')}))"
+            )
+            self.fail(fn, e.site, out, ind + "    ")
+            return t, "d"
+        if f in ("SIN", "COS", "TAN", "EXP"):
+            return f"{f.lower()}({self.cast(a0, t0, 'd')})", "d"
+        if f == "ATAN2":
+            return f"atan2({self.cast(a0, t0, 'd')}, {self.cast(args[1][0], args[1][1], 'd')})", "d"
+        if f == "FLOAT":
+            return f"(double){a0}", "d"
+        if f == "TRUNC":
+            t = fn.temp("i")
+            out.append(f"{ind}if (!df_trunc(&{t}, {self.cast(a0, t0, 'd')}))")
+            self.fail(fn, e.site, out, ind + "    ")
+            return t, "i"
+        if f in ("MIN", "MAX", "LIMIT"):
+            # operands are evaluated once each, into temporaries
+            vals = []
+            for code, vt in args:
+                t = fn.temp(ty)
+                out.append(f"{ind}{t} = {self.cast(code, vt, ty)};")
+                vals.append(t)
+            if f == "MIN":
+                a, b = vals
+                return f"({b} < {a} ? {b} : {a})", ty
+            if f == "MAX":
+                a, b = vals
+                return f"({b} > {a} ? {b} : {a})", ty
+            x, lo, hi = vals
+            m = fn.temp(ty)
+            out.append(f"{ind}{m} = {lo} > {x} ? {lo} : {x};")
+            return f"({hi} < {m} ? {hi} : {m})", ty
+        raise CodegenError(f"the C back end has no function {f}")
+
+    # ---- statements --------------------------------------------------------------------
+
+    def stmts(self, body: list[Stmt], fn: _Fn, out: list[str], ind: str) -> None:
+        for s in body:
+            self.stmt(s, fn, out, ind)
+
+    def store(self, dst: LValue, code: str, ty: str, fn: _Fn, out: list[str], ind: str) -> None:
+        if isinstance(dst, LSlot):
+            dty, i = self.layout[dst.index]
+            if dty == "s":
+                off = self.str_off[i]
+                cap = self.str_off[i + 1] - off
+                out.append(f"{ind}df_str_set(P->s + {off}, {cap}, {code});{self.note(dst.index)}")
+                return
+            out.append(
+                f"{ind}{self.slot(dst.index)} = {self.cast(code, ty, dty)};{self.note(dst.index)}"
+            )
+        elif isinstance(dst, LLocal):
+            lty = fn.locals[dst.name]
+            out.append(f"{ind}{fn.cnames[dst.name]} = {self.cast(code, ty, lty)};")
+        else:
+            idx, _ = self.ex(dst.index, fn, out, ind)
+            t = fn.temp("l")
+            out.append(f"{ind}{t} = {idx};")
+            out.append(f"{ind}if (!(0 <= {t} && {t} < {dst.length}))")
+            self.fail(fn, dst.site, out, ind + "    ")
+            slots = self.seq.tables[dst.table]
+            dty = self.layout[slots[0]][0]
+            out.append(f"{ind}P->{ARRAY[dty]}[TB{dst.table}[{t}]] = {self.cast(code, ty, dty)};")
+
+    def stmt(self, s: Stmt, fn: _Fn, out: list[str], ind: str) -> None:
+        seq = self.seq
+        if isinstance(s, Assign):
+            code, ty = self.ex(s.value, fn, out, ind)
+            if s.check is not None and s.check.checked:
+                t = fn.temp(ty)
+                out.append(f"{ind}{t} = {code};")
+                lo, hi = _bound(s.check, s.check.low, ty), _bound(s.check, s.check.high, ty)
+                out.append(f"{ind}if (!({lo} <= {t} && {t} <= {hi}))")
+                self.fail(fn, s.site, out, ind + "    ")
+                code = t
+            self.store(s.dst, code, ty, fn, out, ind)
+        elif isinstance(s, If):
+            cond, _ = self.ex(s.cond, fn, out, ind)
+            out.append(f"{ind}if ({cond}) {{")
+            self.stmts(s.then, fn, out, ind + "    ")
+            if s.orelse:
+                out.append(f"{ind}}} else {{")
+                self.stmts(s.orelse, fn, out, ind + "    ")
+            out.append(f"{ind}}}")
+        elif isinstance(s, Prim):
+            self.prim(s, fn, out, ind)
+        elif isinstance(s, Attempt):
+            handler = fn.label("H")
+            after = fn.label("A")
+            err = fn.cnames[s.error]
+            fn.attempts.append([err, handler, False])
+            body: list[str] = []
+            self.stmts(s.body, fn, body, ind + "    ")
+            used = fn.attempts.pop()[2]
+            if not used:
+                out.append(f"{ind}/* attempt (nothing here can fail) */")
+                out.append(f"{ind}{{")
+                out += body
+                out.append(f"{ind}}}")
+                return
+            out.append(f"{ind}/* attempt: a failing operation goes to {handler} */")
+            out.append(f"{ind}{{")
+            out += body
+            out.append(f"{ind}}}")
+            out.append(f"{ind}goto {after};")
+            out.append(f"{handler}:")
+            out.append(f"{ind}{{")
+            self.stmts(s.handler, fn, out, ind + "    ")
+            out.append(f"{ind}}}")
+            out.append(f"{after}:;")
+        elif isinstance(s, Raise):
+            self.fail(fn, s.site, out, ind)
+        elif isinstance(s, Log):
+            task = self.thread_task[seq.commit[s.entry].thread]
+            out.append(f"{ind}df_log(P, {task}, {s.entry});")
+        elif isinstance(s, Request):
+            args = [self.cast(*self.ex(a, fn, out, ind), "l") for a in s.args]
+            while len(args) < 2:
+                args.append("0")
+            out.append(
+                f"{ind}df_request(P, {fn.task}, {fn.thread}, {REQUEST_NAMES[s.kind]}, "
+                f"{args[0]}, {args[1]});"
+            )
+        elif isinstance(s, EventMark):
+            note = ""
+            if self.provenance:
+                ev = seq.events[s.event]
+                note = f" /* {comment(ev.element + '.' + ev.port)} */"
+            out.append(f"{ind}df_event(P, {fn.task}, {s.event});{note}")
+        elif isinstance(s, Return):
+            code, ty = self.ex(s.value, fn, out, ind)
+            out.append(f"{ind}return {self.cast(code, ty, 'l')};")
+        elif isinstance(s, CallStmt):
+            callee = self.seq.functions.get(s.function)
+            if callee is None:
+                raise CodegenError(f"call of an unknown function {s.function}")
+            args = [self.cast(*self.ex(a, fn, out, ind), "l") for a in s.args]
+            call = f"{self.fnames[s.function]}(P{''.join(', ' + a for a in args)})"
+            if s.dst:
+                out.append(f"{ind}{fn.cnames[s.dst]} = {self.cast(call, 'l', fn.locals[s.dst])};")
+            else:
+                out.append(f"{ind}(void){call};")
+        elif isinstance(s, Dispatch):
+            pcv = fn.temp("l")
+            end = fn.label("D")
+            res = fn.cnames[s.result]
+            fn.dispatch.append((pcv, res, end, s.pc))
+            out.append(f"{ind}{pcv} = {self.slot(s.pc)};{self.note(s.pc)}")
+            out.append(f"{ind}for (;;) {{")
+            out.append(f"{ind}    switch ({pcv}) {{")
+            for pc, label, body in s.cases:
+                note = f" /* {comment(label)} */" if self.provenance else ""
+                out.append(f"{ind}    case {pc}:{note}")
+                self.stmts(body, fn, out, ind + "        ")
+                out.append(
+                    f"{ind}        df_unchecked(P, -1); /* internal: pc {pc} fell through */"
+                )
+                out.append(f"{ind}        {res} = 0;")
+                out.append(f"{ind}        goto {end};")
+            out.append(f"{ind}    default:")
+            out.append(f"{ind}        {res} = 0;")
+            out.append(f"{ind}        goto {end};")
+            out.append(f"{ind}    }}")
+            out.append(f"{ind}}}")
+            out.append(f"{end}:;")
+            fn.dispatch.pop()
+        elif isinstance(s, Goto):
+            pcv, _res, _end, _slot = fn.dispatch[-1]
+            out.append(f"{ind}{pcv} = {s.pc};")
+            out.append(f"{ind}continue;")
+        elif isinstance(s, Stay):
+            _pcv, res, end, slot = fn.dispatch[-1]
+            out.append(f"{ind}{self.slot(slot)} = {s.pc};")
+            out.append(f"{ind}{res} = 0;")
+            out.append(f"{ind}goto {end};")
+        elif isinstance(s, Leave):
+            _pcv, res, end, slot = fn.dispatch[-1]
+            code, ty = self.ex(s.code, fn, out, ind)
+            out.append(f"{ind}{self.slot(slot)} = 0;")
+            out.append(f"{ind}{res} = {self.cast(code, ty, 'l')};")
+            out.append(f"{ind}goto {end};")
+        elif isinstance(s, Comment):
+            if self.provenance:
+                out.append(f"{ind}/* {comment(s.text)} */")
+        else:
+            raise TypeError(s)
+
+    def prim(self, p: Prim, fn: _Fn, out: list[str], ind: str) -> None:
+        body = _prims.BODIES.get(p.symbol)
+        if body is None:
+            raise CodegenError(f"the C back end has no body for primitive {p.symbol}")
+        ins: dict[str, list[tuple[str, str]]] = {}
+        for port, es in p.inputs.items():
+            ins[port] = [self.ex(e, fn, out, ind) for e in es]
+        outs = {port: [fn.cnames[n] for n in names] for port, names in p.outputs.items()}
+        if self.provenance:
+            out.append(f"{ind}/* {comment(p.symbol + ' ' + p.instance)} */")
+        ctx = _prims.PrimCtx(
+            p, ins, outs, fn.cnames[p.event], fn, lambda site, o, i: self.fail(fn, site, o, i)
+        )
+        body(ctx, out, ind)
+
+    # ---- functions ---------------------------------------------------------------------
+
+    def function(self, f: Function) -> list[str]:
+        locs = self.infer_locals(f)
+        cnames: dict[str, str] = {p: _param(p) for p in f.params}
+        used: set[str] = set(cnames.values())
+        for name in locs:
+            if name in cnames:
+                continue
+            c = "v_" + _ident(name)
+            while c in used:
+                c += "_"
+            used.add(c)
+            cnames[name] = c
+        thread = f.thread
+        task = self.thread_task.get(thread, 0)
+        fn = _Fn(f.name, thread, task, locs, cnames)
+        body: list[str] = []
+        self.stmts(f.body, fn, body, "    ")
+        if not (f.body and isinstance(f.body[-1], Return)):
+            body.append("    return 0;")
+        params = "".join(f", int64_t {_param(p)}" for p in f.params)
+        head: list[str] = []
+        if self.provenance:
+            head.append(f"/* {comment(f.comment)} ({comment(ref_text(f.ref))}) */")
+        head.append(f"static int64_t {self.fnames[f.name]}(df_prog *P{params})")
+        head.append("{")
+        for name, ty in locs.items():
+            if name in f.params or not _uses(body, cnames[name]):
+                continue
+            init = "-1" if name == "ev" else {"b": "false", "d": "0.0"}.get(ty, "0")
+            head.append(f"    {CTYPE[ty]} {cnames[name]} = {init};")
+            if not _reads(body, cnames[name]):
+                head.append(f"    (void){cnames[name]}; /* set, never read */")
+        for name, ty in fn.temps:
+            if not _uses(body, name):
+                continue
+            head.append(f"    {CTYPE[ty]} {name} = {({'b': 'false', 'd': '0.0'}).get(ty, '0')};")
+        unused = [p for p in f.params if not _uses(body, _param(p))]
+        for p in unused:
+            head.append(f"    (void){_param(p)};")
+        if not _uses(body, "P->") and not _uses(body, "(P"):
+            head.append("    (void)P;")
+        return [*head, *body, "}", ""]
+
+
+# -------------------------------------------------------------------------- helpers
+
+_IDENT_RE = re.compile(r"[^A-Za-z0-9_]")
+
+
+def _ident(name: str) -> str:
+    out = _IDENT_RE.sub("_", name.encode("ascii", "replace").decode("ascii"))
+    return out or "x"
+
+
+def _param(name: str) -> str:
+    return "k" if name == "k" else "a_" + _ident(name)
+
+
+def _uses(lines: list[str], token: str) -> bool:
+    if token.isidentifier():
+        pat = re.compile(rf"\b{re.escape(token)}\b")
+        return any(pat.search(line) for line in lines)
+    return any(token in line for line in lines)
+
+
+def _terminates(body: list[Stmt]) -> bool:
+    """Control never falls out of the end of `body` (a dispatch case)."""
+    if not body:
+        return False
+    last = body[-1]
+    if isinstance(last, Goto | Stay | Leave | Return):
+        return True
+    if isinstance(last, If):
+        return _terminates(last.then) and _terminates(last.orelse)
+    return False
+
+
+def _reads(lines: list[str], name: str) -> bool:
+    pat = re.compile(rf"\b{re.escape(name)}\b(?!\s*=[^=])")
+    return any(pat.search(line) for line in lines)
+
+
+def _bound(sc: Scalar, v: Any, ty: str) -> str:
+    if ty == "d":
+        return c_real(float(v))
+    return c_int(int(v), "l" if ty == "l" else "i")
+
+
+NEVER_C = f"INT64_C({NEVER})"
+
+
+# ------------------------------------------------------------------------ the module
+
+
+def _init_value(s: SlotDecl, ty: str) -> str:
+    v = s.init
+    if ty == "d":
+        return c_real(float(v))
+    if ty == "b":
+        return "true" if v else "false"
+    if ty == "c":
+        return str(int(v))
+    return c_int(int(v), ty)
+
+
+def _array(ctype: str, name: str, values: list[str], per_line: int = 8) -> list[str]:
+    if not values:
+        values = ["0"]
+    out = [f"static const {ctype} {name}[{len(values)}] = {{"]
+    for i in range(0, len(values), per_line):
+        out.append("    " + ", ".join(values[i : i + per_line]) + ",")
+    out.append("};")
+    return out
+
+
+def emit_module(em: CEmitter) -> tuple[str, str]:
+    """program.h and program.c of a mapped program."""
+    seq, mapping = em.seq, em.mapping
+    n = {ty: max(1, em.counts[ty]) for ty in ARRAY}
+    sbytes = max(1, em.str_off[-1])
+    ntasks = len(mapping.tasks)
+    targets: dict[int, int] = {}
+    for c in seq.commit:
+        targets.setdefault(c.committed, len(targets))
+    nthreads = len(seq.threads)
+    q = em.qcap
+    h: list[str] = []
+    name = comment(seq.name)
+    h += [
+        f"/* program.h - generated by Dualflow from {name} (document {comment(seq.document)}),",
+        f" * target c, mapping {comment(mapping.name)}.",
+        " * Regenerate with `dualflow gen`; do not edit. */",
+        "#ifndef DF_PROGRAM_H",
+        "#define DF_PROGRAM_H",
+        "",
+        '#include "dualflow_rt.h"',
+        "",
+        f"#define DF_NR {n['d']}  /* REAL slots */",
+        f"#define DF_NI {n['i']}  /* INTEGER and enumeration slots */",
+        f"#define DF_NL {n['l']}  /* control slots */",
+        f"#define DF_NB {n['b']}  /* BOOLEAN slots */",
+        f"#define DF_NC {n['c']}  /* CHAR slots */",
+        f"#define DF_NS {sbytes}  /* bytes of STRING slots */",
+        f"#define DF_NSTR {len(em.str_off)}",
+        f"#define DF_NTASKS {ntasks}",
+        f"#define DF_NTHREADS {nthreads}",
+        f"#define DF_QCAP {q}",
+        f"#define DF_NTARGETS {max(1, len(targets))}",
+        f"#define DF_PROCESSORS {mapping.processors}",
+        f"#define DF_NTRACE {len(trace_channels(em)[0])}  /* traced channels of the program */",
+        "",
+        "/* the whole state of the program: fixed size, no heap */",
+        "typedef struct {",
+        "    double r[DF_NR];",
+        "    int32_t i[DF_NI];",
+        "    int64_t l[DF_NL];",
+        "    bool b[DF_NB];",
+        "    uint8_t c[DF_NC];",
+        "    char s[DF_NS];",
+        "    df_queue q[DF_NTASKS];",
+        "    df_req req[DF_NTASKS][DF_QCAP];",
+        "    int32_t log[DF_NTASKS][DF_QCAP];",
+        "    int32_t ev[DF_NTASKS][DF_QCAP];",
+        "    df_req scratch_req[DF_NTASKS * DF_QCAP];",
+        "    int32_t scratch_log[DF_NTASKS * DF_QCAP];",
+        "    int32_t count[DF_NTHREADS + 1];",
+        "    int64_t target_tick[DF_NTARGETS];",
+        "    int32_t target_writer[DF_NTARGETS];",
+        "} df_storage;",
+        "",
+        "extern const df_tables DF_PROGRAM;",
+        "/* point P at the storage st and the program's tables */",
+        "void df_program_bind(df_prog *P, df_storage *st);",
+        "",
+        "#endif",
+        "",
+    ]
+    c: list[str] = []
+    c += [
+        f"/* program.c - generated by Dualflow from {name} (document {comment(seq.document)}),",
+        f" * target c, mapping {comment(mapping.name)}: {nthreads} threads, "
+        f"{len(seq.slots)} slots,",
+        f" * {ntasks} tasks on {mapping.processors} processor(s). Regenerate with `dualflow gen`;",
+        " * do not edit. See README.md to build and run it. */",
+        '#include "program.h"',
+        "",
+        "#include <math.h>",
+        "#include <stdbool.h>",
+        "#include <stdint.h>",
+        "#include <string.h>",
+        "",
+    ]
+    # tables of run-time indices (arrays indexed at run time), as typed-array indices
+    for i, t in enumerate(seq.tables):
+        c += _array("int32_t", f"TB{i}", [str(em.layout[s][1]) for s in t])
+    # slot initial values
+    init: dict[str, list[str]] = {ty: [] for ty in ARRAY}
+    strings: list[tuple[int, str]] = []
+    for s in seq.slots:
+        ty, i = em.layout[s.index]
+        if ty == "s":
+            strings.append((em.str_off[i], str(s.init)))
+        else:
+            init[ty].append(_init_value(s, ty))
+    c += _array("double", "INIT_R", init["d"], 4)
+    c += _array("int32_t", "INIT_I", init["i"])
+    c += _array("int64_t", "INIT_L", init["l"], 4)
+    c += _array("bool", "INIT_B", init["b"])
+    c += _array("uint8_t", "INIT_C", init["c"])
+    c += _array("int32_t", "STR_OFF", [str(x) for x in em.str_off])
+    if em.provenance:
+        c.append("")
+        c.append("/* slots:")
+        for s in seq.slots:
+            ty, i = em.layout[s.index]
+            c.append(
+                f" *   S[{s.index}] = {ARRAY[ty]}[{i}] {s.role} "
+                f"{comment(s.scalar.describe())} {comment(s.name)}"
+            )
+        c.append(" */")
+    c.append("")
+    # prototypes and functions
+    for fname in seq.functions:
+        params = "".join(f", int64_t {_param(p)}" for p in seq.functions[fname].params)
+        c.append(f"static int64_t {em.fnames[fname]}(df_prog *P{params});")
+    c.append("")
+    for f in seq.functions.values():
+        c += em.function(f)
+    # tasks
+    for task in mapping.tasks:
+        c.append(
+            f"/* task {task.id}: {comment(task.name)}, every {task.period} tick(s) "
+            f"from {task.phase}, "
+            f"priority {task.priority}, processor {task.processor} */"
+        )
+        c.append(f"static void task_{task.id}(df_prog *P, int64_t k)")
+        c.append("{")
+        c.append("    int64_t w = DF_NEVER;")
+        for t in task.threads:
+            th = seq.threads[t]
+            note = f" /* {comment(th.path)} */" if em.provenance else ""
+            c.append(f"    if (k >= {em.slot(th.wake)}) {{{note}")
+            c.append(f"        (void){em.fnames[th.react]}(P, k);")
+            c.append("    }")
+        for t in task.threads:
+            th = seq.threads[t]
+            c.append(f"    if ({em.slot(th.wake)} < w) {{")
+            c.append(f"        w = {em.slot(th.wake)};")
+            c.append("    }")
+        c.append(f"    {em.slot(task.wake)} = w;")
+        c.append("}")
+        c.append("")
+    for t in seq.threads:
+        c.append(f"static void start_{t.id}(df_prog *P, int64_t k)")
+        c.append("{")
+        c.append(f"    (void){em.fnames[t.start]}(P, k);")
+        c.append("}")
+    c.append("")
+    c += _array("df_fn", "START", [f"start_{t.id}" for t in seq.threads], 6)
+    c += _array("df_fn", "TASK_FN", [f"task_{t.id}" for t in mapping.tasks], 6)
+    # thread table
+    for t in seq.threads:
+        c += _array("int", f"DESC{t.id}", [str(x) for x in t.descendants], 16)
+    rows = []
+    for t in seq.threads:
+        err = ", ".join(str(em.layout[x][1]) for x in t.err)
+        mail = ", ".join(str(em.layout[x][1]) for x in t.mail)
+        rows.append(
+            f"    {{{c_string(t.path)}, {THREAD_KINDS[t.kind]}, {t.rate[0]}, {t.rate[1]}, "
+            f"{em.layout[t.status][1]}, {em.layout[t.wake][1]}, {em.layout[t.nextwake][1]}, "
+            f"{{{err}}}, {{{mail}}}, {t.block}, {t.part}, {t.starter}, {t.user}, {t.flow_part}, "
+            f"{em.thread_task[t.id]}, {len(t.descendants)}, DESC{t.id}}},"
+            + (f" /* T{t.id} {comment(ref_text(t.ref))} */" if em.provenance else "")
+        )
+    c.append(f"static const df_thread_decl THREADS[{max(1, len(rows))}] = {{")
+    c += rows
+    c.append("};")
+    # blocks, parts
+    for b in seq.blocks:
+        c += _array("int", f"BPATHS{b.id}", [str(x) for x in b.paths], 16)
+    c.append(f"static const df_block_decl BLOCKS[{max(1, len(seq.blocks))}] = {{")
+    for b in seq.blocks:
+        err = ", ".join(str(em.layout[x][1]) for x in b.err)
+        c.append(
+            f"    {{{1 if b.join == 'first' else 0}, {len(b.paths)}, BPATHS{b.id}, {b.owner}, "
+            f"{em.layout[b.status][1]}, {em.layout[b.count][1]}, {{{err}}}}},"
+            + (f" /* {comment(b.name)} */" if em.provenance else "")
+        )
+    if not seq.blocks:
+        c.append("    {0, 0, 0, 0, 0, 0, {0, 0, 0}},")
+    c.append("};")
+    for p in seq.parts:
+        c += _array("int", f"PTHREADS{p.id}", [str(x) for x in p.threads], 16)
+    c.append(f"static const df_part_decl PARTS[{max(1, len(seq.parts))}] = {{")
+    for p in seq.parts:
+        err = ", ".join(str(em.layout[x][1]) for x in p.err)
+        c.append(
+            f"    {{{em.layout[p.result][1]}, {{{err}}}, {len(p.threads)}, PTHREADS{p.id}, "
+            f"{p.waiter}}}," + (f" /* {comment(p.path)} */" if em.provenance else "")
+        )
+    if not seq.parts:
+        c.append("    {0, {0, 0, 0}, 0, 0, 0},")
+    c.append("};")
+
+    # commit entries
+    def ref(index: int) -> str:
+        ty, i = em.layout[index]
+        return f"{{{KIND_CODE[ty]}, {i}}}"
+
+    for e in seq.commit:
+        c.append(
+            f"static const df_ref OTHERS{e.id}[{max(1, len(e.others))}] = {{"
+            + (", ".join(ref(o) for o in e.others) if e.others else "{0, 0}")
+            + "};"
+        )
+    c.append(f"static const df_commit_decl COMMIT[{max(1, len(seq.commit))}] = {{")
+    for e in seq.commit:
+        site = seq.conflicts.get(e.committed, -1)
+        c.append(
+            f"    {{{e.thread}, {ref(e.shadow)}, {ref(e.committed)}, {len(e.others)}, "
+            f"OTHERS{e.id}, "
+            f"{targets[e.committed]}, {site}}},"
+            + (f" /* {comment(seq.slots[e.committed].name)} */" if em.provenance else "")
+        )
+    if not seq.commit:
+        c.append("    {0, {0, 0}, {0, 0}, 0, 0, 0, -1},")
+    c.append("};")
+    # HAL bindings
+    kinds = {"std.PositionSensor": 0, "std.LRSensor": 1, "std.Actuator": 2}
+    for i, hb in enumerate(seq.hal):
+        sts = sorted(hb.sites.items())
+        c += _array("int", f"HSTATUS{i}", [str(s) for s, _x in sts] or ["0"])
+        c += _array("int", f"HSITE{i}", [str(x) for _s, x in sts] or ["0"])
+    c.append(f"static const df_hal_decl HAL[{max(1, len(seq.hal))}] = {{")
+    for i, hb in enumerate(seq.hal):
+        if hb.symbol not in kinds:
+            raise CodegenError(f"the C back end has no HAL channel for {hb.symbol}")
+        c.append(
+            f"    {{{kinds[hb.symbol]}, {hb.channel}, {1 if hb.field == 'right' else 0}, "
+            f"{ref(hb.slot)}, "
+            f"{hb.site}, {hb.user}, {len(hb.sites)}, HSTATUS{i}, HSITE{i}}},"
+            + (f" /* {comment(hb.device + '.' + hb.field)} */" if em.provenance else "")
+        )
+    if not seq.hal:
+        c.append("    {0, 0, 0, {0, 0}, 0, 0, 0, 0, 0},")
+    c.append("};")
+    if len(seq.hal) > 64:
+        raise CodegenError("the C runtime takes at most 64 HAL bindings")
+    # error and event sites
+    c.append(f"static const df_error_decl ERRORS[{max(1, len(seq.errors))}] = {{")
+    for e in seq.errors:
+        c.append(f"    {{{c_string(e.code)}, {c_string(e.element)}, {c_string(ref_text(e.ref))}}},")
+    if not seq.errors:
+        c.append('    {"", "", ""},')
+    c.append("};")
+    event_thread = _event_threads(seq)
+    c.append(f"static const df_event_decl EVENTS[{max(1, len(seq.events))}] = {{")
+    for ev in seq.events:
+        c.append(
+            f"    {{{c_string(ev.element)}, {c_string(ev.port)}, {event_thread.get(ev.id, -1)}}},"
+        )
+    if not seq.events:
+        c.append('    {"", "", -1},')
+    c.append("};")
+    c.append(f"static const df_task_decl TASKS[{max(1, ntasks)}] = {{")
+    for task in mapping.tasks:
+        c.append(
+            f"    {{{c_string(task.name)}, {task.period}, {task.phase}, {task.priority}, "
+            f"{task.processor}, {em.layout[task.wake][1]}}},"
+        )
+    c.append("};")
+    # traced channels
+    names, refs, kinds_t = trace_channels(em)
+    c.append(f"static const df_ref TRACE[{max(1, len(refs))}] = {{")
+    c += [f"    {r}," for r in refs] or ["    {0, 0},"]
+    c.append("};")
+    c.append(f"static const char *const TRACE_NAMES[{max(1, len(names))}] = {{")
+    c += [f"    {c_string(nm)}," for nm in names] or ['    "",']
+    c.append("};")
+    c += _array("uint8_t", "TRACE_KINDS", [str(x) for x in kinds_t], 16)
+    c += hal_functions(em)
+    # init
+    c.append("")
+    c.append("static void init_state(df_prog *P)")
+    c.append("{")
+    c.append("    memcpy(P->r, INIT_R, sizeof INIT_R);")
+    c.append("    memcpy(P->i, INIT_I, sizeof INIT_I);")
+    c.append("    memcpy(P->l, INIT_L, sizeof INIT_L);")
+    c.append("    memcpy(P->b, INIT_B, sizeof INIT_B);")
+    c.append("    memcpy(P->c, INIT_C, sizeof INIT_C);")
+    c.append("    memset(P->s, 0, DF_NS);")
+    for off, text in strings:
+        cap = next(
+            em.str_off[j + 1] - em.str_off[j]
+            for j in range(len(em.str_off) - 1)
+            if em.str_off[j] == off
+        )
+        c.append(f"    df_str_set(P->s + {off}, {cap}, {c_string(text)});")
+    c.append("}")
+    c.append("")
+    program_flow = next(
+        (t.id for t in seq.threads if t.kind == "flow" and t.flow_part == seq.program_part),
+        seq.root,
+    )
+    c += [
+        "const df_tables DF_PROGRAM = {",
+        f"    {c_string(seq.name)}, {c_string(mapping.name)},",
+        f"    {c_real(seq.tick)},",
+        f"    {seq.root}, {seq.program_part}, {program_flow},",
+        f"    {em.counts['d']}, {em.counts['i']}, {em.counts['l']}, {em.counts['b']}, "
+        f"{em.counts['c']}, "
+        f"{em.counts['s']},",
+        f"    {nthreads}, {len(seq.blocks)}, {len(seq.parts)}, {len(seq.commit)}, {len(seq.hal)}, "
+        f"{len(seq.errors)}, {len(seq.events)}, {ntasks}, {mapping.processors},",
+        f"    {len(targets)},",
+        "    THREADS, BLOCKS, PARTS, COMMIT, HAL, ERRORS, EVENTS, TASKS, START, TASK_FN,",
+        "    init_state, tick_fn, hal_out,",
+        f"    {len(names)}, TRACE, TRACE_NAMES, TRACE_KINDS,",
+        "    DF_QCAP,",
+        "};",
+        "",
+        "void df_program_bind(df_prog *P, df_storage *st)",
+        "{",
+        "    int t;",
+        "    memset(P, 0, sizeof *P);",
+        "    P->T = &DF_PROGRAM;",
+        "    P->r = st->r;",
+        "    P->i = st->i;",
+        "    P->l = st->l;",
+        "    P->b = st->b;",
+        "    P->c = st->c;",
+        "    P->s = st->s;",
+        "    P->s_off = STR_OFF;",
+        "    P->q = st->q;",
+        "    for (t = 0; t < DF_NTASKS; t++) {",
+        "        st->q[t].req = st->req[t];",
+        "        st->q[t].log = st->log[t];",
+        "        st->q[t].ev = st->ev[t];",
+        "    }",
+        "    P->scratch_req = st->scratch_req;",
+        "    P->scratch_log = st->scratch_log;",
+        "    P->count = st->count;",
+        "    P->target_tick = st->target_tick;",
+        "    P->target_writer = st->target_writer;",
+        "}",
+        "",
+    ]
+    return "\n".join(h), "\n".join(c)
+
+
+def hal_functions(em: CEmitter) -> list[str]:
+    """One tick but the plant step (§2.3), straight-line, exactly as the Python back
+    end's `simulate` does it: with a trace, every device publishes at every tick; when a
+    task is due, each device whose threads are due publishes (position sensors, touch
+    pairs) and reports its status (a change to a fault raises it); the tasks run (on the
+    worker threads of a multi-processor mapping), the commit, and the actuators whose
+    committed command changed are written. Returns 1 once the program has finished."""
+    seq, mapping = em.seq, em.mapping
+    devices: dict[str, list[tuple[int, Any]]] = {}
+    for i, h in enumerate(seq.hal):
+        devices.setdefault(h.device, []).append((i, h))
+    acts = [(i, h) for i, h in enumerate(seq.hal) if h.symbol == "std.Actuator"]
+    touch_used = any(h.symbol == "std.LRSensor" for h in seq.hal)
+
+    def note(h: Any) -> str:
+        return f" /* {comment(h.device + '.' + h.field)} */" if em.provenance else ""
+
+    def publish(hs: list[tuple[int, Any]], ind: str) -> list[str]:
+        out: list[str] = []
+        for _i, h in hs:
+            if h.symbol == "std.PositionSensor":
+                out.append(
+                    f"{ind}{em.slot(h.slot)} = df_hal_read_position(hal, {h.channel});{note(h)}"
+                )
+        touch = [h for _i, h in hs if h.symbol == "std.LRSensor"]
+        if touch:
+            out += [
+                f"{ind}if (df_hal_read_touch(hal, {touch[0].channel}, &left, &right) < 0) "
+                f"{{{note(touch[0])}",
+                f"{ind}    P->internal = DF_INT_HAL;",
+                f"{ind}    return -1;",
+                f"{ind}}}",
+            ]
+            left_h = next((h for h in touch if h.field == "left"), None)
+            right_h = next((h for h in touch if h.field == "right"), None)
+            if left_h is not None:
+                out.append(f"{ind}{em.slot(left_h.slot)} = left;")
+            if right_h is not None:
+                out.append(f"{ind}{em.slot(right_h.slot)} = right;")
+        return out
+
+    def status(j: int, hs: list[tuple[int, Any]], ind: str) -> list[str]:
+        i, h = hs[0]
+        call = {
+            "std.PositionSensor": "df_hal_position_status",
+            "std.Actuator": "df_hal_actuator_status",
+        }
+        if h.symbol not in call:
+            return []
+        return [
+            f"{ind}st = {call[h.symbol]}(hal, {h.channel});",
+            f"{ind}if (st != P->hal_status[{j}]) {{",
+            f"{ind}    P->hal_status[{j}] = st;",
+            f"{ind}    if (st) {{",
+            f"{ind}        df_rt_fault(P, k, {i}, st);",
+            f"{ind}    }}",
+            f"{ind}}}",
+        ]
+
+    def due(threads: list[int]) -> str:
+        return " || ".join(f"k >= {em.slot(seq.threads[t].wake)}" for t in threads) or "false"
+
+    c = [
+        "/* one tick but the plant step: steps 1-5 of DESIGN section 2.3 */",
+        "static int tick_fn(df_prog *P, df_hal *hal, int64_t k, int recording)",
+        "{",
+    ]
+    if touch_used:
+        c.append("    bool left = false, right = false;")
+    if any(status(0, hs, "") for hs in devices.values()):
+        c.append("    int st = 0;")
+    body: list[str] = ["    if (recording) { /* a trace sees the sensors at every tick */"]
+    for hs in devices.values():
+        body += publish(hs, "        ")
+    body.append("    }")
+    any_due = " || ".join(f"k >= {em.slot(t.wake)}" for t in mapping.tasks) or "false"
+    body.append(f"    if ({any_due}) {{")
+    body.append("        /* 1. the devices used by the threads due now publish (sensors at t_k) */")
+    for j, hs in enumerate(devices.values()):
+        inner = publish(hs, "            ") + status(j, hs, "            ")
+        if inner:
+            body.append(f"        if ({due(hs[0][1].readers)}) {{")
+            body += inner
+            body.append("        }")
+    body.append("        /* 2.-3. event sources fire, the threads that are due react */")
+    if mapping.processors > 1:
+        body.append("        if (P->workers != NULL) {")
+        body.append("            df_rt_parallel(P, k); /* every processor runs its due tasks */")
+        body.append("        } else {")
+        ind = "            "
+    else:
+        ind = "        "
+    for task in mapping.tasks:
+        cond = f"k >= {em.slot(task.wake)}"
+        if task.period > 1:
+            cond += f" && k % {task.period} == {task.phase % task.period}"
+        body.append(f"{ind}if ({cond}) {{")
+        body.append(f"{ind}    df_rt_run_task(P, {task.id}, k);")
+        body.append(f"{ind}}}")
+    if mapping.processors > 1:
+        body.append("        }")
+    body.append("        /* 4. commit: the values written become visible to every thread */")
+    body.append("        if (df_rt_pending(P)) {")
+    body.append("            df_rt_commit(P, k);")
+    body.append("        }")
+    body.append("        /* 5. the plant reads the committed actuator values (held) */")
+    for i, h in acts:
+        body += [
+            f"        if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
+            f"            P->hal_u[{i}] = {em.slot(h.slot)};",
+            f"            if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            "                P->internal = DF_INT_HAL;",
+            "                return -1;",
+            "            }",
+            "        }",
+        ]
+    body.append(f"        if ({em.slot(seq.threads[seq.root].status)} >= 2) {{")
+    body.append("            return P->internal ? -1 : 1;")
+    body.append("        }")
+    body.append("    }")
+    body.append("    return P->internal ? -1 : 0;")
+    if not _uses(body, "hal"):
+        c.append("    (void)hal;")
+    c += body
+    c += ["}", ""]
+    c += [
+        "/* the commands the program starts with */",
+        "static int hal_out(df_prog *P, df_hal *hal)",
+        "{",
+    ]
+    if not acts:
+        c += ["    (void)P;", "    (void)hal;"]
+    for i, h in acts:
+        c += [
+            f"    P->hal_u[{i}] = {em.slot(h.slot)};{note(h)}",
+            f"    if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            "        P->internal = DF_INT_HAL;",
+            "        return -1;",
+            "    }",
+        ]
+    c += ["    return 0;", "}", ""]
+    return c
+
+
+def _event_threads(seq: SeqProgram) -> dict[int, int]:
+    out: dict[int, int] = {}
+
+    def walk(body: list[Stmt], thread: int) -> None:
+        for s in body:
+            if isinstance(s, EventMark):
+                out.setdefault(s.event, thread)
+            elif isinstance(s, If):
+                walk(s.then, thread)
+                walk(s.orelse, thread)
+            elif isinstance(s, Attempt):
+                walk(s.body, thread)
+                walk(s.handler, thread)
+            elif isinstance(s, Dispatch):
+                for _pc, _l, b in s.cases:
+                    walk(b, thread)
+
+    for f in seq.functions.values():
+        walk(f.body, f.thread)
+    return out
+
+
+def trace_channels(em: CEmitter) -> tuple[list[str], list[str], list[int]]:
+    """The program's trace channels, as the Python runtime's Recorder names them: data
+    by path (no STRING), `thread:<path>` statuses, `pc:<slot name>` activity states."""
+    seq = em.seq
+    names: list[str] = []
+    refs: list[str] = []
+    kinds: list[int] = []
+
+    def add(name: str, index: int, kind: int) -> None:
+        ty, i = em.layout[index]
+        names.append(name)
+        refs.append(f"{{{KIND_CODE[ty]}, {i}}}")
+        kinds.append(kind)
+
+    lang = {"REAL": 0, "INTEGER": 1, "BOOLEAN": 3, "CHAR": 4, "ENUM": 1}
+    for name, slot in seq.channels.items():
+        k = seq.slots[slot].scalar.kind
+        if k == "STRING":
+            continue
+        add(name, slot, lang[k])
+    for t in seq.threads:
+        add(f"thread:{t.path}", t.status, 1)
+    for pc in sorted({p for t in seq.threads for p in t.pcs}):
+        add(f"pc:{seq.slots[pc].name}", pc, 1)
+    return names, refs, kinds

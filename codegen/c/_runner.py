@@ -1,0 +1,315 @@
+"""Run a generated C program against the simulated machine, the whole loop in C.
+
+    python -m dualflow_c.runner --scenario SCENARIO.json [--program program.c]
+                                [--trace OUT.npz] [--outcome OUT.json] [--ticks N]
+                                [--measure]
+
+(In the generated directory this file is `dualflow_c/runner.py`; in Dualflow it is
+`codegen/c/_runner.py`.) It builds the program, its runtime and the C plant into a
+shared library with the strict flags (a new file name per build: dlopen caches by
+path), writes the plant's parameters for the scenario, and makes **one call** into C
+that runs every tick, the trace going into preallocated numpy buffers. The trace (.npz)
+has the same channels as the Python back end's; the last line printed is the outcome as
+one JSON object (`sim_s` is the C loop alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+try:  # in the generated directory
+    from dualflow_c.build import compile_c  # type: ignore[import-not-found]
+    from dualflow_c.plant_params import write_plant_params  # type: ignore[import-not-found]
+except ImportError:  # in Dualflow
+    from codegen.c._build import compile_c
+    from codegen.c._plant import write_plant_params
+
+SOURCES = ("df_sim_all.c",)  # one translation unit: program, runtime, HAL, plant, runner
+DEPENDS = ("program.c", "dualflow_rt.c", "df_sim.c", "df_hal_sim.c", "df_plant.c")
+KINDS = {0: "REAL", 1: "INTEGER", 2: "INTEGER", 3: "BOOLEAN", 4: "CHAR"}
+INTERNAL = {1: "queue_overflow", 2: "hal", 3: "unchecked", 4: "threads"}
+
+
+def _load_scenario(path: Path) -> Any:
+    try:
+        from dualflow_sim import load_scenario  # type: ignore[import-not-found]
+    except ImportError:
+        from blocks._scenario import load_scenario
+    return load_scenario(path)
+
+
+def build(directory: Path) -> Path:
+    b = compile_c(
+        [directory / s for s in SOURCES],
+        directory / "build",
+        depends=[directory / s for s in DEPENDS],
+        stem="libdualflow-sim",
+        shared=True,
+        include=[directory],
+    )
+    return b.path
+
+
+class Sim:
+    """The simulation library, through ctypes."""
+
+    def __init__(self, lib_path: Path) -> None:
+        lib = ctypes.CDLL(str(lib_path))
+        self.lib = lib
+        c_char_p, c_int, c_long = ctypes.c_char_p, ctypes.c_int, ctypes.c_long
+        lib.df_sim_open.argtypes = [c_char_p, c_char_p, c_int]
+        lib.df_sim_run.argtypes = [
+            c_long,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            c_long,
+        ]
+        lib.df_sim_run.restype = c_long
+        lib.df_sim_column_name.restype = c_char_p
+        lib.df_sim_loop_seconds.restype = ctypes.c_double
+        lib.df_sim_events.restype = c_long
+        lib.df_sim_outcome.restype = c_char_p
+        lib.df_sim_error_code.restype = c_char_p
+        lib.df_sim_error_element.restype = c_char_p
+        lib.df_sim_native_id.restype = c_long
+        lib.df_sim_task_name.restype = c_char_p
+        lib.df_sim_task_thread.restype = c_long
+
+    def open(self, params: Path) -> None:
+        err = ctypes.create_string_buffer(256)
+        if self.lib.df_sim_open(str(params).encode(), err, 256) != 0:
+            raise SystemExit(err.value.decode("utf-8", "replace"))
+
+    def columns(self) -> list[tuple[str, str]]:
+        lib = self.lib
+        n = lib.df_sim_columns()
+        return [
+            (
+                lib.df_sim_column_name(i).decode("utf-8"),
+                KINDS.get(lib.df_sim_column_kind(i), "REAL"),
+            )
+            for i in range(n)
+        ]
+
+
+def run(
+    directory: Path,
+    scenario_path: Path,
+    trace: Path | None = None,
+    ticks: int | None = None,
+    measure: bool = False,
+) -> dict[str, Any]:
+    import numpy as np
+
+    t_start = time.perf_counter()
+    meta = json.loads((directory / "program.json").read_text(encoding="utf-8"))
+    scenario = _load_scenario(scenario_path)
+    if abs(scenario.tick - meta["tick"]) > 1e-12:
+        raise SystemExit(
+            f"the scenario's tick ({scenario.tick} s) differs from the program's ({meta['tick']} s)"
+        )
+    lib_path = build(directory)
+    params = write_plant_params(scenario, directory / "build" / f"{scenario.name}.params")
+    sim = Sim(lib_path)
+    sim.open(params)
+    lib = sim.lib
+    lib.df_sim_set_measure(1 if measure else 0)
+    n = scenario.ticks if ticks is None else ticks
+    cols = sim.columns()
+    buf = np.empty((n, len(cols)), dtype=np.float64) if trace is not None else None
+    if buf is not None:
+        buf.fill(0.0)  # touch every page now, not inside the timed loop
+    ev_cap = max(4096, 64 * n) if trace is not None else 0
+    ev_tick = np.zeros(ev_cap, dtype=np.int64) if ev_cap else None
+    ev_site = np.zeros(ev_cap, dtype=np.int32) if ev_cap else None
+
+    def ptr(a: Any) -> Any:
+        return None if a is None else a.ctypes.data_as(ctypes.c_void_p)
+
+    ran = lib.df_sim_run(n, ptr(buf), ptr(ev_tick), ptr(ev_site), ev_cap)
+    sim_s = lib.df_sim_loop_seconds()
+    if ran < 0:
+        code = INTERNAL.get(lib.df_sim_internal(), "internal")
+        raise SystemExit(
+            f"the run stopped with an internal error ({code}, site {lib.df_sim_internal_site()})"
+        )
+    out = (ctypes.c_int64 * 8)()
+    code = lib.df_sim_outcome(out).decode()
+    errors_table = meta["errors"]
+
+    def describe(site: int, tick: int, via: int) -> dict[str, Any]:
+        c, element, ref = errors_table[site]
+        d: dict[str, Any] = {"code": c, "element": element, "tick": tick, "ref": ref}
+        if via >= 0:
+            el, port, _t = meta["events"][via]
+            d["via"] = f"{el}.{port}"
+        return d
+
+    end_tick = int(out[7]) if out[6] else None
+    if out[0]:
+        event, error = "done", None
+    elif out[1]:
+        event, error = "error", describe(int(out[2]), int(out[3]), int(out[4]))
+    else:
+        event = "error"
+        error = {
+            "code": code,
+            "element": meta["name"],
+            "tick": None if code == "timeout" else int(out[3]),
+        }
+    errors = []
+    e4 = (ctypes.c_int64 * 4)()
+    for i in range(lib.df_sim_nerrors()):
+        lib.df_sim_error(i, e4)
+        d = describe(int(e4[0]), int(e4[1]), int(e4[2]))
+        d["thread"] = meta["threads"][int(e4[3])] if int(e4[3]) >= 0 else None
+        errors.append(d)
+    fin = (ctypes.c_double * 8)()
+    lib.df_sim_final(fin)
+    result: dict[str, Any] = {
+        "event": event,
+        "error": error,
+        "ticks": int(ran),
+        "object": {"x": fin[1], "y": fin[2]} if fin[0] else None,
+        "fingers": fin[3],
+        "actuators": [fin[4], fin[5], fin[6]],
+        "max_push": fin[7],
+        "sim_s": sim_s,
+        "program": meta["name"],
+        "mapping": meta["mapping"],
+        "scenario": scenario.name,
+        "end_tick": end_tick,
+        "errors": errors,
+        "language": "c",
+    }
+    procs = lib.df_sim_processors()
+    if procs > 1:
+        result["native_thread_ids"] = {
+            f"processor {p}": lib.df_sim_native_id(p) for p in range(procs)
+        }
+        result["task_thread_ids"] = {  # recorded by the thread that ran each task
+            lib.df_sim_task_name(i).decode(): lib.df_sim_task_thread(i)
+            for i in range(lib.df_sim_ntasks())
+        }
+    if measure:
+        t3 = (ctypes.c_int64 * 3)()
+        measured = {}
+        for i in range(lib.df_sim_ntasks()):
+            lib.df_sim_task_times(i, t3)
+            measured[lib.df_sim_task_name(i).decode()] = {
+                "max_ns": int(t3[0]),
+                "mean_ns": (t3[1] / t3[2]) if t3[2] else 0.0,
+                "releases": int(t3[2]),
+            }
+        result["measured"] = measured
+    if trace is not None:
+        assert buf is not None and ev_tick is not None and ev_site is not None
+        if lib.df_sim_events_overflow():
+            raise SystemExit("the run had more control-flow events than the trace buffer holds")
+        save_trace(
+            trace,
+            meta,
+            cols,
+            buf[:ran],
+            ev_tick[: lib.df_sim_events()],
+            ev_site[: lib.df_sim_events()],
+            result,
+        )
+    result["run_s"] = time.perf_counter() - t_start
+    return _clean(result)
+
+
+DTYPES = {"REAL": "float64", "INTEGER": "int64", "BOOLEAN": "bool", "CHAR": "int64"}
+
+
+def save_trace(
+    path: Path,
+    meta: dict[str, Any],
+    cols: list[tuple[str, str]],
+    rows: Any,
+    ev_tick: Any,
+    ev_site: Any,
+    outcome: dict[str, Any],
+) -> None:
+    """The same arrays as the Python back end's Recorder: `t`, the plant's channels, the
+    program's channels with their kinds' dtypes, `events.tick`, `events.site`, `meta`."""
+    import numpy as np
+
+    n = len(rows)
+    nprog = len(cols) - len(meta["machine_channels"])
+    arrays: dict[str, Any] = {"t": np.arange(n, dtype=np.float64) * meta["tick"]}
+    for j, name in enumerate(meta["machine_channels"]):
+        arrays[name] = rows[:, nprog + j].copy()
+    kinds: dict[str, str] = {}
+    for j, (name, kind) in enumerate(cols[:nprog]):
+        arrays[name] = rows[:, j].astype(DTYPES.get(kind, "float64"))
+        kinds[name] = kind
+    arrays["events.tick"] = np.asarray(ev_tick, dtype=np.int64).copy()
+    arrays["events.site"] = np.asarray(ev_site, dtype=np.int64).copy()
+    m = {
+        "program": meta["name"],
+        "mapping": meta["mapping"],
+        "tick": meta["tick"],
+        "kinds": kinds,
+        "machine_channels": meta["machine_channels"],
+        "events": [f"{el}.{port}" for el, port, _t in meta["events"]],
+        "errors_sites": meta["errors"],
+        "states": meta["states"],
+        "errors": outcome["errors"],
+        "outcome": outcome,
+    }
+    arrays["meta"] = np.array(json.dumps(_clean(m)))
+    np.savez_compressed(path, **arrays)
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_clean(x) for x in v]
+    return v
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m dualflow_c.runner", description=__doc__.split("\n")[0]
+    )
+    ap.add_argument(
+        "--program", default=None, help="the generated program.c (default: beside this package)"
+    )
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--trace", default=None, help="write the trace here (.npz)")
+    ap.add_argument("--outcome", default=None, help="write the outcome here (.json)")
+    ap.add_argument("--ticks", type=int, default=None, help="run at most this many ticks")
+    ap.add_argument("--measure", action="store_true", help="measure the tasks' execution times")
+    args = ap.parse_args(argv)
+    if args.program:
+        directory = Path(args.program).resolve().parent
+    else:
+        directory = Path(__file__).resolve().parent.parent
+    result = run(
+        directory,
+        Path(args.scenario),
+        Path(args.trace) if args.trace else None,
+        args.ticks,
+        args.measure,
+    )
+    text = json.dumps(result)
+    if args.outcome:
+        Path(args.outcome).write_text(text + "\n", encoding="utf-8")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

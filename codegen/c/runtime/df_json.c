@@ -1,0 +1,69 @@
+/* df_json.c - see df_json.h */
+#include "df_json.h"
+
+#include <math.h>
+
+void df_json_string(FILE *f, const char *s)
+{
+    const unsigned char *p = (const unsigned char *)s;
+    (void)fputc('"', f);
+    for (; *p; p++) {
+        if (*p == '"' || *p == '\\') {
+            (void)fprintf(f, "\\%c", *p);
+        } else if (*p < 0x20 || *p == 0x7f) {
+            (void)fprintf(f, "\\u%04x", (unsigned)*p);
+        } else {
+            (void)fputc(*p, f);
+        }
+    }
+    (void)fputc('"', f);
+}
+
+void df_json_number(FILE *f, double v)
+{
+    if (isfinite(v)) {
+        (void)fprintf(f, "%.17g", v);
+    } else {
+        (void)fputs("null", f);
+    }
+}
+
+void df_json_outcome(FILE *f, const df_prog *P, long ticks, double sim_s, const char *extra)
+{
+    df_outcome o;
+    const df_tables *T = P->T;
+    df_rt_outcome(P, &o);
+    (void)fputs("{\"event\": ", f);
+    df_json_string(f, o.done ? "done" : "error");
+    (void)fputs(", \"error\": ", f);
+    if (o.done) {
+        (void)fputs("null", f);
+    } else if (o.has_error && o.error.site >= 0 && o.error.site < T->nerrors) {
+        (void)fputs("{\"code\": ", f);
+        df_json_string(f, T->errors[o.error.site].code);
+        (void)fputs(", \"element\": ", f);
+        df_json_string(f, T->errors[o.error.site].element);
+        (void)fprintf(f, ", \"tick\": %lld}", (long long)o.error.tick);
+    } else {
+        (void)fputs("{\"code\": ", f);
+        df_json_string(f, o.code != NULL ? o.code : "internal");
+        (void)fputs(", \"element\": ", f);
+        df_json_string(f, T->name);
+        if (o.error.tick >= 0) {
+            (void)fprintf(f, ", \"tick\": %lld}", (long long)o.error.tick);
+        } else {
+            (void)fputs(", \"tick\": null}", f);
+        }
+    }
+    (void)fprintf(f, ", \"ticks\": %ld, \"sim_s\": ", ticks);
+    df_json_number(f, sim_s);
+    (void)fputs(", \"program\": ", f);
+    df_json_string(f, T->name);
+    (void)fputs(", \"mapping\": ", f);
+    df_json_string(f, T->mapping);
+    if (P->internal) {
+        (void)fprintf(f, ", \"internal\": %d", P->internal);
+    }
+    (void)fputs(extra, f);
+    (void)fputs("}\n", f);
+}
