@@ -109,3 +109,147 @@ export const links = {
     `/api/${plural(kind)}/${encodeURIComponent(name)}/drawing.${format}?part=${encodeURIComponent(part)}` +
     (revision === undefined ? "" : `&revision=${revision}`),
 };
+
+// --------------------------------------------------------------------------------------
+// Code generation and runs (docs/api.md "Code generation and runs"). Kept apart from `Api`
+// so the editor's headless tests need not fake them.
+
+export type GenerateRequest = Schemas["GenerateRequest"];
+export type GenerateResult = Schemas["GenerateResult"];
+export type ScenarioSummary = Schemas["ScenarioSummary"];
+export type RunRequest = Schemas["RunRequest"];
+export type RunCreated = Schemas["RunCreated"];
+
+/** What `dualflow run --json` prints (docs/runtime.md, The outcome); only what the editor
+ * reads is typed. The OpenAPI document declares runs as free objects, hence by hand. */
+export interface Outcome {
+  event: "done" | "error";
+  error: { code: string; element: string | null; tick: number | null; via?: string | null } | null;
+  ticks: number;
+  end_tick?: number | null;
+  object?: { x: number; y: number } | null;
+  fingers?: number;
+  errors?: unknown[];
+  wall_s?: number;
+  sim_s?: number;
+}
+
+export type RunState = "queued" | "running" | "done" | "error" | "failed" | "cancelled";
+
+/** `GET /api/runs/{id}` and the `state` / `outcome` events. */
+export interface RunInfo {
+  id: string;
+  program: string;
+  revision: number;
+  language: string;
+  mapping: string;
+  scenario: string;
+  state: RunState;
+  progress: number;
+  sim_t: number;
+  duration: number;
+  ticks: number;
+  outcome: Outcome | null;
+  failure: { code: string; message: string; detail?: string } | null;
+  trace: boolean;
+}
+
+export interface RunProgress {
+  id: string;
+  progress: number;
+  sim_t: number;
+  duration: number;
+}
+
+/** `GET /api/runs/{id}/trace?format=json`: one list per channel, every N-th tick. */
+export interface TraceJson {
+  id: string;
+  every: number;
+  ticks: number;
+  channels: Record<string, (number | boolean | null)[]>;
+}
+
+export type RunEvent =
+  | { event: "state"; data: RunInfo }
+  | { event: "progress"; data: RunProgress }
+  | { event: "outcome"; data: RunInfo };
+
+export interface RunApi {
+  scenarios(): Promise<ScenarioSummary[]>;
+  start(body: RunRequest): Promise<RunCreated>;
+  cancel(id: string): Promise<RunInfo>;
+  get(id: string): Promise<RunInfo>;
+  trace(id: string, channels: string[] | null, every: number): Promise<TraceJson>;
+  /** Subscribe to a run's events; the returned function unsubscribes. `onLost` is called
+   * when the stream cannot be (re)established. */
+  events(id: string, onEvent: (e: RunEvent) => void, onLost: (message: string) => void): () => void;
+}
+
+export interface CodegenApi {
+  generate(name: string, body: GenerateRequest): Promise<GenerateResult>;
+  /** The generated directory (`generate.zip`) as bytes; the JSON answer has no texts. */
+  zip(name: string, body: GenerateRequest): Promise<Uint8Array>;
+}
+
+const zipQuery = (body: GenerateRequest) => {
+  const p = new URLSearchParams();
+  if (body.revision != null) p.set("revision", String(body.revision));
+  p.set("language", body.language ?? "python");
+  p.set("mapping", body.mapping ?? "sequential");
+  if (body.scenario) p.set("scenario", body.scenario);
+  return p.toString();
+};
+
+async function bytes(url: string): Promise<Uint8Array> {
+  const response = await fetch(url);
+  if (!response.ok) {
+    const data = (await response.json().catch(() => null)) as { error?: ErrorInfo } | null;
+    throw new ApiError(response.status, data?.error ?? { code: "http_error", message: `GET ${url}: ${response.status}`, details: [] });
+  }
+  return new Uint8Array(await response.arrayBuffer());
+}
+
+export function httpCodegenApi(base = ""): CodegenApi {
+  const path = (name: string) => `${base}/api/programs/${encodeURIComponent(name)}`;
+  return {
+    generate: (name, body) => call("POST", `${path(name)}/generate`, body),
+    zip: (name, body) => bytes(`${path(name)}/generate.zip?${zipQuery(body)}`),
+  };
+}
+
+export function httpRunApi(base = ""): RunApi {
+  const run = (id: string) => `${base}/api/runs/${encodeURIComponent(id)}`;
+  return {
+    scenarios: () => call("GET", `${base}/api/scenarios`),
+    start: (body) => call("POST", `${base}/api/runs`, body),
+    cancel: (id) => call("DELETE", run(id)),
+    get: (id) => call("GET", run(id)),
+    trace: (id, channels, every) => {
+      const p = new URLSearchParams({ format: "json", every: String(every) });
+      if (channels) p.set("channels", channels.join(","));
+      return call("GET", `${run(id)}/trace?${p.toString()}`);
+    },
+    events: (id, onEvent, onLost) => {
+      const source = new EventSource(`${run(id)}/events`);
+      const on = (event: RunEvent["event"]) =>
+        source.addEventListener(event, (e) => {
+          const data = JSON.parse((e as MessageEvent<string>).data) as RunInfo & RunProgress;
+          onEvent({ event, data } as RunEvent);
+          // The server ends the stream after `outcome`; EventSource would reconnect.
+          if (event === "outcome") source.close();
+        });
+      on("state");
+      on("progress");
+      on("outcome");
+      // EventSource retries by itself (with Last-Event-ID); CLOSED means it gave up.
+      source.onerror = () => {
+        if (source.readyState === EventSource.CLOSED) onLost(`the event stream of run ${id} closed`);
+      };
+      return () => source.close();
+    },
+  };
+}
+
+/** The zip of the generated directory, for a download link. */
+export const generateZipLink = (name: string, body: GenerateRequest) =>
+  `/api/programs/${encodeURIComponent(name)}/generate.zip?${zipQuery(body)}`;

@@ -5,6 +5,7 @@ import type { DocumentSummary, RevisionInfo } from "../api/client";
 import { paletteOf, type PaletteItem } from "../engine/palette";
 import { useEditor, useVersion } from "./context";
 import { Diagnostics } from "./Diagnostics";
+import { Dock, type DockTab } from "./Dock";
 import { FlowView, viewApis, type Menu } from "./FlowView";
 import { Inspector } from "./Inspector";
 import { MenuBar, useMenus, useShortcuts } from "./MenuBar";
@@ -213,6 +214,9 @@ export function App() {
   const s = editor.store;
   const [dialog, setDialog] = useState<Dialog | null>(null);
   const [menu, setMenu] = useState<Menu | null>(null);
+  const [dock, setDock] = useState<DockTab | null>(null);
+  const [dockTab, setDockTab] = useState<DockTab | null>(null); // the last one shown
+  if (dock && dock !== dockTab) setDockTab(dock);
   const close = useCallback(() => setDialog(null), []);
   const dialogs = useMemo(
     () => ({
@@ -224,6 +228,8 @@ export function App() {
       shortcuts: () => setDialog({ kind: "shortcuts" }),
       insertFunction: () => setDialog({ kind: "insert", what: "function" }),
       insertDevice: () => setDialog({ kind: "insert", what: "device" }),
+      generate: () => setDock("code"),
+      run: () => setDock("run"),
     }),
     [],
   );
@@ -263,6 +269,10 @@ export function App() {
           <h2>Programs</h2>
           <ProgramList onDone={close} />
         </div>
+      )}
+      {/* The dock spans the width under palette, views and inspector, like an IDE's. */}
+      {s.doc && part && dockTab && (
+        <Dock key={s.name} tab={dockTab} open={dock !== null} onTab={setDock} onClose={() => setDock(null)} />
       )}
       <Status />
       {menu && (

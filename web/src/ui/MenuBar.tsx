@@ -25,6 +25,8 @@ export interface Dialogs {
   shortcuts: () => void;
   insertFunction: () => void;
   insertDevice: () => void;
+  generate: () => void;
+  run: () => void;
 }
 
 export function useMenus(d: Dialogs): [string, MenuItem[]][] {
@@ -39,6 +41,7 @@ export function useMenus(d: Dialogs): [string, MenuItem[]][] {
   };
   const cfView = part?.controlflow.id ?? "";
   const hasDoc = !!s.doc;
+  const isProgram = hasDoc && s.kind === "program";
   const ro = s.readOnly || !!part?.doc;
   const center = (view: string) => {
     const api = viewApis.get(view);
@@ -105,8 +108,9 @@ export function useMenus(d: Dialogs): [string, MenuItem[]][] {
     ]],
     ["Program", [
       { label: "Check", keys: ["f7"], shortcut: "F7", run: () => void editor.recheck(), disabled: !hasDoc, testid: "menu-check" },
-      { label: "Generate code…", disabled: true, tip: "Code generation is not available yet in the editor (coming with the code view)" },
-      { label: "Run…", disabled: true, tip: "Runs are not available yet in the editor (coming with the run panel)" },
+      // Ctrl+F9 / F9 as in Delphi and Lazarus (compile, run); F5 would reload the page.
+      { label: "Generate code…", keys: ["mod+f9"], shortcut: "Ctrl+F9", run: d.generate, disabled: !isProgram, testid: "menu-generate" },
+      { label: "Run…", keys: ["f9"], shortcut: "F9", run: d.run, disabled: !isProgram, testid: "menu-run" },
     ]],
     ["Help", [
       { label: "Keyboard shortcuts", keys: ["shift+?"], shortcut: "?", run: d.shortcuts },
