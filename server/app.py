@@ -10,18 +10,21 @@ seeded with the example documents.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import AsyncIterator
+import json
+from collections.abc import AsyncIterator, Mapping
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
 from . import errors
-from .jobs import JobManager
-from .routers import codegen, drawings, libraries, meta, programs, runs
+from .jobs import Job, JobManager
+from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
 from .seed import seed
 from .settings import Settings
 from .static import mount_editor
 from .storage import Storage, open_storage
+from .view3d import targets_from_document
+from .view3d.service import View3D
 
 DESCRIPTION = """Programs and libraries with their full revision history.
 
@@ -40,10 +43,20 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     seed(store, settings.examples_dir)
     jobs = JobManager()  # runs: child processes, stopped at shutdown
 
+    def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
+        rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
+        return targets_from_document(json.loads(rev.document))
+
+    # The 3D view: its viser server starts on first use (an app that never shows it costs
+    # nothing) and stops at shutdown; it follows the runs through the job manager.
+    view = View3D(host="127.0.0.1", port=settings.view3d_port, targets_for=targets_for)
+    jobs.add_listener(view.on_job_event)
+
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         yield
         await asyncio.to_thread(jobs.shutdown)
+        await asyncio.to_thread(view.stop)
         if owned:
             store.close()
 
@@ -56,6 +69,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.settings = settings
     app.state.storage = store
     app.state.jobs = jobs
+    app.state.view3d = view
     errors.install(app)
     app.include_router(programs.router)
     app.include_router(libraries.router)
@@ -63,6 +77,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.include_router(meta.router)
     app.include_router(codegen.router)
     app.include_router(runs.router)
+    app.include_router(view3d.router)
     # Outermost last: the size limit sees the request first, the last resort catches all.
     app.add_middleware(errors.LastResort)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)

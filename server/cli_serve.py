@@ -1,6 +1,6 @@
 """The `serve` and `export` subcommands of `dualflow` (wired in by `register`).
 
-    dualflow serve [--host H] [--port P] [--db URL] [--no-seed]
+    dualflow serve [--host H] [--port P] [--view3d-port P] [--db URL] [--no-seed]
     dualflow export NAME [--rev N] [--out FILE] [--db URL] [--library]
 
 `export` reads the database file directly: no server needs to run. Also runnable as
@@ -26,7 +26,9 @@ def serve(args: argparse.Namespace) -> int:
     from .app import create_app
 
     try:
-        settings = Settings.from_env(host=args.host, port=args.port, database=args.db)
+        settings = Settings.from_env(
+            host=args.host, port=args.port, database=args.db, view3d_port=args.view3d_port
+        )
         if args.no_seed:
             settings = Settings(**{**settings.model_dump(), "examples_dir": None})
     except ValueError as exc:
@@ -43,6 +45,7 @@ def serve(args: argparse.Namespace) -> int:
         return 2
     print(f"Dualflow serving on {settings.url} (API /api, docs /docs)", flush=True)
     print(f"database: {settings.database}", flush=True)
+    print(f"3D view: {settings.url}/viser/ (viser on 127.0.0.1:{settings.view3d_port})", flush=True)
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
     return 0
 
@@ -89,6 +92,13 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=None, help="port (default 8000)")
+    p.add_argument(
+        "--view3d-port",
+        type=int,
+        default=None,
+        metavar="P",
+        help="port of the 3D view's viser server on 127.0.0.1 (default 8081; 0 = any free)",
+    )
     p.add_argument(
         "--db",
         default=None,

@@ -8,8 +8,10 @@ wall-time and memory limits, outcome and trace.
 The generated directory is written by the caller (`codegen.generate`, as `codegen.run`
 does); the job then starts the same child as `codegen.runs.run` — the generated
 `dualflow_rt.runner`, same environment, same rlimits (`codegen.runs._limits`) — but
-through a small wrapper that also prints the simulated time every 100 ms on stdout, so
-the server can report progress. Nothing generated is ever imported by the server.
+through a small wrapper (one for Python runs, one for C runs) that also prints the
+simulated time and the machine's state (PROGRESS_CHANNELS) every 1/30 s on stdout, so the
+server can report progress (`progress` events at most every 0.1 s) and listeners (the 3D
+view) can follow the machine. Nothing generated is ever imported by the server.
 
 Each job keeps an append-only, numbered event log (`state`, `progress`, `outcome`);
 SSE subscribers read it from any point (`Last-Event-ID`). At most `concurrency` children
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
 import os
 import shutil
 import subprocess
@@ -27,6 +30,7 @@ import sys
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,13 +38,36 @@ from typing import Any, Literal
 
 from codegen.runs import _limits
 
+log = logging.getLogger("dualflow.jobs")
+
 State = Literal["queued", "running", "done", "error", "failed", "cancelled"]
 TERMINAL: frozenset[str] = frozenset({"done", "error", "failed", "cancelled"})
 PROGRESS_PREFIX = "@@dualflow-progress "
+PROGRESS_PERIOD_S = 1 / 30  # the child's progress lines (the 3D view's live rate bound)
+SSE_PROGRESS_PERIOD_S = 0.1  # `progress` events in a job's log, at most this often
+# The machine channels a progress line carries (server/view3d/poses.py STATE_CHANNELS).
+PROGRESS_CHANNELS = (
+    "x.pos", "y.pos", "fingers.pos", "stop.x", "stop.y", "stop.fingers",
+    "object.present", "object.x", "object.y", "object.gripped",
+    "touch.left", "touch.right", "contact.left", "contact.right", "collision",
+)  # fmt: skip
 
-# Runs in the child: the generated runner, with a thread reporting the machine's time.
-_WRAPPER = f"""
+# A progress line: PROGRESS_PREFIX + {"t": s, "k": tick, "state": {channel: value|null}}.
+_LINE = f"""
 import json, sys, threading, time
+_KEYS = {PROGRESS_CHANNELS!r}
+def _line(k, t, names, values):
+    st = {{n: (None if v != v else v) for n, v in zip(names, values) if n in _KEYS}}
+    sys.stdout.write({PROGRESS_PREFIX!r} + json.dumps({{"t": t, "k": k, "state": st}}) + "\\n")
+    sys.stdout.flush()
+"""
+
+# Runs in the child of a Python run: the generated runner, with a thread reporting the
+# machine's time and state every PROGRESS_PERIOD_S (read while the loop runs: a report
+# may mix two adjacent ticks, which the live view tolerates).
+_WRAPPER = (
+    _LINE
+    + f"""
 import dualflow_rt.runner as runner
 _orig = runner._simulator
 _machines = []
@@ -56,13 +83,37 @@ def _simulator():
 runner._simulator = _simulator
 def _report():
     while True:
-        time.sleep(0.1)
+        time.sleep({PROGRESS_PERIOD_S!r})
         if _machines:
-            sys.stdout.write({PROGRESS_PREFIX!r} + json.dumps({{"t": _machines[0].t}}) + "\\n")
-            sys.stdout.flush()
+            m = _machines[0]
+            k = m.k
+            _line(k, k * m.tick, m.channel_names(), m.channel_values())
 threading.Thread(target=_report, daemon=True).start()
 sys.exit(runner.main(sys.argv[1:]))
 """
+)
+
+# Runs in the child of a C run: the C runner in chunks, reporting after a chunk when
+# PROGRESS_PERIOD_S has passed (codegen/c/_runner.py `progress_hook`).
+_C_WRAPPER = (
+    _LINE
+    + f"""
+import dualflow_c.runner as runner
+_last = [0.0]
+def _progress(k, t, names, values):
+    now = time.monotonic()
+    if now - _last[0] >= {PROGRESS_PERIOD_S!r}:
+        _last[0] = now
+        _line(k, t, names, values)
+runner.progress_hook = _progress
+sys.exit(runner.main(sys.argv[1:]))
+"""
+)
+
+# A listener sees every progress line (with its machine state) and every end of a job:
+# listener(job, "progress", {"t", "k", "state"}) or listener(job, "finished", snapshot).
+# It is called on the job's reader thread and must return at once.
+Listener = Callable[["Job", str, dict[str, Any]], None]
 
 
 @dataclass(frozen=True)
@@ -93,6 +144,7 @@ class Job:
     state: State = "queued"
     progress: float = 0.0
     sim_t: float = 0.0
+    progress_emitted: float = 0.0  # time.monotonic() of the last `progress` event
     outcome: dict[str, Any] | None = None
     failure: dict[str, Any] | None = None
     pid: int | None = None
@@ -148,6 +200,17 @@ class JobManager:
         )
         self._closed = False
         self._seq = itertools.count(1)
+        self._listeners: list[Listener] = []
+
+    def add_listener(self, listener: Listener) -> None:
+        self._listeners.append(listener)
+
+    def _notify(self, job: Job, event: str, data: dict[str, Any]) -> None:
+        for listener in list(self._listeners):
+            try:
+                listener(job, event, data)
+            except Exception:  # a listener never breaks a run
+                log.exception("job listener")
 
     # ------------------------------------------------------------------ submission
 
@@ -207,8 +270,12 @@ class JobManager:
                 job.finished = time.time()
                 job._emit("state", job.snapshot())
                 job._emit("outcome", job.snapshot())
+                final = job.snapshot()
             else:
                 job._emit("state", job.snapshot())
+                final = None
+        if final is not None:
+            self._notify(job, "finished", final)
 
     def cancel(self, job_id: str) -> Job | None:
         job = self.jobs.get(job_id)
@@ -237,7 +304,8 @@ class JobManager:
     # ------------------------------------------------------------------ the child
 
     def _command(self, job: Job) -> list[str]:
-        cmd = [sys.executable, "-c", _WRAPPER, "--program", str(job.work / job.main)]
+        wrapper = _C_WRAPPER if job.meta.get("language") == "c" else _WRAPPER
+        cmd = [sys.executable, "-c", wrapper, "--program", str(job.work / job.main)]
         cmd += ["--scenario", str(job.scenario), "--outcome", str(job.work / "outcome.json")]
         cmd += ["--trace", str(job.trace)]
         return cmd
@@ -297,18 +365,27 @@ class JobManager:
 
     def _progress(self, job: Job, text: str) -> None:
         try:
-            t = float(json.loads(text)["t"])
+            line = json.loads(text)
+            t = float(line["t"])
         except (ValueError, KeyError, TypeError):
             return
+        state = line.get("state")
         with job.lock:
-            if job.state != "running" or t == job.sim_t:
+            if job.state != "running":
                 return
+            changed = t != job.sim_t
             job.sim_t = t
             job.progress = min(1.0, t / job.duration) if job.duration > 0 else 0.0
-            job._emit(
-                "progress",
-                {"id": job.id, "progress": job.progress, "sim_t": t, "duration": job.duration},
-            )
+            now = time.monotonic()
+            if changed and now - job.progress_emitted >= SSE_PROGRESS_PERIOD_S:
+                job.progress_emitted = now
+                job._emit(
+                    "progress",
+                    {"id": job.id, "progress": job.progress, "sim_t": t, "duration": job.duration},
+                )
+        if isinstance(state, dict) and self._listeners:
+            k = line.get("k")
+            self._notify(job, "progress", {"t": t, "k": k, "state": state})
 
     def _finish(self, job: Job, rc: int, timed_out: bool, stderr_path: Path) -> None:
         outcome_file = job.work / "outcome.json"

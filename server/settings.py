@@ -6,9 +6,12 @@
                     `sqlite:///relative/path` / `sqlite:////absolute/path` URL
     max_body_bytes  5 MiB
     examples_dir    the project's examples/ (seeded into a fresh database); None = no seeding
+    view3d_port     8081: the 3D view's viser server (127.0.0.1; 0 = any free port; a busy
+                    port makes viser try the next ones)
 
 Each can also come from the environment (`Settings.from_env`): DUALFLOW_HOST,
-DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES, DUALFLOW_EXAMPLES (empty = none).
+DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES, DUALFLOW_EXAMPLES (empty = none),
+DUALFLOW_VIEW3D_PORT.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ class Settings(BaseModel):
     database: Annotated[str, Field(min_length=1)] = DEFAULT_DATABASE
     max_body_bytes: Annotated[int, Field(ge=1024)] = 5 * MIB
     examples_dir: str | None = DEFAULT_EXAMPLES
+    view3d_port: Annotated[int, Field(ge=0, le=65535)] = 8081
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
@@ -51,6 +55,8 @@ class Settings(BaseModel):
             values["max_body_bytes"] = int(env["DUALFLOW_MAX_BODY_BYTES"])
         if "DUALFLOW_EXAMPLES" in env:
             values["examples_dir"] = env["DUALFLOW_EXAMPLES"] or None
+        if "DUALFLOW_VIEW3D_PORT" in env:
+            values["view3d_port"] = int(env["DUALFLOW_VIEW3D_PORT"])
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)
 

@@ -21,6 +21,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -100,12 +101,60 @@ class Sim:
         ]
 
 
+# progress(k, t, names, values) after each chunk of CHUNK ticks: the last tick run k, its
+# time t_k, the plant's channel names and values at that tick (empty without a trace).
+# Set by the server's job wrapper; None: one call into C for the run.
+ProgressHook = Callable[[int, float, list[str], list[float]], None]
+progress_hook: ProgressHook | None = None
+CHUNK = 250
+
+
+def _run_chunked(
+    lib: Any,
+    n: int,
+    buf: Any,
+    ev_tick: Any,
+    ev_site: Any,
+    ev_cap: int,
+    cols: list[tuple[str, str]],
+    meta: dict[str, Any],
+    hook: ProgressHook,
+) -> tuple[int, int]:
+    """The run in chunks (df_sim_run resumes where it stopped; the trace rows and the
+    events of each chunk go after the previous ones): the same trace as one call."""
+    names: list[str] = list(meta["machine_channels"])
+    nprog = len(cols) - len(names)
+    ran = nev = 0
+    while ran < n:
+        want = min(CHUNK, n - ran)
+        rows = None if buf is None else buf[ran:]
+        et = None if ev_tick is None else ev_tick[nev:]
+        es = None if ev_site is None else ev_site[nev:]
+        got = lib.df_sim_run(
+            want,
+            None if rows is None else rows.ctypes.data_as(ctypes.c_void_p),
+            None if et is None else et.ctypes.data_as(ctypes.c_void_p),
+            None if es is None else es.ctypes.data_as(ctypes.c_void_p),
+            max(0, ev_cap - nev) if et is not None else 0,
+        )
+        if got < 0:
+            return got, nev
+        nev += lib.df_sim_events()
+        ran += got
+        values = [] if buf is None or ran == 0 else buf[ran - 1, nprog:].tolist()
+        hook(ran - 1, (ran - 1) * meta["tick"], names if values else [], values)
+        if got < want:
+            break
+    return ran, nev
+
+
 def run(
     directory: Path,
     scenario_path: Path,
     trace: Path | None = None,
     ticks: int | None = None,
     measure: bool = False,
+    progress: ProgressHook | None = None,
 ) -> dict[str, Any]:
     import numpy as np
 
@@ -134,7 +183,12 @@ def run(
     def ptr(a: Any) -> Any:
         return None if a is None else a.ctypes.data_as(ctypes.c_void_p)
 
-    ran = lib.df_sim_run(n, ptr(buf), ptr(ev_tick), ptr(ev_site), ev_cap)
+    hook = progress if progress is not None else progress_hook
+    if hook is None:
+        ran = lib.df_sim_run(n, ptr(buf), ptr(ev_tick), ptr(ev_site), ev_cap)
+        nev = lib.df_sim_events()
+    else:
+        ran, nev = _run_chunked(lib, n, buf, ev_tick, ev_site, ev_cap, cols, meta, hook)
     sim_s = lib.df_sim_loop_seconds()
     if ran < 0:
         code = INTERNAL.get(lib.df_sim_internal(), "internal")
@@ -219,8 +273,8 @@ def run(
             meta,
             cols,
             buf[:ran],
-            ev_tick[: lib.df_sim_events()],
-            ev_site[: lib.df_sim_events()],
+            ev_tick[:nev],
+            ev_site[:nev],
             result,
         )
     result["run_s"] = time.perf_counter() - t_start
