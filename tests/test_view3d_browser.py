@@ -4,6 +4,7 @@ the viser server through the app's websocket proxy."""
 
 from __future__ import annotations
 
+import os
 import tempfile
 import threading
 import time
@@ -13,10 +14,14 @@ from typing import Any
 
 import httpx
 import pytest
-from weblib import CHROMIUM, LAUNCH_ARGS, free_port, require_browser
+import weblib
+from weblib import free_port, require_browser
 
 from server.app import create_app
 from server.settings import DEFAULT_EXAMPLES, Settings
+
+if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
+    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
 
 TIMEOUT_MS = 30_000
 
@@ -52,17 +57,9 @@ def live() -> Iterator[dict[str, Any]]:
             thread.join(timeout=15)
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    require_browser()
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=LAUNCH_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
+# pytest-playwright's `browser` (one Playwright per session; a second sync_playwright()
+# inside the same session fails), launched as Debian's Chromium by weblib's arguments.
+browser_type_launch_args = weblib.browser_type_launch_args
 
 
 def _finished_run(url: str) -> str:

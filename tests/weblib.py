@@ -92,7 +92,10 @@ class LiveServer:
 
         self.port = free_port()
         settings = Settings(
-            database=str(directory / "web.db"), port=self.port, examples_dir=str(ROOT / "examples")
+            database=str(directory / "web.db"),
+            port=self.port,
+            examples_dir=str(ROOT / "examples"),
+            view3d_port=0,  # any free port: never collide with a running `make run`
         )
         self.app = create_app(settings)
         config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")

@@ -141,10 +141,11 @@ class MachineScene:
                 h[name] = scene.add_box(
                     name, color=STOP_IDLE, dimensions=dims, position=pos, opacity=0.6
                 )
+            # in front of the table, above it: the whole travel fills a small view
             self.server.initial_camera.position = (
                 (x0 + x1) / 2 - 0.05,
-                y0 - 0.45,
-                0.45,
+                y0 - 0.22,
+                0.30,
             )
             self.server.initial_camera.look_at = ((x0 + x1) / 2, (y0 + y1) / 2, 0.0)
             self.server.initial_camera.up = (0.0, 0.0, 1.0)

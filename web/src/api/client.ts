@@ -253,3 +253,27 @@ export function httpRunApi(base = ""): RunApi {
 /** The zip of the generated directory, for a download link. */
 export const generateZipLink = (name: string, body: GenerateRequest) =>
   `/api/programs/${encodeURIComponent(name)}/generate.zip?${zipQuery(body)}`;
+
+// The 3D view (docs/view3d.md): one shared viser scene, embedded as a same-origin page.
+export type View3DInfo = Schemas["View3DInfo"];
+export type Interval = Schemas["Interval"];
+export type InterferenceList = Schemas["InterferenceList"];
+export type ShowResult = Schemas["ShowResult"];
+
+export interface View3DApi {
+  info(): Promise<View3DInfo>;
+  /** Show run `run` at time `t` (s): the last tick at or before it. */
+  show(run: string, t: number): Promise<ShowResult>;
+  interference(run: string): Promise<InterferenceList>;
+}
+
+export function httpView3DApi(base = ""): View3DApi {
+  return {
+    info: () => call("GET", `${base}/api/view3d`),
+    show: (run, t) => call("POST", `${base}/api/view3d/show`, { run, t }),
+    interference: (run) => call("GET", `${base}/api/runs/${encodeURIComponent(run)}/interference`),
+  };
+}
+
+/** The self-contained HTML replay of a run, for a download link. */
+export const replayHtmlLink = (run: string) => `/api/runs/${encodeURIComponent(run)}/replay.html`;

@@ -1,11 +1,12 @@
 // The bottom dock under both views: the code view and the run panel as tabs, resizable
 // by its top edge, closable. A tab once opened stays mounted, so switching keeps its state.
 import { useEffect, useMemo, useRef, useState } from "react";
-import { httpCodegenApi, httpRunApi } from "../api/client";
+import { httpCodegenApi, httpRunApi, httpView3DApi } from "../api/client";
 import { RunSession } from "../engine/run";
 import { CodeView } from "./CodeView";
 import { useEditor } from "./context";
 import { RunPanel } from "./RunPanel";
+import { View3D } from "./View3D";
 
 export type DockTab = "code" | "run";
 
@@ -17,6 +18,7 @@ export function Dock({ tab, open, onTab, onClose }: { tab: DockTab; open: boolea
   const [opened, setOpened] = useState<Set<DockTab>>(() => new Set([tab]));
   if (!opened.has(tab)) setOpened(new Set([...opened, tab]));
   const codegen = useMemo(() => httpCodegenApi(), []);
+  const view3d = useMemo(() => httpView3DApi(), []);
   // One run session per open program (the dock is keyed by the program's name).
   const session = useMemo(() => new RunSession(httpRunApi(), () => editor.store.doc), [editor]);
   useEffect(() => () => session.dispose(), [session]);
@@ -46,7 +48,8 @@ export function Dock({ tab, open, onTab, onClose }: { tab: DockTab; open: boolea
           <div hidden={tab !== "code"} className="dock-page"><CodeView api={codegen} program={s.name} revision={revision} /></div>
         )}
         {opened.has("run") && (
-          <div hidden={tab !== "run"} className="dock-page"><RunPanel session={session} program={s.name} revision={revision} /></div>
+          <div hidden={tab !== "run"} className="dock-page"><RunPanel session={session} program={s.name} revision={revision}
+            beside={(at, onTime) => <View3D api={view3d} at={at} onTime={onTime} />} /></div>
         )}
       </div>
     </section>

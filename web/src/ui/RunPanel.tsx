@@ -1,8 +1,10 @@
 // Program ▸ Run: choose a scenario, language and mapping; start, follow the progress
 // (Server-Sent Events), cancel; the outcome; then the plots of the trace and the current
-// time, which a view beside the plots (the 3D view, later) receives through `beside`.
-import { useEffect, useState, useSyncExternalStore, type ReactNode } from "react";
+// time (cursor, slider, or the replay clock: play/pause at a speed), which the view beside
+// the plots (the 3D view) receives through `beside`.
+import { useEffect, useRef, useState, useSyncExternalStore, type ReactNode } from "react";
 import type { RunInfo, ScenarioSummary } from "../api/client";
+import { advance, SPEEDS } from "../engine/playback";
 import type { RunSession } from "../engine/run";
 import type { TraceView } from "../engine/trace";
 import { Plots } from "./Plots";
@@ -21,8 +23,9 @@ export interface RunPanelProps {
   session: RunSession;
   program: string;
   revision: number | undefined;
-  /** The slot beside the plots (the 3D view goes here); nothing is shown without it. */
-  beside?: (at: RunTime) => ReactNode;
+  /** The slot beside the plots (the 3D view goes here); nothing is shown without it.
+   * `onTime` moves the panel's current time (e.g. to an interference the view lists). */
+  beside?: (at: RunTime, onTime: (t: number) => void) => ReactNode;
 }
 
 const s3 = (v: number) => v.toFixed(3);
@@ -83,10 +86,42 @@ function Outcome({ run }: { run: RunInfo }) {
   );
 }
 
+/** Play/pause at a speed: a requestAnimationFrame loop advancing the current time by the
+ * wall time between frames × speed (engine/playback.ts), pausing at the end. */
+function usePlayback(view: TraceView | null, t: number, onTime: (t: number) => void) {
+  const [playing, setPlaying] = useState(false);
+  const [speed, setSpeed] = useState(1);
+  const now = useRef(t);
+  now.current = t;
+  useEffect(() => setPlaying(false), [view]);
+  useEffect(() => {
+    if (!playing || !view) return;
+    let last = performance.now();
+    let frame = requestAnimationFrame(function tick(ms) {
+      const next = advance(now.current, (ms - last) / 1000, speed, view.start, view.end);
+      last = ms;
+      now.current = next.t;
+      onTime(next.t);
+      if (next.ended) setPlaying(false);
+      else frame = requestAnimationFrame(tick);
+    });
+    return () => cancelAnimationFrame(frame);
+  }, [playing, speed, view, onTime]);
+  return { playing, setPlaying, speed, setSpeed };
+}
+
 function TimeSlider({ view, t, onTime }: { view: TraceView; t: number; onTime: (t: number) => void }) {
   const step = (view.end - view.start) / Math.max(1, view.ticks - 1);
+  const play = usePlayback(view, t, onTime);
   return (
     <div className="time-row">
+      <button data-testid="run-play" data-playing={play.playing} onClick={() => play.setPlaying(!play.playing)}
+        aria-label={play.playing ? "Pause" : "Play"} title={play.playing ? "Pause" : "Play the replay"}>
+        {play.playing ? "❚❚" : "▶"}
+      </button>
+      <select data-testid="run-speed" value={play.speed} onChange={(e) => play.setSpeed(Number(e.target.value))} aria-label="replay speed">
+        {SPEEDS.map((v) => <option key={v} value={v}>{v}×</option>)}
+      </select>
       <input type="range" data-testid="run-time" min={view.start} max={view.end} step={step || 0.001} value={t}
         onChange={(e) => onTime(Number(e.target.value))} aria-label="current time" />
       <span data-testid="run-time-value" data-t={t}>t = {t.toFixed(3)} s</span>
@@ -161,7 +196,7 @@ export function RunPanel({ session, program, revision, beside }: RunPanelProps) 
             <p className="muted placeholder">{active ? "running…" : "The plots of the trace appear here after a run."}</p>
           )}
         </div>
-        {beside && runId && <div className="run-beside" data-testid="run-beside">{beside({ runId, t, live: phase.kind === "running" })}</div>}
+        {beside && runId && <div className="run-beside" data-testid="run-beside">{beside({ runId, t, live: phase.kind === "running" }, setTime)}</div>}
       </div>
     </section>
   );

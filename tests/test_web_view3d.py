@@ -1,0 +1,137 @@
+"""The 3D view in the editor's run panel (issue 6), end to end: Playwright drives Debian's
+Chromium (WebGL through SwiftShader) against a live server (tests/weblib.py). The run
+starts from the panel; what the view shows is judged from the run's own trace."""
+
+from __future__ import annotations
+
+import bisect
+import io
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import pytest
+import weblib
+from weblib import ROOT, open_program
+
+live_server = weblib.live_server
+browser_type_launch_args = weblib.browser_type_launch_args
+browser_context_args = weblib.browser_context_args
+
+if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
+    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
+from playwright.sync_api import expect  # noqa: E402
+
+SCREENSHOT = ROOT / "docs" / "view3d-dx_plus10.png"
+PANEL_SCREENSHOT = ROOT / "docs" / "run-panel-dx_plus10.png"
+
+
+def run_from_panel(page: Any, server: Any, name: str, scenario: str, event: str) -> str:
+    """Open a copy of PickAndPlace, run it on `scenario` (python, single) from the run
+    panel and wait for the outcome; the run's id."""
+    server.import_copy("pick_and_place.json", name)
+    open_program(page, server, name)
+    page.get_by_role("menuitem", name="Program", exact=True).click()
+    page.get_by_test_id("menu-run").click()
+    page.get_by_test_id("run-scenario").select_option(scenario)
+    page.get_by_test_id("run-language").select_option("python")
+    page.get_by_test_id("run-mapping").select_option("single")
+    with page.expect_response(
+        lambda r: r.url.endswith("/api/runs") and r.request.method == "POST"
+    ) as started:
+        page.get_by_test_id("run-start").click()
+    assert started.value.status == 202, started.value.text()
+    expect(page.get_by_test_id("run-outcome")).to_have_attribute(
+        "data-event", event, timeout=60_000
+    )
+    return str(started.value.json()["id"])
+
+
+def not_blank(png: bytes) -> tuple[float, int]:
+    """The share of pixels that differ from the most common colour, and how many colours
+    there are: a drawn scene has both well above a blank or single-colour canvas."""
+    from PIL import Image
+
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    colours = image.getcolors(maxcolors=1 << 24) or []
+    background = max(colours)[0]
+    total = image.width * image.height
+    return 1 - background / total, len(colours)
+
+
+def test_dx_plus10_in_the_3d_view_is_drawn(page: Any, live_server: Any) -> None:
+    run_id = run_from_panel(page, live_server, "View3DPlus10", "dx_plus10", "done")
+    view = page.get_by_test_id("view3d")
+    expect(view).to_be_visible()
+    # After the run the scene is a replay at the panel's time (the end of the trace).
+    shown = page.get_by_test_id("view3d-time")
+    expect(shown).to_have_attribute("data-mode", "replay")
+    expect(page.get_by_test_id("view3d-error")).to_have_count(0)
+    expect(shown).not_to_have_attribute("data-t", "", timeout=30_000)
+    with live_server.http() as h:
+        info = h.get("/api/view3d").json()
+    assert info["run"] == run_id and info["mode"] == "replay", info
+    expect(page.get_by_test_id("interference-none")).to_be_visible()
+
+    frame = page.frame_locator('[data-testid="view3d-frame"]')
+    canvas = frame.locator("canvas").first
+    expect(canvas).to_be_visible(timeout=30_000)
+    # viser's own overlays would hide the machine: its notice about software WebGL (this
+    # is SwiftShader) and its control panel, minimised as a user would.
+    frame.locator(".mantine-Notification-closeButton").first.click()
+    frame.locator('[aria-label="Minimize panel"]').first.click()
+    page.mouse.move(0, 0)  # no tooltip over the scene
+    page.wait_for_timeout(1500)  # the client builds the scene and draws a few frames
+    png = page.get_by_test_id("view3d-frame").screenshot()
+    drawn, colours = not_blank(png)
+    assert drawn > 0.05 and colours > 50, (drawn, colours)
+    SCREENSHOT.write_bytes(png)  # README: taken by the suite, so it stays true
+    page.get_by_test_id("dock").screenshot(path=str(PANEL_SCREENSHOT))
+
+
+def test_end_stop_hit_is_listed_at_the_time_the_axis_reaches_its_stop(
+    page: Any, live_server: Any
+) -> None:
+    run_id = run_from_panel(page, live_server, "View3DEndStop", "end_stop", "error")
+    with live_server.http() as h:
+        trace = h.get(
+            f"/api/runs/{run_id}/trace", params={"format": "json", "channels": "t,x.pos"}
+        ).json()["channels"]
+        (sc,) = [s for s in h.get("/api/scenarios").json() if s["name"] == "end_stop"]
+    stop_high = 0.25
+    assert "0.25" in sc["doc"]  # the scenario's x stop (examples/scenarios/end_stop.json)
+    first = next(k for k, x in enumerate(trace["x.pos"]) if x >= stop_high - 1e-12)
+    t_hit = trace["t"][first]
+
+    hits = page.locator('[data-testid="interference"][data-kind="end_stop"][data-subject="x"]')
+    expect(hits.first).to_be_visible(timeout=15_000)
+    t_start = float(hits.first.get_attribute("data-t-start") or "nan")
+    assert math.isclose(t_start, t_hit, abs_tol=1e-9), (t_start, t_hit)
+
+    # Clicking the entry moves the panel's time and the 3D scene there; the entry is lit.
+    hits.first.click()
+    expect(page.get_by_test_id("run-time-value")).to_have_attribute("data-t", str(t_start))
+    shown = page.get_by_test_id("view3d-time")
+    expect(shown).to_have_attribute("data-tick", str(first), timeout=10_000)
+    expect(hits.first).to_have_attribute("data-active", "true")
+
+    # Play from 1 s at 5x speed (the run ends just after the hit): the time moves on, and the
+    # 3D view follows it.
+    page.get_by_test_id("run-time").fill("1")
+    expect(shown).to_have_attribute("data-t", "1", timeout=10_000)
+    page.get_by_test_id("run-speed").select_option("5")
+    page.get_by_test_id("run-play").click()
+    page.wait_for_timeout(600)
+    page.get_by_test_id("run-play").click()
+    later = float(page.get_by_test_id("run-time-value").get_attribute("data-t") or "nan")
+    assert 1.5 < later < t_start, later
+    # The scene shows the trace's last tick at or before that time.
+    tick = bisect.bisect_right(trace["t"], later + 1e-9) - 1
+    expect(shown).to_have_attribute("data-tick", str(tick), timeout=10_000)
+
+    # The HTML replay is offered for download.
+    with page.expect_download() as dl:
+        page.get_by_test_id("view3d-export").click()
+    path = Path(dl.value.path())
+    assert path.read_bytes()[:200].lstrip().lower().startswith(b"<!doctype html"), path
