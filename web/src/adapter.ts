@@ -1,8 +1,9 @@
 // The one adapter between the engine's records and React Flow (STYLE 11): records of a
 // view become React Flow nodes and edges. Unchanged records give the identical node and
 // edge objects as before, so React Flow re-processes only what changed.
-import type { Edge, Node } from "@xyflow/react";
+import { Position, type Edge, type Node } from "@xyflow/react";
 import type { Diagnostic } from "./api/client";
+import { HEADER, ROW } from "./engine/derive";
 import type { ConnectionRecord, LayoutRecord, NodeRecord, PortRecord } from "./engine/records";
 import type { Store } from "./engine/store";
 
@@ -32,6 +33,55 @@ function sameList<T>(a: readonly T[], b: readonly T[]): boolean {
 
 function sameDiagnostics(a: readonly Diagnostic[], b: readonly Diagnostic[]): boolean {
   return a.length === b.length && a.every((x, i) => x.code === b[i]!.code && x.message === b[i]!.message && x.ref.port === b[i]!.ref.port);
+}
+
+// Handle geometry, as ui/nodes.tsx and ui/styles.css draw it. React Flow renders (and
+// measures) every node it has no handle bounds for, even with onlyRenderVisibleElements,
+// so a large view would first mount all of its blocks; giving each node its handles and
+// size up front lets it draw only what is on screen. Nodes on screen are still measured;
+// these figures only have to agree with the CSS (sizes: .react-flow__handle.port…,
+// box-sizing border-box; the handles sit in the padding box of `.node`).
+const BORDER: Record<string, number> = { block: 1.5, value: 1.5, flow: 1.5, parallel: 2, lane: 1 };
+const TERMINAL_BORDER = 3;
+
+/** The vertical centre of a block's port row, from the top of its padding box. */
+export const portTop = (index: number) => HEADER + index * ROW + ROW / 2;
+/** The horizontal centre of the i-th of n event handles, as a fraction of the width. */
+export const eventLeft = (i: number, n: number) => (i + 0.5) / n;
+
+function handleSize(p: PortRecord | null): [number, number] {
+  if (!p || p.role === "entry") return [12, 6];
+  if (p.role === "event") return [10, 8];
+  return p.structured ? [10, 10] : [9, 9];
+}
+
+/** The handles of one node, relative to the node, as React Flow would measure them. */
+export function handlesOf(type: string, rec: NodeRecord, ports: readonly PortRecord[]): NonNullable<Node["handles"]> {
+  const b = rec.kind === "terminal" ? TERMINAL_BORDER : (BORDER[type] ?? 1.5);
+  const W = rec.width;
+  const H = rec.height;
+  const side = (p: PortRecord, position: Position, cx: number, cy: number) => {
+    const [w, h] = handleSize(p);
+    return { id: p.handle, type: p.dir === "in" ? ("target" as const) : ("source" as const), position, x: cx - w / 2, y: cy - h / 2, width: w, height: h };
+  };
+  if (type === "lane") return [];
+  if (type === "block" || type === "value") {
+    // Inputs centred on the left border, outputs on the right one.
+    return ports.map((p) => {
+      const cy = type === "block" ? b + portTop(p.index) : H / 2;
+      return p.dir === "in" ? side(p, Position.Left, b, cy) : side(p, Position.Right, W - b, cy);
+    });
+  }
+  // Control flow: the entry centred on the top border, the events spread along the bottom.
+  const outs = ports.filter((p) => p.dir === "out");
+  // (A parallel block always draws its entry; other nodes only when they have one.)
+  const out: NonNullable<Node["handles"]> = [];
+  if (type === "parallel" || ports.some((p) => p.dir === "in")) {
+    const [w, h] = handleSize(null);
+    out.push({ id: "in", type: "target", position: Position.Top, x: W / 2 - w / 2, y: b - h / 2, width: w, height: h });
+  }
+  outs.forEach((p, i) => out.push(side(p, Position.Bottom, b + eventLeft(i, outs.length) * (W - 2 * b), H - b)));
+  return out;
 }
 
 /** Remembers the last objects handed to React Flow for one view. */
@@ -69,13 +119,15 @@ export class ViewAdapter {
         node = old;
       } else {
         const background = rec.kind === "path" || rec.kind === "parallel";
+        const type = NODE_TYPE[rec.kind] ?? "flow";
         node = {
           id: rec.id,
-          type: NODE_TYPE[rec.kind] ?? "flow",
+          type,
           position: { x, y },
           data: { record: rec, ports: old && sameList(old.data.ports, ports) ? old.data.ports : ports, diagnostics },
           width: rec.width,
           height: rec.height,
+          handles: handlesOf(type, rec, ports),
           selected,
           draggable: !rec.readOnly && rec.kind !== "path",
           selectable: true,

@@ -17,6 +17,20 @@ import { isStructured, typeAtPath, type Part, type Workspace, partId } from "./w
 export const ROW = 18;
 export const HEADER = 30;
 
+/** A data-flow node of a part by id. The index is built once per nodes array (the
+ * document's arrays are replaced, never mutated), so deriving a control flow of n actions
+ * is linear instead of n × the data-flow size. */
+const dfIndex = new WeakMap<readonly DataFlowNode[], Map<string, DataFlowNode>>();
+export function dfNode(part: Part, id: string): DataFlowNode | undefined {
+  const nodes = part.dataflow.nodes;
+  let index = dfIndex.get(nodes);
+  if (!index) {
+    index = new Map(nodes.map((n) => [n.id, n]));
+    dfIndex.set(nodes, index);
+  }
+  return index.get(id);
+}
+
 export interface OutPort {
   name: string;
   kind: NonNullable<PortRecord["eventKind"]>;
@@ -57,7 +71,7 @@ export function outPorts(ws: Workspace, home: Document, part: Part, node: Contro
     case "wait":
       return node.conditions.map((c) => ({ name: c.id, kind: "condition" as const }));
     case "action": {
-      const insts = node.instances.map((id) => part.dataflow.nodes.find((n) => n.id === id));
+      const insts = node.instances.map((id) => dfNode(part, id));
       const ports: OutPort[] = [];
       if (insts.some((i) => !i || i.kind !== "instance")) return null;
       const ifaces = insts.map((i) => instanceInterface(ws, home, i!));
@@ -103,7 +117,7 @@ export function cfLabel(node: ControlFlowNode, part: Part): string {
   switch (node.kind) {
     case "action": {
       const names = node.instances.map((id) => {
-        const n = part.dataflow.nodes.find((x) => x.id === id);
+        const n = dfNode(part, id);
         return n && n.kind === "instance" ? n.name : id;
       });
       return names.join(", ");
@@ -318,6 +332,7 @@ function deriveControlflow(
   const placed = new Map<string, Box>();
   const sizes = new Map<string, { w: number; h: number }>();
   const portsFor = new Map<string, PortRecord[]>();
+  const texts = new Map<string, { label: string; detail: string }>();
 
   // Records of every node but parallel blocks' sizes (known once their paths are placed).
   for (const node of cf.nodes) {
@@ -343,13 +358,8 @@ function deriveControlflow(
     });
     portsFor.set(node.id, ports);
     const label = cfLabel(node, part);
-    let detail = "";
-    if (node.kind === "action") {
-      detail = node.instances
-        .map((i) => part.dataflow.nodes.find((x) => x.id === i))
-        .map((n) => (n && n.kind === "instance" ? n.function : "?"))
-        .join(", ");
-    } else if (node.kind === "terminal") detail = "terminal";
+    const detail = node.kind === "action" ? sizesDetail(node, part) : node.kind === "terminal" ? "terminal" : "";
+    texts.set(node.id, { label, detail });
     const round = node.kind === "start" || node.kind === "end" || node.kind === "body";
     const outW = Math.max(0, ...ports.filter((p) => p.dir === "out").map((p) => p.label.length * 6 + 16));
     const nOut = ports.filter((p) => p.dir === "out").length;
@@ -366,13 +376,13 @@ function deriveControlflow(
     let bbox: Box | null = null;
     let unplaced = 0;
     const lowest = Math.max(origin.y, ...nodes.map((n) => boxes[n.id]?.y ?? -Infinity));
+    const anyStored = nodes.some((m) => boxes[m.id]);
     for (const n of nodes) {
       const stored = boxes[n.id];
       const size = sizes.get(n.id)!;
       let b: Box;
       if (stored) b = { x: stored.x, y: stored.y, ...size };
       else {
-        const anyStored = nodes.some((m) => boxes[m.id]);
         b = { x: origin.x + (unplaced % 3) * 190, y: (anyStored ? lowest + 100 : origin.y) + Math.floor(unplaced / 3) * 90, ...size };
         unplaced++;
       }
@@ -406,7 +416,7 @@ function deriveControlflow(
     const b = placed.get(node.id)!;
     const rec: NodeRecord = {
       typeName: "node", id, view, viewKind: "controlflow", part: tab, element: node.id, kind: node.kind,
-      label: cfLabel(node, part), detail: node.kind === "action" ? sizesDetail(node, part) : node.kind === "terminal" ? "terminal" : "",
+      ...texts.get(node.id)!,
       scope: node.scope ?? null, parent: null, width: b.w, height: b.h, readOnly,
     };
     out.push(rec, ...portsFor.get(node.id)!);
@@ -440,7 +450,7 @@ function deriveControlflow(
 
 function sizesDetail(node: ControlFlowNode & { kind: "action" }, part: Part): string {
   return node.instances
-    .map((i) => part.dataflow.nodes.find((x) => x.id === i))
+    .map((i) => dfNode(part, i))
     .map((n) => (n && n.kind === "instance" ? n.function : "?"))
     .join(", ");
 }

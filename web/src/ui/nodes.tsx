@@ -3,7 +3,7 @@
 // and their events below, parallel blocks and their paths drawn behind what they hold.
 import { Handle, Position, type NodeProps } from "@xyflow/react";
 import { memo } from "react";
-import type { FlowNode } from "../adapter";
+import { eventLeft, portTop, type FlowNode } from "../adapter";
 import { HEADER, ROW } from "../engine/derive";
 import type { PortRecord } from "../engine/records";
 
@@ -62,11 +62,11 @@ export const BlockNode = memo(function BlockNode(props: NodeProps<FlowNode>) {
         </div>
       ))}
       {ins.map((p) => (
-        <Handle key={p.handle} id={p.handle} type="target" position={Position.Left} style={{ top: HEADER + p.index * ROW + ROW / 2 }}
+        <Handle key={p.handle} id={p.handle} type="target" position={Position.Left} style={{ top: portTop(p.index) }}
           className={portClass(p, badPorts.has(p.name))} title={portTip(p)} />
       ))}
       {outs.map((p) => (
-        <Handle key={p.handle} id={p.handle} type="source" position={Position.Right} style={{ top: HEADER + p.index * ROW + ROW / 2 }}
+        <Handle key={p.handle} id={p.handle} type="source" position={Position.Right} style={{ top: portTop(p.index) }}
           className={portClass(p, badPorts.has(p.name))} title={portTip(p)} />
       ))}
       <Badge props={props} />
@@ -99,7 +99,7 @@ export const ControlNode = memo(function ControlNode(props: NodeProps<FlowNode>)
       {record.detail && <span className="detail">{record.detail}</span>}
       {entry && <Handle id="in" type="target" position={Position.Top} className="port entry" />}
       {outs.map((p, i) => {
-        const left = `${((i + 0.5) / outs.length) * 100}%`;
+        const left = `${eventLeft(i, outs.length) * 100}%`;
         return (
           <div key={p.handle}>
             {p.eventKind !== "out" && (
@@ -125,7 +125,7 @@ export const ParallelNode = memo(function ParallelNode(props: NodeProps<FlowNode
       <span className="name">{record.label}</span>
       <Handle id="in" type="target" position={Position.Top} className="port entry" />
       {outs.map((p, i) => {
-        const left = `${((i + 0.5) / outs.length) * 100}%`;
+        const left = `${eventLeft(i, outs.length) * 100}%`;
         return (
           <div key={p.handle}>
             <div className={`elabel ${p.eventKind ?? ""}`} style={{ left }}>{p.label}</div>
