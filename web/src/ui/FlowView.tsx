@@ -3,19 +3,22 @@
 // while dragging.
 import {
   Background,
+  ControlButton,
   Controls,
   MiniMap,
   ReactFlow,
   ReactFlowProvider,
   applyEdgeChanges,
   applyNodeChanges,
+  getNodesBounds,
   useReactFlow,
   type Connection,
   type Edge,
   type EdgeChange,
   type NodeChange,
+  type Viewport,
 } from "@xyflow/react";
-import { useCallback, useEffect, useMemo, useRef, useState, useSyncExternalStore, type DragEvent, type MouseEvent } from "react";
+import { useCallback, useEffect, useLayoutEffect, useMemo, useRef, useState, useSyncExternalStore, type DragEvent, type MouseEvent } from "react";
 import { ViewAdapter, type FlowEdge, type FlowNode } from "../adapter";
 import { paletteOf, paletteKey } from "../engine/palette";
 import { useEditor } from "./context";
@@ -44,6 +47,51 @@ export function FlowView(props: Props) {
 
 const BIG = 400;
 
+interface Box {
+  x: number;
+  y: number;
+  w: number;
+  h: number;
+}
+
+const overlaps = (a: Box, b: Box) => a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h;
+const inside = (a: Box, b: Box) => a.x >= b.x && a.y >= b.y && a.x + a.w <= b.x + b.w && a.y + a.h <= b.y + b.h;
+const boxOf = (n: FlowNode): Box => ({ x: n.position.x, y: n.position.y, w: n.width ?? 0, h: n.height ?? 0 });
+const around = (a: Box, b: Box): Box => {
+  const x = Math.min(a.x, b.x);
+  const y = Math.min(a.y, b.y);
+  return { x, y, w: Math.max(a.x + a.w, b.x + b.w) - x, h: Math.max(a.y + a.h, b.y + b.h) - y };
+};
+
+/** What React Flow is given of a large view: the nodes and edges near a window of the
+ * flow (three screens wide and high around the one shown), and the ends of every edge
+ * that crosses it. React Flow does work in the number of nodes and edges it holds on
+ * every change of its store (each drag or pan frame searches all of them for the visible
+ * ones), so it holds a few hundred instead of thousands; `onlyRenderVisibleElements`
+ * still draws only what is on screen. */
+function windowOf(nodes: readonly FlowNode[], edges: readonly FlowEdge[], win: Box) {
+  const boxes = new Map<string, Box>();
+  const ids = new Set<string>();
+  for (const n of nodes) {
+    const b = boxOf(n);
+    boxes.set(n.id, b);
+    if (n.selected || overlaps(b, win)) ids.add(n.id);
+  }
+  const edgeIds = new Set<string>();
+  for (const e of edges) {
+    const a = boxes.get(e.source);
+    const b = boxes.get(e.target);
+    if (ids.has(e.source) || ids.has(e.target) || (a && b && overlaps(around(a, b), win))) edgeIds.add(e.id);
+  }
+  for (const e of edges) {
+    if (edgeIds.has(e.id)) {
+      ids.add(e.source);
+      ids.add(e.target);
+    }
+  }
+  return { ids, edgeIds };
+}
+
 export const viewApis = new Map<string, ReturnType<typeof useReactFlow>>();
 
 function Canvas({ view, title, onMenu }: Props) {
@@ -62,13 +110,40 @@ function Canvas({ view, title, onMenu }: Props) {
   // A large view opens at its top left corner at a readable zoom instead of fitting it
   // all (which would draw every block at once, too small to read).
   const bigAtMount = useRef(derivedNodes.length > BIG);
+  const big = nodes.length > BIG;
 
+  // Large views: the window of the flow React Flow is given, moved when the screen leaves
+  // it (null until the canvas has a size: nothing is given before that).
+  const [win, setWin] = useState<Box | null>(null);
+  const follow = useCallback((vp: Viewport) => {
+    const el = wrapper.current;
+    if (!el || !el.clientWidth) return;
+    const w = el.clientWidth / vp.zoom;
+    const h = el.clientHeight / vp.zoom;
+    const screen = { x: -vp.x / vp.zoom, y: -vp.y / vp.zoom, w, h };
+    setWin((cur) => (cur && inside(screen, cur) ? cur : { x: screen.x - w, y: screen.y - h, w: 3 * w, h: 3 * h }));
+  }, []);
+  useLayoutEffect(() => {
+    if (big) follow(rf.getViewport());
+  }, [big, follow, rf]);
+  const shown = useMemo(() => (big && win ? windowOf(derivedNodes, derivedEdges, win) : null), [big, win, derivedNodes, derivedEdges]);
+  const rfNodes = useMemo(
+    () => (!big ? nodes : shown ? nodes.filter((n) => shown.ids.has(n.id) || n.dragging) : []),
+    [big, nodes, shown],
+  );
+  const rfEdges = useMemo(() => (!big ? edges : shown ? edges.filter((e) => shown.edgeIds.has(e.id)) : []), [big, edges, shown]);
+
+  // Fitting a large view fits all of it, not only what React Flow holds.
+  const fitAll = useCallback(
+    () => rf.fitBounds(getNodesBounds(derivedNodes), { padding: 0.15 }),
+    [rf, derivedNodes],
+  );
   useEffect(() => {
-    viewApis.set(view, rf as never);
+    viewApis.set(view, (big ? { ...rf, fitView: fitAll } : rf) as never);
     return () => {
       viewApis.delete(view);
     };
-  }, [rf, view]);
+  }, [rf, view, big, fitAll]);
 
   // Reveal an element (a diagnostic was clicked).
   const reveal = store.session.reveal;
@@ -184,7 +259,6 @@ function Canvas({ view, title, onMenu }: Props) {
   );
 
   // Large views: no minimap, and only what is on screen is rendered (TECH-NOTES §2).
-  const big = nodes.length > BIG;
   const connecting = store.session.connecting;
   const reason = connecting?.reason;
   return (
@@ -193,8 +267,8 @@ function Canvas({ view, title, onMenu }: Props) {
       <Markers view={view} />
       <ReactFlow<FlowNode, FlowEdge>
         id={`rf-${view}`}
-        nodes={nodes}
-        edges={edges}
+        nodes={rfNodes}
+        edges={rfEdges}
         nodeTypes={nodeTypes}
         edgeTypes={edgeTypes}
         onNodesChange={onNodesChange}
@@ -230,10 +304,17 @@ function Canvas({ view, title, onMenu }: Props) {
         proOptions={{ hideAttribution: true }}
         connectionRadius={24}
         onlyRenderVisibleElements={big}
+        onMove={big ? (_, vp) => follow(vp) : undefined}
         elevateNodesOnSelect={false}
       >
         <Background gap={20} size={1} />
-        <Controls showInteractive={false} />
+        <Controls showInteractive={false} showFitView={!big}>
+          {big && (
+            <ControlButton className="react-flow__controls-fitview" onClick={() => void fitAll()} title="Fit view" aria-label="Fit view">
+              ⤢
+            </ControlButton>
+          )}
+        </Controls>
         {!big && <MiniMap pannable zoomable nodeStrokeWidth={2} style={{ width: 120, height: 80 }} />}
       </ReactFlow>
       {reason && (
