@@ -115,11 +115,79 @@ def program(name: str, blocks: int) -> dict[str, Any]:
     }
 
 
+# (1) The figure measured before: intervals between animation frames while Playwright
+# moves the mouse. Each move is a round trip to the browser (tens of ms on this machine),
+# and a frame with nothing to draw is paced at 60 Hz even with the frame-rate limit off,
+# so most of these intervals are idle frames between two moves: the figure sits at
+# 16.7 ms whatever a frame costs. Kept for comparison only.
 RECORD = """() => { window.__frames = []; let last = performance.now();
   const tick = (t) => { window.__frames.push(t - last); last = t;
     if (window.__recording) requestAnimationFrame(tick); };
   window.__recording = true; requestAnimationFrame(tick); }"""
 STOP = "() => { window.__recording = false; return window.__frames.slice(2); }"
+
+# (2) Frame time under continuous input: the gesture is driven from inside the page, one
+# mouse move per animation frame (mousedown/mousemove/mouseup with pointer events, which
+# is what React Flow's d3 drag and zoom listen to; the target is hit-tested each time as
+# the browser would). With the frame-rate limit and vsync off a frame with something to
+# draw starts as soon as the one before is done, so the interval between two frames is
+# what one frame with one move costs: the handler, React, style, layout, paint, raster.
+CONTINUOUS = """async ([x0, y0, dx, dy, steps]) => {
+  const ev = (x, y, buttons) => ({ bubbles: true, cancelable: true, composed: true, view: window,
+    clientX: x, clientY: y, screenX: x, screenY: y, button: 0, buttons });
+  const send = (kind, x, y, buttons) => {
+    const target = document.elementFromPoint(x, y) ?? document.body;
+    target.dispatchEvent(new PointerEvent('pointer' + kind,
+      { ...ev(x, y, buttons), pointerId: 1, pointerType: 'mouse', isPrimary: true }));
+    target.dispatchEvent(new MouseEvent('mouse' + kind, ev(x, y, buttons)));
+  };
+  const frame = () => new Promise(requestAnimationFrame);
+  send('move', x0, y0, 0); await frame();
+  send('down', x0, y0, 1); await frame(); await frame();
+  const frames = []; let last = await frame();
+  for (let k = 1; k <= steps; k++) {
+    send('move', x0 + dx * k / steps, y0 + dy * k / steps, 1);
+    const t = await frame(); frames.push(t - last); last = t;
+  }
+  send('up', x0 + dx, y0 + dy, 0); await frame(); await frame();
+  return frames.slice(2); }"""
+
+# (3) Input-to-frame latency of real (trusted) mouse moves from Playwright: from the
+# event's time stamp until the frame that shows its effect has been rendered on the main
+# thread (the watched element's style changed, then the next animation frame and a task
+# after it, which runs once that frame's style, layout and paint are done).
+LATENCY = """(selector) => { window.__lat = []; let pending = null;
+  window.__latMove = (e) => { if (pending === null) pending = e.timeStamp; };
+  addEventListener('pointermove', window.__latMove, { capture: true, passive: true });
+  window.__latObs = new MutationObserver(() => { if (pending === null) return;
+    const ts = pending; pending = null;
+    requestAnimationFrame(() => { const ch = new MessageChannel();
+      ch.port1.onmessage = () => window.__lat.push(performance.now() - ts);
+      ch.port2.postMessage(0); }); });
+  window.__latObs.observe(document.querySelector(selector),
+    { attributes: true, attributeFilter: ['style'] }); }"""
+LATENCY_STOP = """() => { window.__latObs.disconnect();
+  removeEventListener('pointermove', window.__latMove, { capture: true });
+  return window.__lat; }"""
+
+
+PANE_POINT = """(v) => {
+  for (let fy = 0.85; fy > 0.3; fy -= 0.01) for (let fx = 0.8; fx > 0.5; fx -= 0.01) {
+    const x = v.x + v.width * fx, y = v.y + v.height * fy;
+    if (document.elementFromPoint(x, y)?.classList.contains('react-flow__pane')) return [x, y]; }
+  throw new Error('no empty point to pan from'); }"""
+
+
+# Load phases: the document request (sent, answered) and the editor's `dualflow:*` marks.
+PHASES = """(path) => {
+  const doc = performance.getEntriesByType('resource').find(e => new URL(e.name).pathname === path);
+  const marks = performance.getEntriesByType('mark').filter(m => m.name.startsWith('dualflow:'));
+  const req = doc ? { request: Math.round(doc.startTime), response: Math.round(doc.responseEnd) }
+    : {};
+  const nav = performance.getEntriesByType('navigation')[0];
+  const js = performance.getEntriesByType('resource').find(e => e.name.endsWith('.js'));
+  return { page: Math.round(nav.responseEnd), script: Math.round(js?.responseEnd ?? -1), ...req,
+    ...Object.fromEntries(marks.map(m => [m.name.slice(9), Math.round(m.startTime)])) }; }"""
 
 
 def pct(values: list[float], p: float) -> float:
@@ -138,6 +206,36 @@ def frames_while(
     page.mouse.up()
     frames: list[float] = page.evaluate(STOP)
     return frames
+
+
+def latency_while(
+    page: Any, moves: list[tuple[float, float]], press: tuple[float, float], watch: str
+) -> list[float]:
+    page.mouse.move(*press)
+    page.mouse.down()
+    page.mouse.move(*moves[0])  # the gesture starts (drag threshold) before recording
+    page.evaluate(LATENCY, watch)
+    for x, y in moves[1:]:
+        page.mouse.move(x, y)
+    page.wait_for_timeout(100)
+    page.mouse.up()
+    lat: list[float] = page.evaluate(LATENCY_STOP)
+    return lat
+
+
+def continuous(
+    page: Any, press: tuple[float, float], delta: tuple[float, float], steps: int
+) -> list[float]:
+    frames: list[float] = page.evaluate(CONTINUOUS, [*press, *delta, steps])
+    return frames
+
+
+def stats(prefix: str, values: list[float]) -> dict[str, Any]:
+    return {
+        f"{prefix}_p50_ms": round(statistics.median(values), 2),
+        f"{prefix}_p95_ms": round(pct(values, 95), 2),
+        f"{prefix}_n": len(values),
+    }
 
 
 class Server:
@@ -199,40 +297,54 @@ def measure(page: Any, server: Server, blocks: int, steps: int) -> dict[str, Any
     )
     page.wait_for_function("() => new Promise(r => requestAnimationFrame(() => r(true)))")
     load_s = page.evaluate("() => performance.now()") / 1000
-    phases = page.evaluate(
-        "() => Object.fromEntries(performance.getEntriesByType('mark')"
-        ".filter(m => m.name.startsWith('dualflow:'))"
-        ".map(m => [m.name.slice(9), Math.round(m.startTime)]))"
-    )
+    phases = page.evaluate(PHASES, f"/api/programs/{name}")
 
     view = page.locator('[data-view="df"]').bounding_box()
     assert view is not None
-    target = page.locator('[data-view="df"] .react-flow__node[data-id="df/e0"]')
-    target.wait_for(state="visible")
-    box = target.bounding_box()
-    assert box is not None
-    sx, sy = box["x"] + box["width"] / 2, box["y"] + 8
-    drag = frames_while(
-        page, [(sx + 300 * k / steps, sy + 150 * k / steps) for k in range(1, steps + 1)], (sx, sy)
-    )
-    px, py = view["x"] + view["width"] * 0.8, view["y"] + view["height"] * 0.85
-    pan = frames_while(
-        page, [(px - 400 * k / steps, py - 200 * k / steps) for k in range(1, steps + 1)], (px, py)
-    )
-    return {
+    node = '[data-view="df"] .react-flow__node[data-id="df/e0"]'
+
+    def grip() -> tuple[float, float]:
+        """Where the dragged block is held (its header), once the last move is saved."""
+        page.wait_for_function("() => !window.dualflow.editor.store.session.busy")
+        page.wait_for_timeout(200)
+        box = page.locator(node).bounding_box()
+        assert box is not None
+        return box["x"] + box["width"] / 2, box["y"] + 8
+
+    def line(x: float, y: float, dx: float, dy: float) -> list[tuple[float, float]]:
+        return [(x + dx * k / steps, y + dy * k / steps) for k in range(1, steps + 1)]
+
+    # Every gesture goes there and back, so the block and the view end where they began.
+    # The view is panned from a point of its empty background, in its lower right part.
+    px, py = page.evaluate(PANE_POINT, view)
+    out: dict[str, list[float]] = {}
+    for name, fn in (
+        ("interval", lambda x, y, dx, dy, w: frames_while(page, line(x, y, dx, dy), (x, y))),
+        ("frame", lambda x, y, dx, dy, w: continuous(page, (x, y), (dx, dy), steps)),
+        ("latency", lambda x, y, dx, dy, w: latency_while(page, line(x, y, dx, dy), (x, y), w)),
+    ):
+        drag: list[float] = []
+        pan: list[float] = []
+        for sign in (1, -1):
+            drag += fn(*grip(), 300 * sign, 150 * sign, node)
+        for sign in (1, -1):
+            page.wait_for_timeout(200)
+            x, y = (px, py) if sign == 1 else (px - 400, py - 200)
+            pan += fn(x, y, -400 * sign, -200 * sign, '[data-view="df"] .react-flow__viewport')
+        out[f"drag_{name}"] = drag
+        out[f"pan_{name}"] = pan
+    result: dict[str, Any] = {
         "blocks": blocks,
         "drawn_nodes": count + blocks // 2 + 2,
         "diagnostics": len(check["diagnostics"]),
         "check_s": round(check_s, 3),
         "load_s": round(load_s, 3),
         "load_phases_ms": phases,
-        "drag_p50_ms": round(statistics.median(drag), 2),
-        "drag_p95_ms": round(pct(drag, 95), 2),
-        "drag_frames": len(drag),
-        "pan_p50_ms": round(statistics.median(pan), 2),
-        "pan_p95_ms": round(pct(pan, 95), 2),
-        "pan_frames": len(pan),
     }
+    for key, values in out.items():
+        assert values, f"no {key} figures"
+        result.update(stats(key, values))
+    return result
 
 
 def main() -> int:
@@ -251,33 +363,39 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp, Server(Path(tmp)) as server, sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         page = browser.new_page(viewport={"width": 1600, "height": 900})
+        # Warm-up: the browser's one-time start (GPU process, first compile of the
+        # editor's script) is not charged to the first size measured.
+        page.goto(f"{server.url}/")
+        page.wait_for_selector("[data-testid=start-new]")
+        page.wait_for_timeout(500)
         for blocks in args.blocks:
             results.append(measure(page, server, blocks, args.frames))
         browser.close()
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
-    print(
-        f"{'blocks':>6} {'load s':>7} {'check s':>7} {'drag p50':>9} {'drag p95':>9} "
-        f"{'pan p50':>8} {'pan p95':>8}"
-    )
+    cols = [(g, m) for g in ("drag", "pan") for m in ("frame", "latency", "interval")]
+    print(f"{'':>15}" + "".join(f"{g + ' ' + m:>17}" for g, m in cols))
+    print(f"{'blocks load check':>17}" + "".join(f"{'p50':>8} {'p95':>8}" for _ in cols))
     for r in results:
         print(
-            f"{r['blocks']:>6} {r['load_s']:>7.2f} {r['check_s']:>7.2f} {r['drag_p50_ms']:>9.2f}"
-            f" {r['drag_p95_ms']:>9.2f} {r['pan_p50_ms']:>8.2f} {r['pan_p95_ms']:>8.2f}"
+            f"{r['blocks']:>6} {r['load_s']:>5.2f} {r['check_s']:>4.2f}"
+            + "".join(f"{r[f'{g}_{m}_p50_ms']:>8.1f} {r[f'{g}_{m}_p95_ms']:>8.1f}" for g, m in cols)
         )
+    print("(ms; frame: interval between frames, one move per frame, driven in the page;")
+    print(" latency: Playwright move to its frame rendered; interval: the old figure)")
     for r in results:
         print(f"{r['blocks']:>6} load phases (ms since navigation): {r['load_phases_ms']}")
     for r in results:
         if r["blocks"] == 2000:
             load_ok = r["load_s"] <= TARGET_LOAD_S
-            drag_ok = r["drag_p95_ms"] <= TARGET_DRAG_P95_MS
+            drag_ok = r["drag_frame_p95_ms"] <= TARGET_DRAG_P95_MS
             print(
                 f"target 2,000 blocks load ≤ {TARGET_LOAD_S} s: {r['load_s']:.2f} s "
                 f"{'met' if load_ok else 'NOT met'}"
             )
             print(
-                f"target drag frame p95 ≤ {TARGET_DRAG_P95_MS} ms: {r['drag_p95_ms']:.2f} ms "
+                f"target drag frame p95 ≤ {TARGET_DRAG_P95_MS} ms: {r['drag_frame_p95_ms']:.2f} ms "
                 f"{'met' if drag_ok else 'NOT met'}"
             )
     return 0
