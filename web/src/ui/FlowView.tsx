@@ -46,6 +46,14 @@ export function FlowView(props: Props) {
 }
 
 const BIG = 400;
+const MULTI_SELECT = ["Meta", "Control"];
+const FIT = { padding: 0.15, maxZoom: 1.2 };
+const START = { x: 20, y: 30, zoom: 0.9 };
+const PRO = { hideAttribution: true };
+const onDragOver = (e: DragEvent) => {
+  e.preventDefault();
+  e.dataTransfer.dropEffect = "copy";
+};
 
 interface Box {
   x: number;
@@ -258,6 +266,30 @@ function Canvas({ view, title, onMenu }: Props) {
     [editor, onMenu, store, view],
   );
 
+  // Every prop given to React Flow keeps its identity between renders: it copies each
+  // changed one into its store, and every store change re-runs all of its selectors (one
+  // render per drag frame would otherwise cost a dozen store updates).
+  const onConnectStart = useCallback(
+    (_: unknown, p: { nodeId: string | null; handleId: string | null }) => tool.send({ type: "connect_start", node: p.nodeId ?? "", handle: p.handleId ?? "" }),
+    [tool],
+  );
+  const onConnectEnd = useCallback(() => tool.send({ type: "connect_end" }), [tool]);
+  const onNodeDragStart = useCallback(
+    (_: unknown, n: FlowNode, ns: FlowNode[]) => tool.send({ type: "drag_start", view, nodes: (ns.length ? ns : [n]).map((x) => x.id) }),
+    [tool, view],
+  );
+  const onNodeDragStop = useCallback(
+    (_: unknown, n: FlowNode, ns: FlowNode[]) =>
+      tool.send({
+        type: "drag_stop",
+        view,
+        moves: (ns.length ? ns : [n]).filter((x) => x.data.record.kind !== "path").map((x) => ({ element: x.data.record.element, x: x.position.x, y: x.position.y })),
+      }),
+    [tool, view],
+  );
+  const onPaneClick = useCallback(() => onMenu(null), [onMenu]);
+  const onMove = useCallback((_: unknown, vp: Viewport) => follow(vp), [follow]);
+
   // Large views: no minimap, and only what is on screen is rendered (TECH-NOTES §2).
   const connecting = store.session.connecting;
   const reason = connecting?.reason;
@@ -275,36 +307,27 @@ function Canvas({ view, title, onMenu }: Props) {
         onEdgesChange={onEdgesChange}
         isValidConnection={isValidConnection}
         onConnect={onConnect}
-        onConnectStart={(_, p) => tool.send({ type: "connect_start", node: p.nodeId ?? "", handle: p.handleId ?? "" })}
-        onConnectEnd={() => tool.send({ type: "connect_end" })}
-        onNodeDragStart={(_, n, ns) => tool.send({ type: "drag_start", view, nodes: (ns.length ? ns : [n]).map((x) => x.id) })}
-        onNodeDragStop={(_, n, ns) =>
-          tool.send({
-            type: "drag_stop",
-            view,
-            moves: (ns.length ? ns : [n]).filter((x) => x.data.record.kind !== "path").map((x) => ({ element: x.data.record.element, x: x.position.x, y: x.position.y })),
-          })
-        }
+        onConnectStart={onConnectStart}
+        onConnectEnd={onConnectEnd}
+        onNodeDragStart={onNodeDragStart}
+        onNodeDragStop={onNodeDragStop}
         onNodeContextMenu={onNodeContextMenu}
         onEdgeContextMenu={onEdgeContextMenu}
-        onPaneClick={() => onMenu(null)}
-        onDragOver={(e) => {
-          e.preventDefault();
-          e.dataTransfer.dropEffect = "copy";
-        }}
+        onPaneClick={onPaneClick}
+        onDragOver={onDragOver}
         onDrop={onDrop}
         deleteKeyCode={null}
         selectionKeyCode="Shift"
-        multiSelectionKeyCode={["Meta", "Control"]}
+        multiSelectionKeyCode={MULTI_SELECT}
         fitView={!bigAtMount.current}
-        fitViewOptions={{ padding: 0.15, maxZoom: 1.2 }}
-        defaultViewport={{ x: 20, y: 30, zoom: 0.9 }}
+        fitViewOptions={FIT}
+        defaultViewport={START}
         minZoom={0.05}
         maxZoom={3}
-        proOptions={{ hideAttribution: true }}
+        proOptions={PRO}
         connectionRadius={24}
         onlyRenderVisibleElements={big}
-        onMove={big ? (_, vp) => follow(vp) : undefined}
+        onMove={big ? onMove : undefined}
         elevateNodesOnSelect={false}
       >
         <Background gap={20} size={1} />
