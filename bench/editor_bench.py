@@ -5,13 +5,12 @@ programs of 1,000 and 2,000 blocks.
 
 For each size it prints
 - load: from navigation to every data-flow block on screen (and the server's check time);
-- drag: frame times while a block is dragged across the data-flow view;
-- pan: frame times while the data-flow view is panned;
-with p50/p95 against the targets (2,000 blocks load ≤ 2 s, drag frame p95 ≤ 16.7 ms).
-
-Frame times are the intervals between animation frames with Chromium's frame-rate limit
-and vsync off, so an interval is what one frame really cost (at 60 Hz it would be
-rounded up to 16.7 ms). Needs the built editor (make web/dist/index.html), Debian's
+- drag and pan, each as p50/p95 of three figures (see the constants below):
+  frame (one move per animation frame, driven in the page: what a frame costs),
+  latency (a Playwright move until its frame is rendered) and interval (the old figure:
+  intervals between frames while Playwright moves the mouse, mostly idle 60 Hz frames);
+with the targets (2,000 blocks load <= 2 s, drag frame p95 <= 16.7 ms, read on "frame").
+Needs the built editor (make web/dist/index.html), Debian's
 Chromium and playwright (make browser).
 """
 
