@@ -273,15 +273,32 @@ class Server:
         return httpx.Client(base_url=self.url, timeout=120)
 
 
+def wait_idle(server: Server, quiet_ms: float = 50.0, limit_s: float = 60.0) -> float:
+    """Wait until the server answers a trivial request quickly three times in a row; the
+    seconds waited. The previous size's gestures leave operations (block moves, each
+    checked on a program of that size) running on the server after its page is gone;
+    a load measured then would time that work, not the editor."""
+    t0 = time.perf_counter()
+    quiet = 0
+    with server.http() as h:
+        while quiet < 3 and time.perf_counter() - t0 < limit_s:
+            t = time.perf_counter()
+            h.get("/api/scenarios")
+            quiet = quiet + 1 if (time.perf_counter() - t) * 1000 < quiet_ms else 0
+            time.sleep(0.05)
+    return time.perf_counter() - t0
+
+
 def measure(page: Any, server: Server, blocks: int, steps: int) -> dict[str, Any]:
     name = f"Bench{blocks}"
+    page.goto("about:blank")
+    idle_s = wait_idle(server)
     with server.http() as h:
         r = h.post("/api/programs", json={"document": program(name, blocks)})
         assert r.status_code == 201, r.text[:500]
         t0 = time.perf_counter()
         check = h.get(f"/api/programs/{name}/check").json()
         check_s = time.perf_counter() - t0
-    page.goto("about:blank")
     page.goto(f"{server.url}/edit/{name}")
     count = blocks // 2 * 2 + 1
     # Loaded: the editor holds every block's records and the data-flow view has drawn
@@ -337,6 +354,7 @@ def measure(page: Any, server: Server, blocks: int, steps: int) -> dict[str, Any
         "drawn_nodes": count + blocks // 2 + 2,
         "diagnostics": len(check["diagnostics"]),
         "check_s": round(check_s, 3),
+        "idle_wait_s": round(idle_s, 2),
         "load_s": round(load_s, 3),
         "load_phases_ms": phases,
     }
@@ -368,6 +386,11 @@ def main() -> int:
         page.wait_for_selector("[data-testid=start-new]")
         page.wait_for_timeout(500)
         for blocks in args.blocks:
+            # Each size in a new tab: loading it in the tab that held the previous size
+            # waits for that page's teardown in the same renderer process (the new page's
+            # script arrived 2-4 s late after 1,000 blocks), which is not the load.
+            page.close()
+            page = browser.new_page(viewport={"width": 1600, "height": 900})
             results.append(measure(page, server, blocks, args.frames))
         browser.close()
     if args.json:
@@ -384,7 +407,10 @@ def main() -> int:
     print("(ms; frame: interval between frames, one move per frame, driven in the page;")
     print(" latency: Playwright move to its frame rendered; interval: the old figure)")
     for r in results:
-        print(f"{r['blocks']:>6} load phases (ms since navigation): {r['load_phases_ms']}")
+        print(
+            f"{r['blocks']:>6} load phases (ms since navigation): {r['load_phases_ms']}"
+            f" (waited {r['idle_wait_s']} s for an idle server first)"
+        )
     for r in results:
         if r["blocks"] == 2000:
             load_ok = r["load_s"] <= TARGET_LOAD_S
