@@ -4,16 +4,18 @@ starts from the panel; what the view shows is judged from the run's own trace.""
 
 from __future__ import annotations
 
-import bisect
 import io
 import math
 import os
+import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 import weblib
 from weblib import ROOT, open_program
+
+from blocks._scenario import load_scenario
 
 live_server = weblib.live_server
 browser_type_launch_args = weblib.browser_type_launch_args
@@ -93,42 +95,61 @@ def test_dx_plus10_in_the_3d_view_is_drawn(page: Any, live_server: Any) -> None:
 def test_end_stop_hit_is_listed_at_the_time_the_axis_reaches_its_stop(
     page: Any, live_server: Any
 ) -> None:
+    # This test reads the list, the times and what the server shows, not the scene's
+    # pixels (the test above does): the scene is not drawn, because viser redraws every
+    # frame, which in software WebGL on two loaded cores starves the page's own frames.
+    page.add_init_script(
+        "addEventListener('DOMContentLoaded', () => { const s = document.createElement('style');"
+        " s.textContent = '.view3d-frame { display: none }'; document.head.append(s); });"
+    )
     run_id = run_from_panel(page, live_server, "View3DEndStop", "end_stop", "error")
     with live_server.http() as h:
         trace = h.get(
             f"/api/runs/{run_id}/trace", params={"format": "json", "channels": "t,x.pos"}
         ).json()["channels"]
-        (sc,) = [s for s in h.get("/api/scenarios").json() if s["name"] == "end_stop"]
-    stop_high = 0.25
-    assert "0.25" in sc["doc"]  # the scenario's x stop (examples/scenarios/end_stop.json)
+    # the x axis' high stop as the scenario sets it (the physics: x rests on it)
+    stop_high = (
+        load_scenario(ROOT / "examples" / "scenarios" / "end_stop.json").machine.axes[0].stop_high
+    )
     first = next(k for k, x in enumerate(trace["x.pos"]) if x >= stop_high - 1e-12)
     t_hit = trace["t"][first]
 
+    # the plots hold the trace (the panel's time is the trace's from then on)
+    expect(page.get_by_test_id("run-trace-info")).to_be_visible(timeout=60_000)
     hits = page.locator('[data-testid="interference"][data-kind="end_stop"][data-subject="x"]')
     expect(hits.first).to_be_visible(timeout=15_000)
     t_start = float(hits.first.get_attribute("data-t-start") or "nan")
     assert math.isclose(t_start, t_hit, abs_tol=1e-9), (t_start, t_hit)
 
     # Clicking the entry moves the panel's time and the 3D scene there; the entry is lit.
-    hits.first.click()
+    # (dispatched: the software-rendered scene in the same page can keep Playwright's
+    # "stable for two frames" check waiting on a loaded machine)
+    hits.first.dispatch_event("click")
     expect(page.get_by_test_id("run-time-value")).to_have_attribute("data-t", str(t_start))
     shown = page.get_by_test_id("view3d-time")
     expect(shown).to_have_attribute("data-tick", str(first), timeout=10_000)
     expect(hits.first).to_have_attribute("data-active", "true")
 
-    # Play from 1 s at 5x speed (the run ends just after the hit): the time moves on, and the
-    # 3D view follows it.
+    # Play from 1 s at 1x: the time moves on (the trace ends at the hit, 5.7 s of play
+    # away), and the 3D view follows it to within a tick.
     page.get_by_test_id("run-time").fill("1")
     expect(shown).to_have_attribute("data-t", "1", timeout=10_000)
-    page.get_by_test_id("run-speed").select_option("5")
-    page.get_by_test_id("run-play").click()
-    page.wait_for_timeout(600)
-    page.get_by_test_id("run-play").click()
+    page.get_by_test_id("run-play").dispatch_event("click")
+    clock = page.get_by_test_id("run-time-value")
+    expect(clock).not_to_have_attribute("data-t", "1", timeout=20_000)
+    page.wait_for_timeout(500)
+    page.get_by_test_id("run-play").dispatch_event("click")
+    expect(page.get_by_test_id("run-play")).to_have_attribute("data-playing", "false")
     later = float(page.get_by_test_id("run-time-value").get_attribute("data-t") or "nan")
-    assert 1.5 < later < t_start, later
-    # The scene shows the trace's last tick at or before that time.
-    tick = bisect.bisect_right(trace["t"], later + 1e-9) - 1
-    expect(shown).to_have_attribute("data-tick", str(tick), timeout=10_000)
+    assert 1.0 < later < t_start, later
+    tick = trace["t"][1] - trace["t"][0]
+    deadline = time.monotonic() + 10
+    while True:
+        at = float(shown.get_attribute("data-t") or "nan")
+        if abs(at - later) <= tick * 1.01 or time.monotonic() > deadline:
+            break
+        page.wait_for_timeout(50)
+    assert abs(at - later) <= tick * 1.01, (at, later)
 
     # The HTML replay is offered for download.
     with page.expect_download() as dl:

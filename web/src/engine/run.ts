@@ -72,6 +72,8 @@ export class RunSession {
   phase: RunPhase = { kind: "idle" };
   trace: TraceState = { kind: "none" };
   private version = 0;
+  /** The run whose trace is loading or loaded. */
+  private traceOf: string | null = null;
   private listeners = new Set<() => void>();
   private unsubscribe: (() => void) | null = null;
 
@@ -93,7 +95,12 @@ export class RunSession {
     if (this.phase === before) return;
     this.changed();
     if (this.phase.kind === "finished" || this.phase.kind === "lost") this.stopListening();
-    if (this.phase.kind === "finished" && this.phase.run.trace) void this.loadTrace(this.phase.run);
+    // Once per run: a later event for the finished run (the stream's last `state`, a
+    // cancel's answer) must not load the trace again and replace the view being read.
+    if (this.phase.kind === "finished" && this.phase.run.trace && this.traceOf !== this.phase.id) {
+      this.traceOf = this.phase.id;
+      void this.loadTrace(this.phase.run);
+    }
   }
 
   private changed() {
@@ -109,6 +116,7 @@ export class RunSession {
   async start(req: RunRequest): Promise<void> {
     if (this.phase.kind === "starting" || this.phase.kind === "running") return;
     this.trace = { kind: "none" };
+    this.traceOf = null;
     this.feed({ type: "start" });
     let id: string;
     try {
