@@ -12,11 +12,13 @@ import {
   applyNodeChanges,
   getNodesBounds,
   useReactFlow,
+  useStoreApi,
   type Connection,
   type Edge,
   type EdgeChange,
   type NodeChange,
   type Viewport,
+  type XYPosition,
 } from "@xyflow/react";
 import { useCallback, useEffect, useLayoutEffect, useMemo, useRef, useState, useSyncExternalStore, type DragEvent, type MouseEvent } from "react";
 import { ViewAdapter, type FlowEdge, type FlowNode } from "../adapter";
@@ -108,6 +110,12 @@ function Canvas({ view, title, onMenu }: Props) {
   const version = useSyncExternalStore(store.subscribe, store.getVersion);
   const adapter = useMemo(() => new ViewAdapter(view), [view]);
   const rf = useReactFlow<FlowNode, FlowEdge>();
+  const rfStore = useStoreApi<FlowNode, FlowEdge>();
+  // During a drag gesture React Flow owns the dragged nodes' positions: each frame's
+  // position changes go to its store only (this component does not render, the window
+  // is not recomputed); the last positions are kept here and committed to our nodes
+  // when the gesture ends (its final, non-dragging change).
+  const live = useRef<Map<string, XYPosition> | null>(null);
   const derivedNodes = useMemo(() => adapter.flowNodes(store), [adapter, store, version]);
   const derivedEdges = useMemo(() => adapter.flowEdges(store), [adapter, store, version]);
   const [nodes, setNodes] = useState(derivedNodes);
@@ -135,10 +143,12 @@ function Canvas({ view, title, onMenu }: Props) {
     if (big) follow(rf.getViewport());
   }, [big, follow, rf]);
   const shown = useMemo(() => (big && win ? windowOf(derivedNodes, derivedEdges, win) : null), [big, win, derivedNodes, derivedEdges]);
-  const rfNodes = useMemo(
-    () => (!big ? nodes : shown ? nodes.filter((n) => shown.ids.has(n.id) || n.dragging) : []),
-    [big, nodes, shown],
-  );
+  const rfNodes = useMemo(() => {
+    const moving = live.current;
+    const held = !big ? nodes : shown ? nodes.filter((n) => shown.ids.has(n.id) || n.dragging || moving?.has(n.id)) : [];
+    // (Rendered during a gesture: React Flow is given the positions it holds.)
+    return moving ? held.map((n) => (moving.has(n.id) ? { ...n, position: moving.get(n.id)!, dragging: true } : n)) : held;
+  }, [big, nodes, shown]);
   const rfEdges = useMemo(() => (!big ? edges : shown ? edges.filter((e) => shown.edgeIds.has(e.id)) : []), [big, edges, shown]);
 
   // Fitting a large view fits all of it, not only what React Flow holds.
@@ -186,10 +196,21 @@ function Canvas({ view, title, onMenu }: Props) {
     (changes: NodeChange<FlowNode>[]) => {
       const sel = changes.filter((c) => c.type === "select");
       const local = changes.filter((c) => c.type === "position" || c.type === "dimensions");
-      if (local.length) setNodes((ns) => applyNodeChanges(local, ns));
+      const moved = local.filter((c) => c.type === "position" && c.dragging && c.position);
+      const rest = moved.length ? local.filter((c) => !moved.includes(c)) : local;
+      if (moved.length) {
+        const moving = (live.current ??= new Map());
+        for (const c of moved) if (c.type === "position") moving.set(c.id, c.position!);
+        const s = rfStore.getState();
+        s.setNodes(applyNodeChanges(moved, s.nodes));
+      }
+      if (rest.length) {
+        if (rest.some((c) => c.type === "position")) live.current = null;
+        setNodes((ns) => applyNodeChanges(rest, ns));
+      }
       if (sel.length) select(sel.map((c) => ({ id: c.id, selected: (c as { selected: boolean }).selected })));
     },
-    [select],
+    [select, rfStore],
   );
   const onEdgesChange = useCallback(
     (changes: EdgeChange<FlowEdge>[]) => {
