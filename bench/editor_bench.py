@@ -252,6 +252,8 @@ class Server:
             "--db",
             str(directory / "bench.db"),
             "--no-seed",
+            "--view3d-port",
+            "0",
         ]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 

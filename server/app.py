@@ -47,13 +47,16 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
         return targets_from_document(json.loads(rev.document))
 
-    # The 3D view: its viser server starts on first use (an app that never shows it costs
-    # nothing) and stops at shutdown; it follows the runs through the job manager.
+    # The 3D view: its viser server starts with the app under `dualflow serve`
+    # (view3d_at_startup), else on first use (the many apps of the tests cost nothing);
+    # it stops at shutdown and follows the runs through the job manager.
     view = View3D(host="127.0.0.1", port=settings.view3d_port, targets_for=targets_for)
     jobs.add_listener(view.on_job_event)
 
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        if settings.view3d_at_startup:
+            await asyncio.to_thread(view.start)
         yield
         await asyncio.to_thread(jobs.shutdown)
         await asyncio.to_thread(view.stop)

@@ -27,7 +27,11 @@ def serve(args: argparse.Namespace) -> int:
 
     try:
         settings = Settings.from_env(
-            host=args.host, port=args.port, database=args.db, view3d_port=args.view3d_port
+            host=args.host,
+            port=args.port,
+            database=args.db,
+            view3d_port=args.view3d_port,
+            view3d_at_startup=True,
         )
         if args.no_seed:
             settings = Settings(**{**settings.model_dump(), "examples_dir": None})
@@ -45,7 +49,11 @@ def serve(args: argparse.Namespace) -> int:
         return 2
     print(f"Dualflow serving on {settings.url} (API /api, docs /docs)", flush=True)
     print(f"database: {settings.database}", flush=True)
-    print(f"3D view: {settings.url}/viser/ (viser on 127.0.0.1:{settings.view3d_port})", flush=True)
+    print(
+        f"3D view: {settings.url}/viser/ (viser on 127.0.0.1, port {settings.view3d_port}"
+        " or the next free one; GET /api/view3d tells)",
+        flush=True,
+    )
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
     return 0
 

@@ -38,6 +38,8 @@ class Settings(BaseModel):
     max_body_bytes: Annotated[int, Field(ge=1024)] = 5 * MIB
     examples_dir: str | None = DEFAULT_EXAMPLES
     view3d_port: Annotated[int, Field(ge=0, le=65535)] = 8081
+    # `dualflow serve` starts the viser server with the app; tests' apps start it on use
+    view3d_at_startup: bool = False
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:

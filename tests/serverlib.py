@@ -107,6 +107,8 @@ class ServerProcess:
             str(self.port),
             "--db",
             str(db),
+            "--view3d-port",
+            "0",  # started with the app: any free port
         ]
         if not seed:
             args.append("--no-seed")

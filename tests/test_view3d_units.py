@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -232,3 +233,29 @@ def test_a_run_without_a_trace_is_409_no_trace(api: TestClient) -> None:
         err = error_of(r)
         assert err["code"] == "no_trace" and err["rule"] == "state", err
     assert not api.app.state.view3d.started  # refusals never start the viser server
+
+
+def test_dualflow_serve_starts_the_3d_view_with_the_app(tmp_path: Path) -> None:
+    """`dualflow serve` starts its viser server at start-up (not on first use): the port
+    it logs answers with viser's client page before anything asked for the view."""
+    import re
+
+    import httpx
+    from serverlib import ServerProcess
+
+    server = ServerProcess(tmp_path / "v.db")
+    try:
+        deadline = time.monotonic() + 20
+        found = None
+        while found is None and time.monotonic() < deadline:
+            found = re.search(
+                r"3D view \(viser\) on (http://127\.0\.0\.1:\d+)", server.log.read_text()
+            )
+            time.sleep(0.05)
+        assert found, server.log.read_text()
+        page = httpx.get(found.group(1) + "/", timeout=10)
+        assert page.status_code == 200 and "<!doctype html" in page.text[:200].lower()
+        info = httpx.get(f"{server.url}/api/view3d", timeout=10).json()
+        assert found.group(1).endswith(f":{info['port']}")
+    finally:
+        server.stop()
