@@ -45,7 +45,8 @@ TERMINAL: frozenset[str] = frozenset({"done", "error", "failed", "cancelled"})
 PROGRESS_PREFIX = "@@dualflow-progress "
 PROGRESS_PERIOD_S = 1 / 30  # the child's progress lines (the 3D view's live rate bound)
 SSE_PROGRESS_PERIOD_S = 0.1  # `progress` events in a job's log, at most this often
-# The machine channels a progress line carries (server/view3d/poses.py STATE_CHANNELS).
+# The machine channels a progress line carries: what the 3D view draws a frame from
+# (server/view3d/poses.py STATE_CHANNELS is this list).
 PROGRESS_CHANNELS = (
     "x.pos", "y.pos", "fingers.pos", "stop.x", "stop.y", "stop.fingers",
     "object.present", "object.x", "object.y", "object.gripped",

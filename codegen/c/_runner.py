@@ -103,13 +103,17 @@ class Sim:
 
 # progress(k, t, names, values) after each chunk of CHUNK ticks: the last tick run k, its
 # time t_k, the plant's channel names and values at that tick (empty without a trace).
-# Set by the server's job wrapper; None: one call into C for the run.
+# Set by the server's job wrapper; None: one call into C for the whole run.
 ProgressHook = Callable[[int, float, list[str], list[float]], None]
 progress_hook: ProgressHook | None = None
 CHUNK = 250
 
 
-def _run_chunked(
+def _ptr(a: Any) -> Any:
+    return None if a is None else a.ctypes.data_as(ctypes.c_void_p)
+
+
+def _run_chunks(
     lib: Any,
     n: int,
     buf: Any,
@@ -118,34 +122,34 @@ def _run_chunked(
     ev_cap: int,
     cols: list[tuple[str, str]],
     meta: dict[str, Any],
-    hook: ProgressHook,
+    hook: ProgressHook | None,
 ) -> tuple[int, int]:
-    """The run in chunks (df_sim_run resumes where it stopped; the trace rows and the
-    events of each chunk go after the previous ones): the same trace as one call."""
+    """Ticks run (negative: the C error) and events recorded. Without a hook one call;
+    with one, chunks of CHUNK (df_sim_run resumes where it stopped; each chunk's trace
+    rows and events go after the previous ones): the same trace either way."""
+    chunk = n if hook is None else CHUNK
     names: list[str] = list(meta["machine_channels"])
     nprog = len(cols) - len(names)
     ran = nev = 0
-    while ran < n:
-        want = min(CHUNK, n - ran)
-        rows = None if buf is None else buf[ran:]
+    while True:  # at least one call, as the single call of a run without a hook
+        want = min(chunk, n - ran)
         et = None if ev_tick is None else ev_tick[nev:]
-        es = None if ev_site is None else ev_site[nev:]
         got = lib.df_sim_run(
             want,
-            None if rows is None else rows.ctypes.data_as(ctypes.c_void_p),
-            None if et is None else et.ctypes.data_as(ctypes.c_void_p),
-            None if es is None else es.ctypes.data_as(ctypes.c_void_p),
+            None if buf is None else _ptr(buf[ran:]),
+            _ptr(et),
+            None if ev_site is None else _ptr(ev_site[nev:]),
             max(0, ev_cap - nev) if et is not None else 0,
         )
         if got < 0:
             return got, nev
         nev += lib.df_sim_events()
         ran += got
-        values = [] if buf is None or ran == 0 else buf[ran - 1, nprog:].tolist()
-        hook(ran - 1, (ran - 1) * meta["tick"], names if values else [], values)
-        if got < want:
-            break
-    return ran, nev
+        if hook is not None:
+            values = [] if buf is None or ran == 0 else buf[ran - 1, nprog:].tolist()
+            hook(ran - 1, (ran - 1) * meta["tick"], names if values else [], values)
+        if got < want or ran >= n:
+            return ran, nev
 
 
 def run(
@@ -180,15 +184,8 @@ def run(
     ev_tick = np.zeros(ev_cap, dtype=np.int64) if ev_cap else None
     ev_site = np.zeros(ev_cap, dtype=np.int32) if ev_cap else None
 
-    def ptr(a: Any) -> Any:
-        return None if a is None else a.ctypes.data_as(ctypes.c_void_p)
-
     hook = progress if progress is not None else progress_hook
-    if hook is None:
-        ran = lib.df_sim_run(n, ptr(buf), ptr(ev_tick), ptr(ev_site), ev_cap)
-        nev = lib.df_sim_events()
-    else:
-        ran, nev = _run_chunked(lib, n, buf, ev_tick, ev_site, ev_cap, cols, meta, hook)
+    ran, nev = _run_chunks(lib, n, buf, ev_tick, ev_site, ev_cap, cols, meta, hook)
     sim_s = lib.df_sim_loop_seconds()
     if ran < 0:
         code = INTERNAL.get(lib.df_sim_internal(), "internal")

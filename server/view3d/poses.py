@@ -23,6 +23,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from ..jobs import PROGRESS_CHANNELS
 from .geometry import FINGER_H, OBJECT_H, Geometry
 
 Vec3 = tuple[float, float, float]
@@ -44,24 +45,8 @@ STOPS = {
 }
 MOVING = (CARRIAGE, TABLE, FINGER_L, FINGER_R, OBJECT)
 
-# The channels a frame needs: also what a run's progress line carries (server/jobs.py).
-STATE_CHANNELS: tuple[str, ...] = (
-    "x.pos",
-    "y.pos",
-    "fingers.pos",
-    "stop.x",
-    "stop.y",
-    "stop.fingers",
-    "object.present",
-    "object.x",
-    "object.y",
-    "object.gripped",
-    "touch.left",
-    "touch.right",
-    "contact.left",
-    "contact.right",
-    "collision",
-)
+# The channels a frame needs: what a run's progress line carries (one list, in jobs.py).
+STATE_CHANNELS: tuple[str, ...] = PROGRESS_CHANNELS
 
 GREY: Rgb = (150, 150, 160)
 FINGER: Rgb = (90, 90, 100)

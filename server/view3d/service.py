@@ -237,7 +237,8 @@ class View3D:
                     and not prev.gripped
                     and math.dist(ms.object, prev.object) > 1e-9
                 )
-                self.scene.apply(frame(self.scene.geometry or _fallback(job), ms, pushed=pushed))
+                assert self.scene.geometry is not None  # built for this run above
+                self.scene.apply(frame(self.scene.geometry, ms, pushed=pushed))
                 self._prev_live = ms
                 self.mode, self.run, self._live_started = "live", job.id, started
                 self.tick = int(data["k"]) if isinstance(data.get("k"), int) else None
@@ -250,10 +251,6 @@ class View3D:
                     return
                 self._show_tick(rt, rt.ticks - 1)
                 self.mode = "replay"
-
-
-def _fallback(job: Job) -> Geometry:
-    return geometry_from_scenario(load_scenario(job.scenario))
 
 
 def _default_scenario() -> Any:
