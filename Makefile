@@ -3,12 +3,13 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 
-.PHONY: run test lint check-example example browser editor
+.PHONY: run test test-fast tools docs-images check-example example browser editor
 
 $(VENV)/stamp: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	@# PYTHONWARNINGS: setuptools' notice box about editable installs, shown on every install
+	PYTHONWARNINGS=ignore $(PY) -m pip install --quiet -e '.[dev]'
 	touch $@
 
 # The browser editor (web/, docs/editor.md): npm packages from the lock file, then the
@@ -25,12 +26,18 @@ web/dist/index.html: web/node_modules/stamp $(WEB_SOURCES)
 
 editor: web/dist/index.html
 
-# The browser tests drive Debian's Chromium (never a downloaded one) through Playwright.
-# (playwright and pytest-playwright are installed here until pyproject's dev extra lists them.)
-browser: $(VENV)/stamp
-	@test -x /usr/bin/chromium || (apt-get update && apt-get install -y chromium)
-	@$(PY) -c "import playwright, pytest_playwright" 2>/dev/null || \
-		$(PY) -m pip install --quiet 'playwright==1.64.1' 'pytest-playwright>=0.7'
+# What the tests need from the machine, from Debian's packages when missing: a C compiler
+# and make for the C back end, Chromium for the browser tests (Debian's, never a
+# downloaded one: Playwright drives /usr/bin/chromium). tests/needs.py fails a test that
+# still finds one missing, saying what to install.
+APT_NEEDS := $(if $(shell command -v gcc),,gcc) $(if $(shell command -v make),,make) \
+	$(if $(wildcard /usr/bin/chromium),,chromium)
+tools:
+	@if [ -n "$(strip $(APT_NEEDS))" ]; then \
+		echo "installing with apt-get: $(strip $(APT_NEEDS))"; \
+		apt-get update && apt-get install -y $(strip $(APT_NEEDS)); \
+	fi
+browser: tools
 
 # Starts the server on a fresh SQLite database (var/dualflow.db) seeded with examples/.
 HOST ?= 127.0.0.1
@@ -39,10 +46,26 @@ DB   ?= var/dualflow.db
 run: $(VENV)/stamp web/dist/index.html
 	$(VENV)/bin/dualflow serve --host $(HOST) --port $(PORT) --db $(DB)
 
-test: $(VENV)/stamp web/dist/index.html browser
+# The whole suite in parallel (pytest-xdist; tests/conftest.py prints a line per finished
+# file); `make test-fast` leaves out the tests marked slow (docs/testing.md). Outputs go
+# under var/, so the tree stays clean.
+JOBS ?= 2
+PYTEST = DUALFLOW_TESTS=require $(PY) -m pytest -n $(JOBS) --dist loadgroup
+test: $(VENV)/stamp web/dist/index.html tools
 	$(VENV)/bin/ruff check .
 	npm --prefix web test
-	DUALFLOW_WEB_TESTS=require $(PY) -m pytest
+	$(PYTEST)
+
+test-fast: $(VENV)/stamp web/dist/index.html tools
+	$(VENV)/bin/ruff check .
+	$(PYTEST) -m "not slow"
+
+# Refresh the pictures in docs/ (README, docs/*.md): the tests that take them write fresh
+# ones under var/pictures, which are then copied over the committed ones.
+docs-images: $(VENV)/stamp web/dist/index.html tools
+	rm -rf var/pictures
+	DUALFLOW_TESTS=require DUALFLOW_PICTURES=write $(PY) -m pytest -m pictures
+	cp var/pictures/*.png docs/
 
 # Rebuild the reference program from its build script (editing operations only).
 example: $(VENV)/stamp

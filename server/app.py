@@ -17,6 +17,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from . import errors
+from .apidocs import mount_api_docs
 from .jobs import Job, JobManager
 from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
 from .seed import seed
@@ -68,6 +69,8 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         version=meta.VERSION,
         description=DESCRIPTION,
         lifespan=lifespan,
+        docs_url=None,  # served from the project instead of a CDN (server/apidocs.py)
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.storage = store
@@ -84,5 +87,6 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     # Outermost last: the size limit sees the request first, the last resort catches all.
     app.add_middleware(errors.LastResort)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
+    mount_api_docs(app)
     mount_editor(app)  # last: the editor at /, after every API route
     return app

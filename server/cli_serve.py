@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from blocks import dumps, package_libraries
+
 from .settings import DEFAULT_DATABASE, Settings
 from .storage import NotFound, StorageError, open_storage, sqlite_path
 
@@ -61,32 +63,55 @@ def serve(args: argparse.Namespace) -> int:
 def export(args: argparse.Namespace) -> int:
     url: str = args.db or Settings.from_env().database
     kind = "library" if args.library else "program"
+    text, revision_number = _stored(args, url, kind)
+    if text is None:
+        return revision_number
+    if args.out in (None, "-"):
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        Path(args.out).write_text(text, encoding="utf-8")
+        print(
+            f"{kind} {args.name} revision {revision_number} written to {args.out}",
+            file=sys.stderr,
+        )
+    return 0
+
+
+def _shipped_text(kind: str, name: str, rev: int | None) -> str | None:
+    """A library shipped with Dualflow (`std`), as the API serves it (revision 0)."""
+    if kind != "library" or rev not in (None, 0):
+        return None
+    doc = package_libraries(name, "")
+    return None if doc is None else dumps(doc)
+
+
+def _stored(args: argparse.Namespace, url: str, kind: str) -> tuple[str | None, int]:
+    """The document text and its revision, or (None, exit code) after an error line.
+    Stored libraries come first, then the shipped ones, as for the API."""
     try:
         path = sqlite_path(url)
     except ValueError as exc:
         print(f"dualflow export: {exc}", file=sys.stderr)
-        return 2
+        return None, 2
     if not path.is_file():
+        shipped = _shipped_text(kind, args.name, args.rev)
+        if shipped is not None:
+            return shipped, 0
         print(f"dualflow export: no database at {path}", file=sys.stderr)
-        return 2
+        return None, 2
     storage = open_storage(url)
     try:
         revision = storage.get_revision(kind, args.name, args.rev)
     except NotFound as exc:
+        shipped = _shipped_text(kind, args.name, args.rev)
+        if shipped is not None:
+            return shipped, 0
         print(f"dualflow export: {exc}", file=sys.stderr)
-        return 1
+        return None, 1
     finally:
         storage.close()
-    if args.out in (None, "-"):
-        sys.stdout.write(revision.document)
-        sys.stdout.flush()
-    else:
-        Path(args.out).write_text(revision.document, encoding="utf-8")
-        print(
-            f"{kind} {args.name} revision {revision.meta.revision} written to {args.out}",
-            file=sys.stderr,
-        )
-    return 0
+    return revision.document, revision.meta.revision
 
 
 def register(subparsers: Any) -> None:

@@ -462,8 +462,6 @@ def test_cli_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 
 def _build_script() -> Any:
     path = ROOT / "tools" / "build_pick_and_place.py"
-    if not path.is_file():
-        pytest.skip("tools/build_pick_and_place.py (the PickAndPlace build script) is missing")
     spec = importlib.util.spec_from_file_location("build_pick_and_place", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

@@ -10,12 +10,15 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import pytest
 from serverlib import make_valid_program, running_server
 
 from blocks._check import check
 from blocks._diagnostics import has_errors
 from blocks._io import document_from_json
 from blocks._ops import parse_operations
+
+pytestmark = pytest.mark.slow  # 8 writers, many edits (docs/testing.md)
 
 WRITERS = 8
 OPS_EACH = 100

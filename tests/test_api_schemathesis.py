@@ -55,6 +55,7 @@ def _fuzz(operation: Any, mode: GenerationMode, counts: dict[str, int]) -> None:
     run()
 
 
+@pytest.mark.slow  # fuzzing, bounded in examples (docs/testing.md)
 @pytest.mark.parametrize("mode", [GenerationMode.POSITIVE, GenerationMode.NEGATIVE])
 def test_api_conforms_to_its_openapi(tmp_path: Path, mode: GenerationMode) -> None:
     schema = _schema(tmp_path)

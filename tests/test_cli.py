@@ -18,8 +18,17 @@ def dualflow(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=ROOT, timeout=120)
 
 
-def test_check_pick_and_place_prints_nothing_and_exits_0() -> None:
+def test_check_pick_and_place_prints_a_summary_and_exits_0() -> None:
     res = dualflow("check", str(PICK))
+    assert (res.returncode, res.stdout, res.stderr) == (
+        0,
+        "PickAndPlace: 0 errors, 0 warnings\n",
+        "",
+    )
+
+
+def test_check_quiet_prints_nothing_on_a_clean_program() -> None:
+    res = dualflow("check", "--quiet", str(PICK))
     assert (res.returncode, res.stdout, res.stderr) == (0, "", "")
 
 
@@ -36,9 +45,18 @@ def test_check_broken_document_prints_code_first_and_exits_1(tmp_path: Path) -> 
     bad.write_text(json.dumps(data))
     res = dualflow("check", str(bad))
     assert res.returncode == 1
-    lines = res.stdout.splitlines()
+    *lines, summary = res.stdout.splitlines()
     assert lines and all(line.split()[0][0].isalpha() for line in lines)
     assert any(moves["MoveP1"] in line and "error" in line for line in lines)
+    errors = sum(1 for line in lines if line.split()[1] == "error")
+    assert summary.startswith(f"PickAndPlace: {errors} error"), summary
+
+
+def test_export_finds_the_shipped_library(tmp_path: Path) -> None:
+    res = dualflow("export", "std", "--library", "--db", str(tmp_path / "none.db"))
+    assert res.returncode == 0, res.stderr
+    shipped = (ROOT / "blocks" / "stdlib" / "std.json").read_text(encoding="utf-8")
+    assert json.loads(res.stdout) == json.loads(shipped)
 
 
 def test_check_not_json_is_a_clear_error(tmp_path: Path) -> None:

@@ -32,7 +32,7 @@ PP = ROOT / "examples" / "pick_and_place.json"
 SCEN = ROOT / "examples" / "scenarios"
 HOSTILE = '*/ #include <x> "\n??/'
 
-pytestmark = pytest.mark.skipif(not _build.have_cc(), reason="no C compiler")
+pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 @pytest.fixture(scope="module")
@@ -400,8 +400,6 @@ def test_multi_runs_its_tasks_on_separate_os_threads(gen: dict[str, Path]) -> No
 def test_output_builds_and_runs_by_its_readme(gen: dict[str, Path], tmp_path: Path) -> None:
     """Follow README.md in a copy of the directory: make, run ./sim, ./rt-sim, make rt,
     plant parameters for another scenario, the Python runner with its .npz trace."""
-    if shutil.which("make") is None:
-        pytest.skip("no make")
     d = tmp_path / "out"
     shutil.copytree(gen["sequential"], d, ignore=shutil.ignore_patterns("build"))
     readme = (d / "README.md").read_text()
@@ -431,6 +429,7 @@ def test_output_builds_and_runs_by_its_readme(gen: dict[str, Path], tmp_path: Pa
     )
     rto = json.loads(rt.stdout.splitlines()[-1])
     assert rto["ticks"] == 50 and rto["sim_s"] >= 0.045  # 50 ticks of 1 ms on the clock
+    assert (rto["event"], rto["error"]) == ("stopped", None)  # the cut asked for, no error
     subprocess.run(["make", "rt"], cwd=d, check=True, capture_output=True, timeout=300)
     stub = subprocess.run(
         ["./rt", "none", "--ticks", "5", "--no-fifo"],
@@ -441,6 +440,7 @@ def test_output_builds_and_runs_by_its_readme(gen: dict[str, Path], tmp_path: Pa
         timeout=60,
     )
     assert json.loads(stub.stdout.splitlines()[-1])["ticks"] == 5
+    assert json.loads(stub.stdout.splitlines()[-1])["event"] == "stopped"
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     subprocess.run(
         [

@@ -12,13 +12,13 @@ from typing import Any
 import pytest
 
 from codegen.backends import BACKENDS, Backend
-from codegen.c import _build, output_files
+from codegen.c import output_files
 
 ROOT = Path(__file__).resolve().parent.parent
 PP = ROOT / "examples" / "pick_and_place.json"
 SCEN = ROOT / "examples" / "scenarios"
 
-pytestmark = pytest.mark.skipif(not _build.have_cc(), reason="no C compiler")
+pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 @pytest.fixture

@@ -26,7 +26,7 @@ REAL, INT, BOOL = Scalar("REAL"), Scalar("INTEGER"), Scalar("BOOLEAN")
 N = 2  # the length of the open arrays
 SITES = {"div_by_zero": 11, "domain": 12, "overflow": 13, "range": 14}
 
-pytestmark = pytest.mark.skipif(not _build.have_cc(), reason="no C compiler")
+pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 def _spec(symbol: str) -> tuple[dict[str, list[Scalar]], dict[str, list[Scalar]], dict[str, Any]]:

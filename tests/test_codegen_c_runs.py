@@ -14,7 +14,6 @@ import pytest
 
 import blocks
 from blocks._scenario import load_scenario
-from codegen.c import _build
 from codegen.c._run import compile_c, run_directory, write_files
 from codegen.runs import run as run_any
 
@@ -31,7 +30,7 @@ FAULTS = sorted(
 ALL = sorted(p.stem for p in SCEN.glob("*.json") if p.stem != "three_axis_10s")
 P2 = (0.30, 0.05)
 
-pytestmark = pytest.mark.skipif(not _build.have_cc(), reason="no C compiler")
+pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +95,7 @@ def test_c_trace_equals_python_trace(runs: Any, scenario: str) -> None:
     assert co["error"] == po["error"]
 
 
+@pytest.mark.slow  # the matrix of mappings by scenarios (docs/testing.md)
 @pytest.mark.parametrize("mapping", ["single", "multi"])
 @pytest.mark.parametrize("scenario", [*POSITIONS, "no_object"])
 def test_every_mapping_gives_the_same_trace(runs: Any, mapping: str, scenario: str) -> None:
@@ -119,11 +119,7 @@ def test_pick_and_place_physics(runs: Any, scenario: str) -> None:
     assert _end(t, "fingers.pos") >= 0.05  # open again
     assert _end(t, "object.gripped") == 0.0
     d = math.hypot(_end(t, "object.x") - P2[0], _end(t, "object.y") - P2[1])
-    if d > 1e-3:
-        _po, pt = runs("python", "sequential", scenario)
-        dp = math.hypot(_end(pt, "object.x") - P2[0], _end(pt, "object.y") - P2[1])
-        assert dp == d  # the program, not the back end: the same in Python
-        pytest.xfail(f"the object ends {d * 1000:.2f} mm from P2 (Python too): program/tuning")
+    assert d <= 1e-3, f"the object ends {d * 1000:.2f} mm from P2"
 
 
 def test_no_object_ends_with_missed_and_actuators_at_zero(runs: Any) -> None:

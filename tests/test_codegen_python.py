@@ -97,7 +97,7 @@ def test_the_generated_directory_runs_by_its_readme_without_dualflow(tmp_path: P
     outcome = json.loads(done.stdout.strip().splitlines()[-1])
     assert outcome["simulator"] == "dualflow_sim._machine"
     assert outcome["dualflow_imported"] == []
-    assert outcome["ticks"] == 3000 and outcome["event"] in ("done", "error")
+    assert outcome["ticks"] == 3000 and outcome["event"] == "stopped"  # cut by --ticks
 
 
 def test_gen_writes_every_file_of_the_back_end(tmp_path: Path) -> None:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import re
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -25,14 +24,28 @@ def test_every_code_has_a_document_in_the_corpus() -> None:
     assert sorted(set(EXPECTED) - set(CODES)) == [], "codes that no longer exist"
 
 
+SUMMARY = re.compile(r"\S+: \d+ errors?, \d+ warnings?")
+
+
 @pytest.fixture(scope="module")
 def cli_results() -> dict[str, tuple[int, list[str]]]:
-    def run(code: str) -> tuple[str, tuple[int, list[str]]]:
-        res = dualflow("check", str(CORPUS / f"{code}.json"))
-        return code, (res.returncode, res.stdout.splitlines())
-
-    with ThreadPoolExecutor(max_workers=4) as pool:
-        return dict(pool.map(run, sorted(EXPECTED)))
+    """One `dualflow check` over the whole corpus (a user checks many files at once; one
+    process instead of a hundred): each file's lines end with its summary line, in the
+    order of the arguments. A file's exit code is 1 when its summary counts an error."""
+    codes = sorted(EXPECTED)
+    res = dualflow("check", *(str(CORPUS / f"{code}.json") for code in codes))
+    blocks_of: list[list[str]] = [[]]
+    for line in res.stdout.splitlines():
+        blocks_of[-1].append(line)
+        if SUMMARY.fullmatch(line):
+            blocks_of.append([])
+    assert blocks_of[-1] == [] and len(blocks_of) == len(codes) + 1, res.stdout[-2000:]
+    out = {}
+    for code, lines in zip(codes, blocks_of, strict=False):
+        errors = int(lines[-1].rsplit(": ", 1)[1].split()[0])
+        out[code] = (1 if errors else 0, lines[:-1])
+    assert res.returncode == max(rc for rc, _ in out.values())
+    return out
 
 
 @pytest.mark.parametrize("code", sorted(EXPECTED))

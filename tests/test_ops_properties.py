@@ -8,6 +8,7 @@ import json
 import os
 from typing import Any
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
@@ -427,7 +428,7 @@ class EditingSession(RuleBasedStateMachine):
         assert dumps(doc) == dumps(self.start)
 
 
-TestEditingSession = EditingSession.TestCase
+TestEditingSession = pytest.mark.slow(EditingSession.TestCase)  # docs/testing.md
 TestEditingSession.settings = SETTINGS
 
 

@@ -19,7 +19,7 @@ from codegen.c._plant import write_plant_params
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = sorted((ROOT / "examples" / "scenarios").glob("*.json"))
 
-pytestmark = pytest.mark.skipif(not _build.have_cc(), reason="no C compiler")
+pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 class CPlant:

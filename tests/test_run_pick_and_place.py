@@ -23,6 +23,8 @@ from codegenlib import (
     scenario_file,
 )
 
+pytestmark = pytest.mark.slow  # the whole matrix of scenarios by mappings (docs/testing.md)
+
 GOOD = ["nominal", "dx_minus10", "dx_minus5", "dx_plus5", "dx_plus10"]
 MAPPINGS = ["sequential", "single", "multi"]
 FAULTS = sorted(

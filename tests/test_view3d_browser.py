@@ -4,7 +4,6 @@ the viser server through the app's websocket proxy."""
 
 from __future__ import annotations
 
-import os
 import tempfile
 import threading
 import time
@@ -20,10 +19,7 @@ from weblib import free_port, require_browser
 from server.app import create_app
 from server.settings import DEFAULT_EXAMPLES, Settings
 
-if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
-    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
-
-TIMEOUT_MS = 30_000
+TIMEOUT_MS = weblib.TIMEOUT_MS
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +42,7 @@ def live() -> Iterator[dict[str, Any]]:
         )
         thread = threading.Thread(target=server.run, daemon=True)
         thread.start()
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60
         while not server.started:
             assert time.monotonic() < deadline and thread.is_alive(), "no live server"
             time.sleep(0.02)
@@ -137,7 +133,7 @@ def test_same_origin_client_connects_through_the_proxy(live: dict[str, Any], bro
         before = len(view.start().get_clients())
         page.goto(live["url"] + info["url"])
         page.locator("canvas").first.wait_for(state="visible")
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60
         while len(view.start().get_clients()) <= before and time.monotonic() < deadline:
             time.sleep(0.05)
         # the browser's client registered with viser (after its first camera message)

@@ -6,22 +6,17 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import zipfile
 from typing import Any
 
-import pytest
 import weblib
+from playwright.sync_api import expect
 from weblib import open_program
 
 # Fixtures of the browser tests (weblib): the live server and Chromium's launch arguments.
 live_server = weblib.live_server
 browser_type_launch_args = weblib.browser_type_launch_args
 browser_context_args = weblib.browser_context_args
-
-if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
-    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
-from playwright.sync_api import expect  # noqa: E402
 
 
 def open_menu(page: Any, menu: str, testid: str) -> None:
@@ -159,7 +154,7 @@ def test_run_pick_and_place_nominal_progress_outcome_and_plots_reach_p2(
     )
     page.get_by_test_id("run-start").click()
     outcome = page.get_by_test_id("run-outcome")
-    expect(outcome).to_have_attribute("data-event", "done", timeout=60_000)
+    expect(outcome).to_have_attribute("data-event", "done")
     expect(outcome).to_contain_text("done")
     seen = page.evaluate("() => window.__seen")
     before = [s for s in seen if not s["outcome"] and s["state"] == "running"]

@@ -4,25 +4,20 @@ SVG and PDF drawings download; the README screenshot is taken here so it stays t
 
 from __future__ import annotations
 
-import os
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
+import pictures
 import pytest
 import weblib
-from weblib import ROOT, drop, node, open_program, revision_of, store_doc, wait_revision
+from playwright.sync_api import expect
+from weblib import drop, node, open_program, revision_of, store_doc, wait_revision
 
 live_server = weblib.live_server
 browser_type_launch_args = weblib.browser_type_launch_args
 browser_context_args = weblib.browser_context_args
-
-if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
-    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
-from playwright.sync_api import expect  # noqa: E402
-
-SCREENSHOT = ROOT / "docs" / "editor-pickandplace.png"
 
 
 def kinds(doc: dict[str, Any]) -> list[str]:
@@ -93,17 +88,7 @@ def test_revisions_are_listed_shown_and_restored(page: Any, live_server: Any) ->
     assert "variable" not in kinds(stored["document"])
 
 
-def _drawing_routes(live_server: Any) -> bool:
-    with live_server.http() as h:
-        paths = h.get("/openapi.json").json()["paths"]
-    return (
-        "/api/programs/{name}/drawing.svg" in paths and "/api/programs/{name}/drawing.pdf" in paths
-    )
-
-
 def test_export_svg_and_pdf_download_and_parse(page: Any, live_server: Any, tmp_path: Path) -> None:
-    if not _drawing_routes(live_server):
-        pytest.skip("the server has no drawing routes yet (GET …/drawing.svg, …/drawing.pdf)")
     open_program(page, live_server, "PickAndPlace")
     for fmt in ("svg", "pdf"):
         page.locator(".menubar .menu > button", has_text="File").click()
@@ -124,6 +109,7 @@ def test_export_svg_and_pdf_download_and_parse(page: Any, live_server: Any, tmp_
             assert b"/Type /Page" in data or b"/Type/Page" in data
 
 
+@pytest.mark.pictures
 def test_readme_screenshot_of_pick_and_place(page: Any, live_server: Any) -> None:
     """Taken by the suite (README: `docs/editor-pickandplace.png`), so it stays true."""
     open_program(page, live_server, "PickAndPlace")
@@ -134,5 +120,6 @@ def test_readme_screenshot_of_pick_and_place(page: Any, live_server: Any) -> Non
     node(page, "df1", grasp).click()
     expect(page.get_by_test_id("inspector-name")).to_have_value("Grasp")
     expect(page.locator(".react-flow__edge").first).to_be_visible()
-    page.screenshot(path=str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 20_000
+    png = page.screenshot()
+    assert len(png) > 20_000
+    pictures.taken("editor-pickandplace.png", png)

@@ -3,12 +3,11 @@ against a live server. Each test works on its own program, so they run in any or
 
 from __future__ import annotations
 
-import os
 import re
 from typing import Any
 
-import pytest
 import weblib
+from playwright.sync_api import expect
 from weblib import (
     connect,
     drop,
@@ -25,10 +24,6 @@ from weblib import (
 live_server = weblib.live_server
 browser_type_launch_args = weblib.browser_type_launch_args
 browser_context_args = weblib.browser_context_args
-
-if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
-    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
-from playwright.sync_api import expect  # noqa: E402
 
 
 def df_nodes(doc: dict[str, Any]) -> list[dict[str, Any]]:

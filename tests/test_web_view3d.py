@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import io
 import math
-import os
 import time
 from pathlib import Path
 from typing import Any
 
+import pictures
 import pytest
 import weblib
+from playwright.sync_api import expect
 from weblib import ROOT, open_program
 
 from blocks._scenario import load_scenario
@@ -21,12 +22,7 @@ live_server = weblib.live_server
 browser_type_launch_args = weblib.browser_type_launch_args
 browser_context_args = weblib.browser_context_args
 
-if os.environ.get("DUALFLOW_WEB_TESTS") != "require":
-    pytest.importorskip("playwright", reason="the browser tests need playwright (make test)")
-from playwright.sync_api import expect  # noqa: E402
 
-SCREENSHOT = ROOT / "docs" / "view3d-dx_plus10.png"
-PANEL_SCREENSHOT = ROOT / "docs" / "run-panel-dx_plus10.png"
 
 
 def run_from_panel(page: Any, server: Any, name: str, scenario: str, event: str) -> str:
@@ -62,6 +58,7 @@ def not_blank(png: bytes) -> tuple[float, int]:
     return 1 - background / total, len(colours)
 
 
+@pytest.mark.pictures
 def test_dx_plus10_in_the_3d_view_is_drawn(page: Any, live_server: Any) -> None:
     run_id = run_from_panel(page, live_server, "View3DPlus10", "dx_plus10", "done")
     view = page.get_by_test_id("view3d")
@@ -70,7 +67,7 @@ def test_dx_plus10_in_the_3d_view_is_drawn(page: Any, live_server: Any) -> None:
     shown = page.get_by_test_id("view3d-time")
     expect(shown).to_have_attribute("data-mode", "replay")
     expect(page.get_by_test_id("view3d-error")).to_have_count(0)
-    expect(shown).not_to_have_attribute("data-t", "", timeout=30_000)
+    expect(shown).not_to_have_attribute("data-t", "")
     with live_server.http() as h:
         info = h.get("/api/view3d").json()
     assert info["run"] == run_id and info["mode"] == "replay", info
@@ -78,18 +75,31 @@ def test_dx_plus10_in_the_3d_view_is_drawn(page: Any, live_server: Any) -> None:
 
     frame = page.frame_locator('[data-testid="view3d-frame"]')
     canvas = frame.locator("canvas").first
-    expect(canvas).to_be_visible(timeout=30_000)
+    expect(canvas).to_be_visible(timeout=60_000)
     # viser's own overlays would hide the machine: its notice about software WebGL (this
-    # is SwiftShader) and its control panel, minimised as a user would.
-    frame.locator(".mantine-Notification-closeButton").first.click()
-    frame.locator('[aria-label="Minimize panel"]').first.click()
+    # is SwiftShader), hidden by a style whether or not it has come yet, and its control
+    # panel, minimised by an event (a pointer click waits for the animated element to be
+    # still for two frames, which software WebGL on loaded cores can take many seconds to
+    # give).
+    content = page.get_by_test_id("view3d-frame").element_handle().content_frame()
+    assert content is not None
+    content.add_style_tag(content=".mantine-Notifications-root { display: none !important }")
+    frame.locator('[aria-label="Minimize panel"]').first.dispatch_event("click")
     page.mouse.move(0, 0)  # no tooltip over the scene
-    page.wait_for_timeout(1500)  # the client builds the scene and draws a few frames
-    png = page.get_by_test_id("view3d-frame").screenshot()
-    drawn, colours = not_blank(png)
+    # Readiness is the picture itself: the client builds the scene from its websocket
+    # messages at its own pace, so take screenshots until the machine is drawn.
+    deadline = time.monotonic() + 120
+    while True:
+        png = page.get_by_test_id("view3d-frame").screenshot(timeout=60_000)
+        drawn, colours = not_blank(png)
+        if (drawn > 0.05 and colours > 50) or time.monotonic() > deadline:
+            break
+        page.wait_for_timeout(250)
     assert drawn > 0.05 and colours > 50, (drawn, colours)
-    SCREENSHOT.write_bytes(png)  # README: taken by the suite, so it stays true
-    page.get_by_test_id("dock").screenshot(path=str(PANEL_SCREENSHOT))
+    pictures.taken("view3d-dx_plus10.png", png)  # README: taken by the suite, stays true
+    pictures.taken(
+        "run-panel-dx_plus10.png", page.get_by_test_id("dock").screenshot(timeout=60_000)
+    )
 
 
 def test_end_stop_hit_is_listed_at_the_time_the_axis_reaches_its_stop(
@@ -117,7 +127,7 @@ def test_end_stop_hit_is_listed_at_the_time_the_axis_reaches_its_stop(
     # the plots hold the trace (the panel's time is the trace's from then on)
     expect(page.get_by_test_id("run-trace-info")).to_be_visible(timeout=60_000)
     hits = page.locator('[data-testid="interference"][data-kind="end_stop"][data-subject="x"]')
-    expect(hits.first).to_be_visible(timeout=15_000)
+    expect(hits.first).to_be_visible()
     t_start = float(hits.first.get_attribute("data-t-start") or "nan")
     assert math.isclose(t_start, t_hit, abs_tol=1e-9), (t_start, t_hit)
 
@@ -127,16 +137,16 @@ def test_end_stop_hit_is_listed_at_the_time_the_axis_reaches_its_stop(
     hits.first.dispatch_event("click")
     expect(page.get_by_test_id("run-time-value")).to_have_attribute("data-t", str(t_start))
     shown = page.get_by_test_id("view3d-time")
-    expect(shown).to_have_attribute("data-tick", str(first), timeout=10_000)
+    expect(shown).to_have_attribute("data-tick", str(first))
     expect(hits.first).to_have_attribute("data-active", "true")
 
     # Play from 1 s at 1x: the time moves on (the trace ends at the hit, 5.7 s of play
     # away), and the 3D view follows it to within a tick.
     page.get_by_test_id("run-time").fill("1")
-    expect(shown).to_have_attribute("data-t", "1", timeout=10_000)
+    expect(shown).to_have_attribute("data-t", "1")
     page.get_by_test_id("run-play").dispatch_event("click")
     clock = page.get_by_test_id("run-time-value")
-    expect(clock).not_to_have_attribute("data-t", "1", timeout=20_000)
+    expect(clock).not_to_have_attribute("data-t", "1")
     page.wait_for_timeout(500)
     page.get_by_test_id("run-play").dispatch_event("click")
     expect(page.get_by_test_id("run-play")).to_have_attribute("data-playing", "false")

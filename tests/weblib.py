@@ -5,8 +5,7 @@ palette, connect two ports, wait for a revision).
 
 The tests need three things that `make test` provides: the built editor (web/dist), the
 browser (/usr/bin/chromium) and the Python package playwright. When one is missing they
-are skipped with the reason, unless DUALFLOW_WEB_TESTS=require (set by `make test`), in
-which case they fail.
+fail under `make test` and are skipped elsewhere, saying what to install (tests/needs.py).
 """
 
 from __future__ import annotations
@@ -24,13 +23,29 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import needs
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 DIST = ROOT / "web" / "dist"
 CHROMIUM = os.environ.get("DUALFLOW_CHROMIUM", "/usr/bin/chromium")
 LAUNCH_ARGS = ["--disable-quic", "--disable-sync", "--use-angle=swiftshader"]
-TIMEOUT_MS = 15_000
+# One generous wait for everything the page must show, for Playwright's actions and for
+# its `expect` assertions alike (whose own default is 5 s): a wait ends as soon as what it
+# waits for is there, so only a failing test pays it, and two busy cores running
+# SwiftShader can take seconds for a frame.
+TIMEOUT_MS = 60_000
+
+
+def _expect_timeout() -> None:
+    try:
+        from playwright.sync_api import expect
+    except ImportError:  # require_browser() says so when a test starts
+        return
+    expect.set_options(timeout=TIMEOUT_MS)
+
+
+_expect_timeout()
 
 
 def missing() -> str | None:
@@ -38,22 +53,19 @@ def missing() -> str | None:
     try:
         import playwright.sync_api  # noqa: F401
     except ImportError:
-        return "the Python package playwright is not installed (pip install playwright==1.64.1)"
+        return "the Python package playwright (make .venv/stamp installs the dev extra)"
     if not Path(CHROMIUM).exists() and not shutil.which("chromium"):
-        return f"no Chromium at {CHROMIUM} (make browser)"
+        return f"Chromium at {CHROMIUM} (make browser, or apt-get install chromium)"
     if not (DIST / "index.html").is_file():
-        return "the editor is not built (make web/dist/index.html)"
+        return "the built editor (make editor)"
     return None
 
 
 def require_browser() -> None:
-    """Skip (or, under DUALFLOW_WEB_TESTS=require, fail) when the tests cannot run."""
+    """Fail under `make test` (skip elsewhere) when the tests cannot run here."""
     reason = missing()
-    if reason is None:
-        return
-    if os.environ.get("DUALFLOW_WEB_TESTS") == "require":
-        pytest.fail(f"browser tests required but cannot run: {reason}")
-    pytest.skip(reason)
+    if reason is not None:
+        needs.unavailable(reason)
 
 
 # --------------------------------------------------------------------------------------

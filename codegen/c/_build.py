@@ -68,6 +68,7 @@ def have_cc() -> bool:
 
 def _digest(files: Sequence[Path], flags: Sequence[str]) -> str:
     h = hashlib.sha256()
+    h.update(CC.encode() + b"\0")
     for f in sorted(files):
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -103,9 +104,26 @@ def compile_c(
         return Build(out, digest)
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + f".tmp{os.getpid()}")
+    cached = _cache_dir() / out.name if _cache_dir() is not None else None
+    if cached is not None and cached.is_file():
+        shutil.copy2(cached, tmp)  # the same sources and flags: the same build
+        tmp.replace(out)
+        return Build(out, digest)
     cmd = [CC, *flags, *incs, *(str(s) for s in sources), "-o", str(tmp), *LIBS]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
     if proc.returncode != 0:
         raise BuildError(f"{CC} failed ({proc.returncode})", proc.stdout + proc.stderr)
+    if cached is not None:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        part = cached.with_name(f"{cached.name}.tmp{os.getpid()}")
+        shutil.copy2(tmp, part)
+        part.replace(cached)  # atomic: parallel test workers share the cache
     tmp.replace(out)
     return Build(out, digest)
+
+
+def _cache_dir() -> Path | None:
+    """DUALFLOW_C_CACHE: a directory of earlier builds, looked up by content hash (the
+    test suite sets it to var/cache/c: many tests build the same program)."""
+    value = os.environ.get("DUALFLOW_C_CACHE")
+    return Path(value) if value else None

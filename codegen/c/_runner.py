@@ -209,6 +209,9 @@ def run(
         event, error = "done", None
     elif out[1]:
         event, error = "error", describe(int(out[2]), int(out[3]), int(out[4]))
+    elif code == "timeout" and ticks is not None:
+        # the caller's own tick limit cut the run short: not an error of the program
+        event, error = "stopped", None
     else:
         event = "error"
         error = {

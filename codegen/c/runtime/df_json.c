@@ -2,6 +2,7 @@
 #include "df_json.h"
 
 #include <math.h>
+#include <string.h>
 
 void df_json_string(FILE *f, const char *s)
 {
@@ -28,15 +29,19 @@ void df_json_number(FILE *f, double v)
     }
 }
 
-void df_json_outcome(FILE *f, const df_prog *P, long ticks, double sim_s, const char *extra)
+void df_json_outcome(FILE *f, const df_prog *P, long ticks, int asked, double sim_s,
+                     const char *extra)
 {
     df_outcome o;
     const df_tables *T = P->T;
+    int stopped;
     df_rt_outcome(P, &o);
+    /* the caller's own tick limit cut the run short: not an error of the program */
+    stopped = asked && !o.done && !o.has_error && o.code != NULL && strcmp(o.code, "timeout") == 0;
     (void)fputs("{\"event\": ", f);
-    df_json_string(f, o.done ? "done" : "error");
+    df_json_string(f, o.done ? "done" : stopped ? "stopped" : "error");
     (void)fputs(", \"error\": ", f);
-    if (o.done) {
+    if (o.done || stopped) {
         (void)fputs("null", f);
     } else if (o.has_error && o.error.site >= 0 && o.error.site < T->nerrors) {
         (void)fputs("{\"code\": ", f);

@@ -10,7 +10,10 @@
 void df_json_string(FILE *f, const char *s);
 /* {"event": ..., "error": ..., "ticks": n, ...: the fields every runner prints, then
  * `extra` (already JSON, starting with a comma, or "") and the closing brace */
-void df_json_outcome(FILE *f, const df_prog *P, long ticks, double sim_s, const char *extra);
+/* asked: the run was limited by the caller's --ticks; a run that reaches that limit without
+ * ending is "stopped", not the "timeout" error of a scenario whose time ran out. */
+void df_json_outcome(FILE *f, const df_prog *P, long ticks, int asked, double sim_s,
+                     const char *extra);
 void df_json_number(FILE *f, double v);
 
 #endif

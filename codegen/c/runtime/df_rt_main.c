@@ -122,7 +122,7 @@ int main(int argc, char **argv)
     df_workers_stop(&prog);
     (void)snprintf(extra, sizeof extra, ", \"tick_overruns\": %ld, \"processors\": %d", overruns,
                    DF_PROGRAM.processors);
-    df_json_outcome(stdout, &prog, k,
+    df_json_outcome(stdout, &prog, k, ticks >= 0,
                     (double)(end.tv_sec - start.tv_sec) + 1e-9 * (double)(end.tv_nsec - start.tv_nsec),
                     extra);
     return prog.internal ? 3 : 0;

@@ -24,7 +24,7 @@ int main(int argc, char **argv)
 {
     const char *param_file = NULL, *trace = NULL;
     long ticks = -1, done = 0;
-    int i, ncols = df_sim_columns();
+    int i, asked, ncols = df_sim_columns();
     char err[256];
     char extra[512];
     double fin[8];
@@ -49,6 +49,7 @@ int main(int argc, char **argv)
         (void)fprintf(stderr, "%s\n", err);
         return 1;
     }
+    asked = ticks >= 0;
     if (ticks < 0) {
         ticks = df_sim_default_ticks();
     }
@@ -98,6 +99,6 @@ int main(int argc, char **argv)
                        "\"actuators\": [%.17g, %.17g, %.17g], \"max_push\": %.17g",
                        fin[3], fin[4], fin[5], fin[6], fin[7]);
     }
-    df_json_outcome(stdout, df_sim_prog(), done, df_sim_loop_seconds(), extra);
+    df_json_outcome(stdout, df_sim_prog(), done, asked, df_sim_loop_seconds(), extra);
     return df_sim_internal() ? 3 : 0;
 }

@@ -70,6 +70,9 @@ def run(
     finally:
         gc.enable()
     out = prog.outcome()
+    if ticks is not None and out["error"] is not None and out["error"]["code"] == "timeout":
+        # the caller's own tick limit cut the run short: not an error of the program
+        out = {"event": "stopped", "error": None, "end_tick": None}
     pose = machine.object_pose()
     ch = machine.channels()
     result: dict[str, Any] = {

@@ -1,0 +1,99 @@
+"""What every test module shares: the tool fixtures (tests/needs.py says what the suite
+needs) and the suite's progress, one line per finished test file, so that a run on a busy
+machine shows signs of life (docs/testing.md)."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import pytest
+from needs import need_cc, need_make
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# Builds of generated C looked up by content hash (codegen/c/_build.py): many tests, in
+# every worker and in the processes they start, build the same program. Under var/ (ignored).
+os.environ.setdefault("DUALFLOW_C_CACHE", str(ROOT / "var" / "cache" / "c"))
+
+
+@pytest.fixture(scope="session")
+def c_toolchain() -> None:
+    """gcc and make, as the C back end's tests need them."""
+    need_cc()
+    need_make()
+
+
+# --------------------------------------------------------------------------------------
+# Progress: a line per test file when its last test has finished. Works alone and under
+# pytest-xdist (there the controller hears every worker's reports).
+
+
+class FileProgress:
+    def __init__(self, config: pytest.Config) -> None:
+        self.config = config
+        self.expected: Counter[str] = Counter()
+        self.finished: Counter[str] = Counter()
+        self.outcomes: dict[str, Counter[str]] = {}
+        self.seconds: Counter[str] = Counter()
+        self.files_done = 0
+        self.start = time.monotonic()
+
+    def _write(self, line: str) -> None:
+        tr = self.config.pluginmanager.get_plugin("terminalreporter")
+        if tr is not None:
+            tr.ensure_newline()
+            tr.write_line(line)
+
+    def expect(self, nodeids: list[str]) -> None:
+        if not self.expected:  # every xdist worker collects the same items
+            self.expected.update(n.split("::", 1)[0] for n in nodeids)
+            self._write(
+                f"{sum(self.expected.values())} tests in {len(self.expected)} files, "
+                f"collected after {time.monotonic() - self.start:.0f} s"
+            )
+
+    @pytest.hookimpl(optionalhook=True)  # pytest-xdist's hook, absent without it
+    def pytest_xdist_node_collection_finished(self, node: Any, ids: list[str]) -> None:
+        self.expect(ids)
+
+    @pytest.hookimpl
+    def pytest_collection_finish(self, session: pytest.Session) -> None:
+        if session.items:
+            self.expect([item.nodeid for item in session.items])
+
+    @pytest.hookimpl
+    def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
+        path = report.nodeid.split("::", 1)[0]
+        outcomes = self.outcomes.setdefault(path, Counter())
+        self.seconds[path] += report.duration
+        if report.when == "call" or (report.when == "setup" and not report.passed):
+            outcomes["xfailed" if hasattr(report, "wasxfail") else report.outcome] += 1
+        elif report.when == "teardown" and report.failed:
+            outcomes["error"] += 1
+        if report.when != "teardown":
+            return
+        self.finished[path] += 1
+        if self.finished[path] != self.expected.get(path):
+            return
+        self.files_done += 1
+        counts = ", ".join(f"{n} {what}" for what, n in sorted(outcomes.items()))
+        self._write(
+            f"[{self.files_done:>2}/{len(self.expected)}] {path}: {counts} "
+            f"({self.seconds[path]:.1f} s of tests, {time.monotonic() - self.start:.0f} s in)"
+        )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if not hasattr(config, "workerinput"):  # the controller (or a run without xdist)
+        config.pluginmanager.register(FileProgress(config), "dualflow-file-progress")
+
+
+def pytest_report_teststatus(report: pytest.TestReport, config: pytest.Config) -> Any:
+    """No dot per passed test: the per-file lines are the progress (failures still show)."""
+    if report.when == "call" and report.passed and not hasattr(report, "wasxfail"):
+        return "passed", "", "PASSED"
+    return None
