@@ -50,7 +50,7 @@ run: $(VENV)/stamp web/dist/index.html
 # file); `make test-fast` leaves out the tests marked slow (docs/testing.md). Outputs go
 # under var/, so the tree stays clean.
 JOBS ?= 2
-PYTEST = DUALFLOW_TESTS=require $(PY) -m pytest -n $(JOBS) --dist loadgroup
+PYTEST = DUALFLOW_TESTS=require $(PY) -m pytest -n $(JOBS) --dist loadscope
 test: $(VENV)/stamp web/dist/index.html tools
 	$(VENV)/bin/ruff check .
 	npm --prefix web test

@@ -97,3 +97,19 @@ def pytest_report_teststatus(report: pytest.TestReport, config: pytest.Config) -
     if report.when == "call" and report.passed and not hasattr(report, "wasxfail"):
         return "passed", "", "PASSED"
     return None
+
+
+# --------------------------------------------------------------------------------------
+# Order: the modules with long tests first (slow-marked, or driving a browser), so that on
+# two workers the short ones fill in at the end instead of one long module finishing
+# alone. A stable sort by module keeps each module's tests together (--dist loadscope).
+
+
+def _long(item: pytest.Item) -> bool:
+    browser = {"page", "browser"} & set(getattr(item, "fixturenames", ()))
+    return item.get_closest_marker("slow") is not None or bool(browser)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    long_modules = {item.nodeid.split("::", 1)[0] for item in items if _long(item)}
+    items.sort(key=lambda item: item.nodeid.split("::", 1)[0] not in long_modules)
