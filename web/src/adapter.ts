@@ -127,6 +127,10 @@ export class ViewAdapter {
           data: { record: rec, ports: old && sameList(old.data.ports, ports) ? old.data.ports : ports, diagnostics },
           width: rec.width,
           height: rec.height,
+          // Measured by construction (the CSS draws a node at exactly this size): React
+          // Flow's fitView counts only nodes with a measured size, and a node object made
+          // anew after an edit would otherwise count as unmeasured until it resizes.
+          measured: { width: rec.width, height: rec.height },
           handles: handlesOf(type, rec, ports),
           selected,
           draggable: !rec.readOnly && rec.kind !== "path",
