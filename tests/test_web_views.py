@@ -4,6 +4,7 @@ other. Judged from what Chromium draws (bounding boxes, classes), against a live
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import weblib
@@ -95,3 +96,63 @@ def test_fit_fits_after_a_move_and_a_rename_in_both_views(page: Any, live_server
         fit_by_button(page, view_id)
         expect_all_on_screen(page, view_id)
     expect(view(page, "df1").locator(".react-flow__node", has_text="GraspIt")).to_be_visible()
+
+
+def lit(page: Any, view_id: str) -> set[str]:
+    ids = view(page, view_id).locator(".react-flow__node.counterpart").evaluate_all(
+        "(ns) => ns.map((n) => n.dataset.id)"
+    )
+    return {str(i) for i in ids}
+
+
+def test_selecting_an_element_lights_exactly_its_counterparts_in_the_other_view(
+    page: Any, live_server: Any
+) -> None:
+    open_program(page, live_server, "PickAndPlace")
+    doc = store_doc(page)
+    cf = next(k for k in doc["layout"] if k.startswith("cf"))
+    df_nodes = doc["body"]["dataflow"]["nodes"]
+    actions = [n for n in doc["body"]["controlflow"]["nodes"] if n["kind"] == "action"]
+    names = {n["id"]: n.get("name") for n in df_nodes}
+    instances = [n for n in df_nodes if n["kind"] == "instance"]
+    assert instances and actions
+
+    for inst in instances:
+        expected = {f"{cf}/{a['id']}" for a in actions if inst["id"] in a["instances"]}
+        assert expected, inst["name"]
+        page.evaluate("(id) => window.dualflow.editor.select([id])", f"df1/{inst['id']}")
+        page.wait_for_function(
+            "([v, n]) => document.querySelectorAll(`[data-view=\"${v}\"] "
+            ".react-flow__node.counterpart`).length === n",
+            arg=[cf, len(expected)],
+        )
+        assert lit(page, cf) == expected, inst["name"]
+        assert lit(page, "df1") == set()
+        # the inspector names the actions, by the names a user reads
+        runs_in = page.get_by_test_id("inspector-runs-in")
+        for a in actions:
+            if inst["id"] in a["instances"]:
+                label = ", ".join(names[i] for i in a["instances"])
+                expect(runs_in).to_contain_text(label)
+
+    for action in actions:
+        expected = {f"df1/{i}" for i in action["instances"]}
+        node(page, cf, action["id"]).click()
+        page.wait_for_function(
+            "(n) => document.querySelectorAll('[data-view=\"df1\"] "
+            ".react-flow__node.counterpart').length === n",
+            arg=len(expected),
+        )
+        assert lit(page, "df1") == expected, action["id"]
+        runs = page.get_by_test_id("inspector-runs")
+        for i in action["instances"]:
+            expect(runs).to_contain_text(str(names[i]))
+        assert action["instances"][0] not in runs.inner_text().split()  # names, not ids
+
+    # A click on a counterpart in the inspector selects it: the view changes over.
+    action = actions[0]
+    node(page, cf, action["id"]).click()
+    page.get_by_test_id("counterpart-link").first.click()
+    first = f"df1/{action['instances'][0]}"
+    expect(node(page, "df1", action["instances"][0])).to_have_class(re.compile(r"\bselected\b"))
+    assert f"{cf}/{action['id']}" in lit(page, cf), first

@@ -96,6 +96,7 @@ export class ViewAdapter {
   flowNodes(store: Store): FlowNode[] {
     const v = store.view(this.view);
     const sel = store.session.selection;
+    const linked = store.linked();
     const out: FlowNode[] = [];
     const next = new Map<string, FlowNode>();
     for (const rec of v.nodes) {
@@ -106,6 +107,8 @@ export class ViewAdapter {
       const old = this.nodes.get(rec.id);
       const x = box?.x ?? 0;
       const y = box?.y ?? 0;
+      const lit = linked.has(rec.id);
+      const cls = [diagnostics.length ? `has-${diagnostics.some((d) => d.severity === "error") ? "error" : "warning"}` : "", lit ? "counterpart" : ""].filter(Boolean).join(" ") || undefined;
       let node: FlowNode;
       if (
         old &&
@@ -113,6 +116,7 @@ export class ViewAdapter {
         old.position.x === x &&
         old.position.y === y &&
         !!old.selected === selected &&
+        old.className === cls &&
         sameList(old.data.ports, ports) &&
         sameDiagnostics(old.data.diagnostics, diagnostics)
       ) {
@@ -137,7 +141,7 @@ export class ViewAdapter {
           selectable: true,
           connectable: !rec.readOnly,
           zIndex: background ? (rec.kind === "path" ? -1 : -2) : 0,
-          className: diagnostics.length ? `has-${diagnostics.some((d) => d.severity === "error") ? "error" : "warning"}` : undefined,
+          className: cls,
         };
       }
       next.set(rec.id, node);

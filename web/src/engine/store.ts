@@ -2,6 +2,7 @@
 // it, the diagnostics, and the session state (selection, tabs, tool state, messages) that
 // is never saved. No React here: views subscribe and read snapshots.
 import type { Diagnostic, Kind, Operation } from "../api/client";
+import { counterpartsOf } from "./counterparts";
 import { derivePart } from "./derive";
 import type { Document } from "./model";
 import type { AnyRecord, ConnectionRecord, LayoutRecord, NodeRecord, PortRecord } from "./records";
@@ -26,6 +27,7 @@ export interface Session {
   tabs: string[]; // part ids
   activeTab: string;
   selection: ReadonlySet<string>; // node/connection record ids
+  hover: string | null; // the node or edge under the pointer (its counterparts are lit)
   focusView: string | null; // the view that had the last pointer interaction
   status: { text: string; tone: "info" | "error" } | null;
   connecting: { from: string; reason: string | null } | null;
@@ -64,6 +66,7 @@ export class Store {
     tabs: [],
     activeTab: "program",
     selection: new Set(),
+    hover: null,
     focusView: null,
     status: null,
     connecting: null,
@@ -182,6 +185,19 @@ export class Store {
   }
 
   // ---- session ----------------------------------------------------------------------
+
+  private linkedCache: { doc: Document | null; selection: ReadonlySet<string>; hover: string | null; tab: string; ids: Set<string> } | null = null;
+
+  /** The counterparts, in the other view, of the selection and the hovered element
+   * (engine/counterparts.ts); recomputed only when one of them or the document changed. */
+  linked(): Set<string> {
+    const { selection, hover, activeTab } = this.session;
+    const c = this.linkedCache;
+    if (c && c.doc === this.doc && c.selection === selection && c.hover === hover && c.tab === activeTab) return c.ids;
+    const ids = counterpartsOf(this.activePart(), hover ? [...selection, hover] : selection);
+    this.linkedCache = { doc: this.doc, selection, hover, tab: activeTab, ids };
+    return ids;
+  }
 
   patchSession(patch: Partial<Session>) {
     this.session = { ...this.session, ...patch };

@@ -309,6 +309,36 @@ function Canvas({ view, title, onMenu }: Props) {
     [tool, view],
   );
   const onPaneClick = useCallback(() => onMenu(null), [onMenu]);
+  // Hovering an element lights its counterparts in the other view (engine/counterparts.ts).
+  const hover = useCallback((id: string | null) => {
+    if (store.session.hover !== id) store.patchSession({ hover: id });
+  }, [store]);
+  const onNodeMouseEnter = useCallback((_: unknown, n: FlowNode) => hover(n.id), [hover]);
+  const onEdgeMouseEnter = useCallback((_: unknown, e: FlowEdge) => hover(e.id), [hover]);
+  const onLeave = useCallback(() => hover(null), [hover]);
+
+  // A selection made in the other view: when none of its counterparts here is on screen,
+  // bring the first one to the centre (the zoom stays).
+  const selection = store.session.selection;
+  useEffect(() => {
+    if (store.session.focusView === view || !selection.size) return;
+    const el = wrapper.current;
+    if (!el || !el.clientWidth) return;
+    const boxes = [...store.linked()]
+      .filter((id) => id.startsWith(`${view}/`))
+      .map((id) => {
+        const b = store.view(view).layout.get(id.slice(view.length + 1));
+        const rec = store.node(id);
+        return b && rec ? { x: b.x, y: b.y, w: rec.width, h: rec.height } : null;
+      })
+      .filter((b): b is Box => b !== null);
+    if (!boxes.length) return;
+    const vp = rf.getViewport();
+    const screen = { x: -vp.x / vp.zoom, y: -vp.y / vp.zoom, w: el.clientWidth / vp.zoom, h: el.clientHeight / vp.zoom };
+    if (boxes.some((b) => inside(b, screen))) return;
+    const b = boxes[0]!;
+    void rf.setCenter(b.x + b.w / 2, b.y + b.h / 2, { zoom: vp.zoom, duration: 0 });
+  }, [selection]); // eslint-disable-line react-hooks/exhaustive-deps
   const onMove = useCallback((_: unknown, vp: Viewport) => follow(vp), [follow]);
 
   // Large views: no minimap, and only what is on screen is rendered (TECH-NOTES §2).
@@ -335,6 +365,10 @@ function Canvas({ view, title, onMenu }: Props) {
         onNodeContextMenu={onNodeContextMenu}
         onEdgeContextMenu={onEdgeContextMenu}
         onPaneClick={onPaneClick}
+        onNodeMouseEnter={onNodeMouseEnter}
+        onNodeMouseLeave={onLeave}
+        onEdgeMouseEnter={onEdgeMouseEnter}
+        onEdgeMouseLeave={onLeave}
         onDragOver={onDragOver}
         onDrop={onDrop}
         deleteKeyCode={null}

@@ -4,6 +4,7 @@
 // types, attributes and the uses-list.
 import { useEffect, useState } from "react";
 import type { Operation } from "../api/client";
+import { counterparts } from "../engine/counterparts";
 import { instanceInterface } from "../engine/derive";
 import { IdPredictor } from "../engine/ids";
 import type { AttributeDecl, ControlFlowNode, DataFlowNode, GenericSpec, PortDecl } from "../engine/model";
@@ -75,6 +76,43 @@ function GenericEditor({ view, node }: { view: string; node: DataFlowNode & { ki
   );
 }
 
+/** Elements of the other view by name; a click selects one (and so lights its own). */
+function Counterparts({ ids }: { ids: string[] }) {
+  const { editor } = useEditor();
+  const s = editor.store;
+  if (!ids.length) return <span className="none">nothing</span>;
+  return (
+    <>
+      {ids.map((id, i) => (
+        <span key={id}>
+          {i > 0 && ", "}
+          <button className="link" data-testid="counterpart-link" data-target={id} title={id}
+            onClick={() => {
+              s.session = { ...s.session, focusView: id.split("/", 1)[0]! };
+              editor.select([id]);
+            }}>
+            {s.node(id)?.label ?? id}
+          </button>
+        </span>
+      ))}
+    </>
+  );
+}
+
+/** The data-flow element's counterparts in the control flow, as an inspector line. */
+function UsedBy({ view, node }: { view: string; node: DataFlowNode }) {
+  const { editor } = useEditor();
+  const part = editor.store.ws!.partOfView(view);
+  if (!part) return null;
+  const ids = counterparts(part, `${view}/${node.id}`);
+  return (
+    <p data-testid="inspector-runs-in">
+      {node.kind === "instance" ? "runs in " : "used by "}
+      <Counterparts ids={ids} />
+    </p>
+  );
+}
+
 function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode }) {
   const { editor } = useEditor();
   const s = editor.store;
@@ -88,6 +126,7 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
     return (
       <>
         <h3>Instance of {node.function}</h3>
+        <UsedBy view={view} node={node} />
         <Field label="name" value={node.name} testid="inspector-name" onCommit={commit((v) => void editor.rename(view, node.id, v))} />
         {iface?.fn.decl.generic ? <GenericEditor view={view} node={node} /> : null}
         <p className="iface">in: {ports(iface?.inputs ?? [])}<br />out: {ports(iface?.outputs ?? [])}<br />events: {(iface?.events ?? []).join(", ")}</p>
@@ -106,6 +145,7 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
     return (
       <>
         <h3>Device of {node.device_type}</h3>
+        <UsedBy view={view} node={node} />
         <Field label="name" value={node.name} onCommit={commit((v) => void editor.rename(view, node.id, v))} />
         <p className="iface">fields: {(dt?.decl.fields ?? []).map((f) => `${f.name}: ${f.type} (${f.direction ?? "inout"})`).join(", ")}</p>
         {(dt?.decl.attributes ?? []).map((a) => (
@@ -119,6 +159,7 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
     return (
       <>
         <h3>Variable</h3>
+        <UsedBy view={view} node={node} />
         <Field label="name" value={node.name ?? ""} onCommit={commit((v) => void editor.rename(view, node.id, v))} />
         <Field label="type" value={node.type} testid="inspector-type"
           onCommit={commit((v) => void editor.run("set type", [{ op: "update_variable", view, node: node.id, type: v, initial: node.initial ?? null }]))} />
@@ -131,6 +172,7 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
     return (
       <>
         <h3>Constant</h3>
+        <UsedBy view={view} node={node} />
         <Field label="type" value={node.type} testid="inspector-type"
           onCommit={commit((v) => void editor.run("set type", [{ op: "update_constant", view, node: node.id, type: v, value: node.value }]))} />
         <Field label="value" value={JSON.stringify(node.value)} testid="inspector-value"
@@ -209,7 +251,7 @@ function FlowNodeInspector({ view, node }: { view: string; node: ControlFlowNode
       return (
         <>
           <h3>Action</h3>
-          <p>runs {node.instances.join(", ")}</p>
+          <p data-testid="inspector-runs">runs <Counterparts ids={counterparts(editor.store.ws!.partOfView(view)!, `${view}/${node.id}`)} /></p>
           {(node.external ?? []).map((x) => <p key={x.id}>external event {x.name}: {x.condition ?? x.source}</p>)}
           {!ro && (
             <button onClick={() => void editor.run("add external event", [{ op: "add_external_event", view, action: node.id, name: `abort${(node.external ?? []).length + 1}`, condition: "FALSE" }])}>
