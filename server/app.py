@@ -4,7 +4,8 @@
 
 No import-time singletons: each call builds a new app. Without a `storage` the one named
 by `settings.database` is opened (and closed again at shutdown); a fresh database is
-seeded with the example documents.
+seeded with the example documents. Under uvicorn, serve it with `server.serving` so that
+the open event streams end when the server shuts down.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from fastapi import FastAPI
 
 from . import errors
 from .apidocs import mount_api_docs
+from .events import EventStreams
 from .jobs import Job, JobManager
 from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
 from .seed import seed
@@ -43,6 +45,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     store: Storage = storage if storage is not None else open_storage(settings.database)
     seed(store, settings.examples_dir)
     jobs = JobManager()  # runs: child processes, stopped at shutdown
+    streams = EventStreams(settings.max_event_streams)  # GET …/events, ended at shutdown
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
@@ -59,6 +62,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         if settings.view3d_at_startup:
             await asyncio.to_thread(view.start)
         yield
+        streams.close()
         await asyncio.to_thread(jobs.shutdown)
         await asyncio.to_thread(view.stop)
         if owned:
@@ -75,6 +79,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.settings = settings
     app.state.storage = store
     app.state.jobs = jobs
+    app.state.event_streams = streams
     app.state.view3d = view
     errors.install(app)
     app.include_router(programs.router)

@@ -23,9 +23,8 @@ from .storage import NotFound, StorageError, open_storage, sqlite_path
 
 
 def serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
     from .app import create_app
+    from .serving import server_for
 
     try:
         settings = Settings.from_env(
@@ -56,7 +55,7 @@ def serve(args: argparse.Namespace) -> int:
         " or the next free one; GET /api/view3d tells)",
         flush=True,
     )
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    server_for(app, host=settings.host, port=settings.port).run()
     return 0
 
 

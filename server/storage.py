@@ -86,6 +86,15 @@ class Revision:
 
 
 @dataclass(frozen=True)
+class RevisionChange:
+    """One revision without its document: its metadata and the operations that made it
+    (what the event streams send)."""
+
+    meta: RevisionMeta
+    operations: list[dict[str, Any]] | None
+
+
+@dataclass(frozen=True)
 class DocumentSummary:
     kind: DocumentKind
     name: str
@@ -121,6 +130,14 @@ class Storage(Protocol):
         ...
 
     def list_revisions(self, kind: DocumentKind, name: str) -> list[RevisionMeta]: ...
+
+    def revisions_after(
+        self, kind: DocumentKind, name: str, after: int, *, limit: int, max_bytes: int
+    ) -> list[RevisionChange]:
+        """The revisions numbered after+1, after+2, … in order (no gap), without their
+        documents: at most `limit`, and no more once their operations' text passes
+        `max_bytes` (but at least one when there is one); raises NotFound."""
+        ...
 
     def create(self, kind: DocumentKind, name: str, new: NewRevision) -> RevisionMeta:
         """Store revision 1 of a new document; raises AlreadyExists."""
@@ -324,10 +341,16 @@ class SqliteStorage:
 
     _COLUMNS = "revision, created_at, change, author, comment, operations, restored_from"
 
+    @classmethod
+    def _meta(cls, kind: DocumentKind, name: str, row: tuple[Any, ...]) -> RevisionMeta:
+        ops = json.loads(row[5]) if row[5] is not None else None
+        return cls._meta_of(kind, name, row, ops)
+
     @staticmethod
-    def _meta(kind: DocumentKind, name: str, row: tuple[Any, ...]) -> RevisionMeta:
-        revision, created, change, author, comment, operations, restored_from = row[:7]
-        ops = json.loads(operations) if operations is not None else None
+    def _meta_of(
+        kind: DocumentKind, name: str, row: tuple[Any, ...], ops: list[Any] | None
+    ) -> RevisionMeta:
+        revision, created, change, author, comment, _, restored_from = row[:7]
         return RevisionMeta(
             kind=kind,
             name=name,
@@ -364,6 +387,30 @@ class SqliteStorage:
                 (kind, name),
             ).fetchall()
         return [self._meta(kind, name, row) for row in rows]
+
+    def revisions_after(
+        self, kind: DocumentKind, name: str, after: int, *, limit: int, max_bytes: int
+    ) -> list[RevisionChange]:
+        out: list[RevisionChange] = []
+        size = 0
+        with self._read() as con:
+            self._latest(con, kind, name)
+            rows = con.execute(
+                f"SELECT {self._COLUMNS} FROM revisions"
+                " WHERE kind = ? AND name = ? AND revision > ? ORDER BY revision LIMIT ?",
+                (kind, name, after, limit),
+            )
+            try:
+                for row in rows:
+                    if int(row[0]) != after + len(out) + 1 or (out and size > max_bytes):
+                        break  # revisions are numbered without gaps: never cross one
+                    size += len(row[5] or "")
+                    ops = json.loads(row[5]) if row[5] is not None else None
+                    meta = self._meta_of(kind, name, row, ops)
+                    out.append(RevisionChange(meta=meta, operations=ops))
+            finally:
+                rows.close()
+        return out
 
     # -- writing -----------------------------------------------------------------------
 

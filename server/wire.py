@@ -120,6 +120,59 @@ class CheckResult(_Wire):
 
 
 # --------------------------------------------------------------------------------------
+# Events (GET /api/programs/{name}/events, Server-Sent Events)
+
+
+class RevisionEvent(_Wire):
+    """`event: revision`, `id:` its number: one accepted revision of the document, sent
+    once per stream and in order."""
+
+    name: str
+    kind: Literal["program", "library"]
+    revision: int
+    created_at: datetime
+    change: Literal["create", "operations", "import", "restore", "seed"]
+    author: str | None
+    comment: str | None
+    operations: list[dict[str, Any]] | None = Field(
+        description="The operations stored with this revision, as applied (null: a revision"
+        " made without operations: create, import, restore, seed; re-read the document)."
+    )
+    operation_count: int
+    restored_from: int | None
+
+
+class EventsReady(_Wire):
+    """`event: ready`, `id:` = `after`: the first event of a stream that can resume; the
+    revisions after `after` follow (the ones up to `latest_revision` at once)."""
+
+    name: str
+    kind: Literal["program", "library"]
+    after: int = Field(description="The stream sends the revisions after this one.")
+    latest_revision: int = Field(description="The latest revision when the stream opened.")
+
+
+class EventsReset(_Wire):
+    """`event: reset`, `id:` = `latest_revision`: the stream cannot bring the client up to
+    date by replaying revisions; reload the document (revision `latest_revision` or
+    later) and keep reading: the revisions after `latest_revision` follow."""
+
+    name: str
+    kind: Literal["program", "library"]
+    after: int = Field(description="The revision the client asked to resume after.")
+    latest_revision: int
+    reason: Literal["replay_limit", "unknown_revision"] = Field(
+        description="replay_limit: more than `max_replay` revisions to replay;"
+        " unknown_revision: `after` is beyond the latest revision (another database?)."
+    )
+    max_replay: int
+
+
+# The `data` of every event of a document's stream (for the OpenAPI; `event:` tells which).
+DocumentEventData = RevisionEvent | EventsReady | EventsReset
+
+
+# --------------------------------------------------------------------------------------
 # Requests
 
 

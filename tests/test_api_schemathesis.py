@@ -21,6 +21,9 @@ from server.app import create_app
 
 EXAMPLES = 25
 BUDGET_S = 40.0  # per generation mode
+# A document's event stream never ends by itself, so no body can be read whole here;
+# tests/test_api_events.py covers it (its refusals included) against a real server.
+ENDLESS = {"GET /api/programs/{name}/events", "GET /api/libraries/{name}/events"}
 
 
 def _schema(tmp_path: Path) -> Any:
@@ -63,6 +66,7 @@ def test_api_conforms_to_its_openapi(tmp_path: Path, mode: GenerationMode) -> No
     counts: dict[str, int] = {}
     failures: list[str] = []
     operations = [result.ok() for result in schema.get_all_operations()]
+    operations = [op for op in operations if op.label not in ENDLESS]
     assert len(operations) >= 16
     for operation in operations:
         if time.monotonic() > deadline:

@@ -64,6 +64,28 @@ def test_revisions_are_numbered_from_one(store: SqliteStorage) -> None:
     assert store.list_revisions("program", "P")[2].restored_from == 1
 
 
+def test_revisions_after_come_in_order_without_documents_in_pages(
+    store: SqliteStorage,
+) -> None:
+    store.create("program", "P", _new("doc"))
+    for i in range(1, 6):
+        ops = [{"op": "set_box", "x": i}]
+        store.commit("program", "P", i, NewRevision("d" * 1000, "operations", operations=ops))
+    after = store.revisions_after("program", "P", 0, limit=100, max_bytes=1 << 20)
+    assert [c.meta.revision for c in after] == [1, 2, 3, 4, 5, 6]
+    assert after[0].operations is None and after[0].meta.change == "import"
+    assert after[3].operations == [{"op": "set_box", "x": 3}]
+    assert after[3].meta.operation_count == 1
+    assert not hasattr(after[3], "document")
+    page = store.revisions_after("program", "P", 2, limit=2, max_bytes=1 << 20)
+    assert [c.meta.revision for c in page] == [3, 4]
+    # past max_bytes of operations' text no more are added, but always one
+    assert len(store.revisions_after("program", "P", 1, limit=100, max_bytes=0)) == 1
+    assert store.revisions_after("program", "P", 6, limit=100, max_bytes=1 << 20) == []
+    with pytest.raises(NotFound):
+        store.revisions_after("program", "Q", 0, limit=10, max_bytes=1 << 20)
+
+
 def test_stale_base_is_refused_and_nothing_is_written(store: SqliteStorage) -> None:
     store.create("program", "P", _new("a"))
     store.commit("program", "P", 1, _new("b"))

@@ -1,5 +1,6 @@
 """The routes programs and libraries share, built once per kind: create, list, read any
-revision, list revisions, apply operations, check, import, export, restore.
+revision, list revisions, apply operations, check, import, export, restore, and the
+stream of accepted revisions (Server-Sent Events, server/events.py).
 
 Handlers stay thin: they read from the storage, call `blocks` (load, apply_ops, check,
 dumps) and write back with the base revision the client named. Every refusal is an
@@ -10,9 +11,11 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import AsyncIterator, Iterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Path, Query, Response
+from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
+from fastapi.sse import EventSourceResponse
 
 from blocks import (
     STDLIB_DIR,
@@ -30,6 +33,7 @@ from blocks import (
 )
 
 from ..errors import ERROR_RESPONSES, ApiError
+from ..events import EventStreams, StreamStart, TooManyStreams, document_events, stream_start
 from ..storage import (
     ChangeKind,
     DocumentKind,
@@ -44,7 +48,9 @@ from ..wire import (
     NAME_PATTERN,
     CheckResult,
     CreateRequest,
+    DocumentEventData,
     DocumentSummary,
+    ErrorBody,
     ImportRequest,
     OperationsRequest,
     OperationsResult,
@@ -53,13 +59,32 @@ from ..wire import (
     RevisionInfo,
     WriteResult,
 )
-from .deps import LoaderDep, StorageDep
+from .deps import LoaderDep, SettingsDep, StorageDep
 
 NamePath = Annotated[str, Path(pattern=NAME_PATTERN, max_length=64)]
 RevisionQuery = Annotated[
     int | None, Query(ge=1, le=2**53, description="A revision number; the latest if absent.")
 ]
 RevisionPath = Annotated[int, Path(ge=1, le=2**53)]
+AfterQuery = Annotated[
+    int | None,
+    Query(
+        ge=0,
+        le=2**53,
+        description="Send the revisions after this one (0: all of them); the latest"
+        " if absent. Last-Event-ID takes precedence.",
+    ),
+]
+LastEventIdHeader = Annotated[
+    str | None,
+    Header(
+        # checked by _resume_point (a refusal names header/last-event-id)
+        json_schema_extra={"pattern": r"^[0-9]{0,16}$"},
+        description="Standard SSE resumption: the id (a revision number) of the last event"
+        " received; the stream replays the revisions after it. Empty: absent.",
+    ),
+]
+_REVISION_ID = re.compile(r"[0-9]{1,16}")
 
 _NAME_RE = re.compile(NAME_PATTERN)
 PLURAL: dict[DocumentKind, str] = {"program": "programs", "library": "libraries"}
@@ -171,6 +196,28 @@ def _stored_base(storage: Storage, kind: DocumentKind, name: str, base: int) -> 
     if current != base:
         raise StaleRevision(kind, name, base, current)
     return current
+
+
+def _resume_point(after: int | None, last_event_id: str | None) -> int | None:
+    """The revision a stream resumes after: Last-Event-ID (what an EventSource sends when it
+    reconnects, newer than the URL's `after`), else `after`, else None (the latest)."""
+    if last_event_id:
+        if not _REVISION_ID.fullmatch(last_event_id) or int(last_event_id) > 2**53:
+            raise ApiError(
+                422,
+                "invalid_request",
+                "invalid request at header/last-event-id: Last-Event-ID is the id of an"
+                f" event, a revision number (an integer from 0 to 2**53): {last_event_id[:40]!r}",
+                element="header/last-event-id",
+                rule="last_event_id",
+            )
+        return int(last_event_id)
+    return after
+
+
+def _streams(request: Request) -> EventStreams:
+    streams: EventStreams = request.app.state.event_streams
+    return streams
 
 
 # --------------------------------------------------------------------------------------
@@ -398,6 +445,54 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             media_type="application/json",
             headers={"Content-Disposition": f'attachment; filename="{name}{suffix}.json"'},
         )
+
+    def events_start(
+        request: Request,
+        name: NamePath,
+        storage: StorageDep,
+        settings: SettingsDep,
+        after: AfterQuery = None,
+        last_event_id: LastEventIdHeader = None,
+    ) -> Iterator[StreamStart]:
+        """Everything that can refuse a stream, before it starts (404, 422, 429); the
+        stream's place under the limit is held until its response ends."""
+        resume = _resume_point(after, last_event_id)
+        latest = storage.latest_revision(kind, name)
+        streams = _streams(request)
+        try:
+            streams.open()
+        except TooManyStreams as exc:
+            raise ApiError(429, "too_many_streams", str(exc), rule="max_event_streams") from None
+        try:
+            yield stream_start(kind, name, resume, latest, settings.max_event_replay)
+        finally:
+            streams.release()
+
+    @router.get(
+        "/{name}/events",
+        operation_id=route_id("events"),
+        summary=f"Follow the accepted revisions of a {kind} (Server-Sent Events)",
+        response_class=EventSourceResponse,
+        responses={429: {"model": ErrorBody, "description": "Too many event streams open"}},
+    )
+    async def follow_document(
+        request: Request,
+        storage: StorageDep,
+        settings: SettingsDep,
+        # a default, not Annotated: the dependency is local, the annotations are strings
+        start: StreamStart = Depends(events_start),  # noqa: B008
+    ) -> AsyncIterator[DocumentEventData]:
+        # The items are ServerSentEvents (event name, id) sent as they are; the annotation
+        # is the type of their `data`, for the OpenAPI document.
+        async for event in document_events(
+            storage,
+            _streams(request),
+            start,
+            poll_s=settings.event_poll_s,
+            heartbeat_s=settings.event_heartbeat_s,
+            is_disconnected=request.is_disconnected,
+        ):
+            yield event  # type: ignore[misc]
 
     return router
 

@@ -18,5 +18,6 @@ router = document_router(
         "restore": "restoreLibraryRevision",
         "check": "checkLibrary",
         "export": "exportLibrary",
+        "events": "libraryEvents",
     },
 )

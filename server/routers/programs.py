@@ -16,5 +16,6 @@ router = document_router(
         "restore": "restoreProgramRevision",
         "check": "checkProgram",
         "export": "exportProgram",
+        "events": "programEvents",
     },
 )
