@@ -53,7 +53,7 @@ PASS_NAMES = [p.stage for p in PASSES] + [p.src2dst for p in PASSES] + ["map_tas
 class CheckFailed(CodegenError):
     def __init__(self, diagnostics: list[blocks.Diagnostic]) -> None:
         first = next(d for d in diagnostics if d.severity == "error")
-        super().__init__(f"the program has errors: {first.format()}", first.ref)
+        super().__init__(f"the program has errors: {first.code} {first.message}", first.ref)
         self.diagnostics = diagnostics
 
 

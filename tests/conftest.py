@@ -27,6 +27,20 @@ def c_toolchain() -> None:
     need_make()
 
 
+@pytest.fixture(autouse=True)
+def _names_not_ids(request: pytest.FixtureRequest) -> Any:
+    """A browser test's page, at its end, shows no bare element id (tests/weblib.py)."""
+    if "page" not in request.fixturenames:
+        yield
+        return
+    page = request.getfixturevalue("page")  # set up first, so torn down after this check
+    yield
+    from weblib import bare_ids
+
+    found = bare_ids(page)
+    assert not found, f"element ids shown to the user: {found[:5]}"
+
+
 # --------------------------------------------------------------------------------------
 # Progress: a line per test file when its last test has finished. Works alone and under
 # pytest-xdist (there the controller hears every worker's reports).

@@ -1,10 +1,10 @@
 """schemathesis against the app's own OpenAPI: no 5xx, and every response conforms to the
-schema (status codes, content types, headers, bodies). Bounded: every operation gets
-`EXAMPLES` valid and `EXAMPLES` invalid generated requests (several hundred in all)."""
+schema (status codes, content types, headers, bodies). Bounded in examples: every
+operation gets `EXAMPLES` valid and `EXAMPLES` invalid generated requests (several hundred
+in all). No time budget: one that ran out on a loaded machine left operations unfuzzed."""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,6 @@ from serverlib import settings as server_settings
 from server.app import create_app
 
 EXAMPLES = 25
-BUDGET_S = 40.0  # per generation mode
 # A document's event stream never ends by itself, so no body can be read whole here;
 # tests/test_api_events.py covers it (its refusals included) against a real server.
 ENDLESS = {"GET /api/programs/{name}/events", "GET /api/libraries/{name}/events"}
@@ -62,15 +61,12 @@ def _fuzz(operation: Any, mode: GenerationMode, counts: dict[str, int]) -> None:
 @pytest.mark.parametrize("mode", [GenerationMode.POSITIVE, GenerationMode.NEGATIVE])
 def test_api_conforms_to_its_openapi(tmp_path: Path, mode: GenerationMode) -> None:
     schema = _schema(tmp_path)
-    deadline = time.monotonic() + BUDGET_S
     counts: dict[str, int] = {}
     failures: list[str] = []
     operations = [result.ok() for result in schema.get_all_operations()]
     operations = [op for op in operations if op.label not in ENDLESS]
     assert len(operations) >= 16
     for operation in operations:
-        if time.monotonic() > deadline:
-            break
         try:
             _fuzz(operation, mode, counts)
         except Unsatisfiable:

@@ -224,3 +224,49 @@ def connect(page: Any, source: Any, target: Any) -> None:
 def store_doc(page: Any) -> dict[str, Any]:
     """The document the editor shows (what the server answered last)."""
     return dict(page.evaluate("() => window.dualflow.editor.store.doc"))
+
+
+# --------------------------------------------------------------------------------------
+# Names, not ids (issue 11): what the editor writes for a user names elements by their
+# names; an id may only be a tooltip. Checked on every browser test's page at its end.
+
+TEXT_PLACES = (
+    '[data-testid="diagnostics"] li',
+    '[data-testid="status"]',
+    '[data-testid="inspector"]',
+    ".error-box",
+    '[data-testid="run-outcome"]',
+    '[data-testid="connect-refusal"]',
+)
+
+
+def bare_ids(page: Any) -> list[tuple[str, str]]:
+    """(id, text) for each element id of the open document found as a word in what the
+    editor shows: diagnostics, the status bar, the inspector, error boxes, run outcomes."""
+    if page.is_closed():
+        return []
+    found = page.evaluate(
+        """(places) => {
+            const store = window.dualflow && window.dualflow.editor && window.dualflow.editor.store;
+            if (!store || !store.doc) return [];
+            const ids = new Set();
+            const walk = (v) => {
+                if (Array.isArray(v)) v.forEach(walk);
+                else if (v && typeof v === "object") {
+                    if (typeof v.id === "string") ids.add(v.id);
+                    Object.values(v).forEach(walk);
+                }
+            };
+            walk(store.doc.body); walk(store.doc.declarations || {});
+            const out = [];
+            for (const sel of places)
+                for (const el of document.querySelectorAll(sel)) {
+                    const text = el.innerText || "";
+                    for (const word of text.split(/[^A-Za-z0-9_]+/))
+                        if (ids.has(word)) out.push([word, text.slice(0, 200)]);
+                }
+            return out;
+        }""",
+        list(TEXT_PLACES),
+    )
+    return [(str(a), str(b)) for a, b in found]

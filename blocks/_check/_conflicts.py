@@ -60,7 +60,7 @@ def writes(ctx: Context, part: Part) -> dict[str, list[Write]]:
             node = nodes.get(sink.node)
             path = tuple(sink.path)
             if isinstance(node, VariableNode):
-                root, name = node.id, node.name or f"variable {node.id}"
+                root, name = node.id, node.name or f"an unnamed {node.type} variable"
             elif isinstance(node, DeviceNode):
                 root, name = node.id, node.name
             elif isinstance(node, PortNode):
@@ -135,7 +135,8 @@ def _parallel_paths(ctx: Context, part: Part, w: dict[str, list[Write]]) -> Iter
                             yield ctx.diag(
                                 "W001",
                                 f"{describe(ctx, part, a)} and {describe(ctx, part, b)} run "
-                                f"in parallel paths of parallel {par.id} and both write "
+                                f"in parallel paths of {describe(ctx, part, par)} and both "
+                                "write "
                                 f"{_both(wa, wb)}: a write conflict when they write in the "
                                 "same tick. Let one path write, or write to different "
                                 "variables and combine them afterwards",

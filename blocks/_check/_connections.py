@@ -9,6 +9,7 @@ discrete inputs are connected, and a bidirectional output keeps its state somewh
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -83,7 +84,7 @@ def _part(ctx: Context, part: Part) -> Iterator[Diagnostic]:
                 if not ty.compatible(s.info.type, source.info.type):
                     yield ctx.diag(
                         "C005",
-                        f"connection {conn.id}: {source.label} is "
+                        f"{connection_label(ctx, part, conn)}: {source.label} is "
                         f"{ty.format_type(source.info.type)}, but {s.label} is "
                         f"{ty.format_type(s.info.type)}",
                         view=view,
@@ -115,14 +116,29 @@ def _part(ctx: Context, part: Part) -> Iterator[Diagnostic]:
 # ---- ends ---------------------------------------------------------------------------
 
 
+def _value_text(value: object) -> str:
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+def connection_label(ctx: Context, part: Part, conn: Connection) -> str:
+    """A connection by its ends, as drawn: `connection MoveP1.pos[0] → xAxis.pos`."""
+    nodes = ctx.nodes(part)
+
+    def end(ep: Endpoint) -> str:
+        node = nodes.get(ep.node)
+        return _describe(node, list(ep.path)) if node is not None else "a missing element"
+
+    return f"connection {end(conn.source)} → {', '.join(end(s) for s in conn.sinks)}"
+
+
 def _describe(node: DataFlowNode, path: list[str | int]) -> str:
     text = _fmt_path(path)
     if isinstance(node, InstanceNode | DeviceNode):
         return f"{node.name}.{text}" if text else node.name
     if isinstance(node, VariableNode):
-        base = f"variable '{node.name}'" if node.name else f"variable {node.id}"
+        base = f"variable '{node.name}'" if node.name else f"an unnamed {node.type} variable"
     elif isinstance(node, ConstantNode):
-        base = f"constant {node.id}"
+        base = f"constant {_value_text(node.value)}"
     else:
         assert isinstance(node, PortNode)
         base = f"port '{node.port}'"
@@ -172,7 +188,8 @@ def _resolve(
     if node is None:
         return ctx.diag(
             "C001",
-            f"connection {conn.id}: its {which} is element '{ep.node}', which is not in this view",
+            f"{connection_label(ctx, part, conn)}: its {which} is element '{ep.node}', "
+            "which is not in this view",
             view=view,
             element=conn.id,
         )
@@ -186,7 +203,7 @@ def _resolve(
     if isinstance(info, str):
         return ctx.diag(
             "C001",
-            f"connection {conn.id}: its {which} {where} does not exist: {info}",
+            f"{connection_label(ctx, part, conn)}: its {which} {where} does not exist: {info}",
             view=view,
             element=conn.id,
             related=[node.id],
@@ -245,7 +262,7 @@ def _roles(
         if passive:
             yield ctx.diag(
                 "C002",
-                f"connection {conn.id} joins {_kind(src_node)} directly to "
+                f"{connection_label(ctx, part, conn)} joins {_kind(src_node)} directly to "
                 f"{_kind(nodes[passive[0]])}; one end must be a function instance or an "
                 "interface port (put a function between them)",
                 view=view,
@@ -255,7 +272,8 @@ def _roles(
     if source is not None and not source.info.can_source:
         yield ctx.diag(
             "C003",
-            f"connection {conn.id} starts at {source.label}, which cannot be a source: "
+            f"{connection_label(ctx, part, conn)} starts at {source.label}, which cannot be "
+            "a source: "
             f"{_why_not_source(part, source)}",
             view=view,
             element=conn.id,
@@ -265,7 +283,7 @@ def _roles(
         if not s.info.can_sink:
             yield ctx.diag(
                 "C004",
-                f"connection {conn.id} ends at {s.label}, which cannot be a sink: "
+                f"{connection_label(ctx, part, conn)} ends at {s.label}, which cannot be a sink: "
                 f"{_why_not_sink(part, s)}",
                 view=view,
                 element=conn.id,
@@ -297,7 +315,7 @@ def _flows(
         if other.info.flow != first.info.flow:
             yield ctx.diag(
                 "C006",
-                f"connection {conn.id} joins {first.label} ({first.info.flow}) and "
+                f"{connection_label(ctx, part, conn)} joins {first.label} ({first.info.flow}) and "
                 f"{other.label} ({other.info.flow}); a connection is either discrete or "
                 "continuous",
                 view=part.dataflow.id,
@@ -343,7 +361,9 @@ def _target(part: Part, entries: list[tuple[PathT, str, _End]]) -> tuple[str, st
     if isinstance(node, PortNode):
         return node.id, node.port, f"port '{node.port}' of {part.name}"
     assert isinstance(node, VariableNode)
-    return node.id, None, f"variable '{node.name}'" if node.name else f"variable {node.id}"
+    if node.name:
+        return node.id, None, f"variable '{node.name}'"
+    return node.id, None, f"an unnamed {node.type} variable"
 
 
 def _prefix(a: PathT, b: PathT) -> bool:

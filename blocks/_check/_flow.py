@@ -199,7 +199,32 @@ def describe(ctx: Context, part: Part, node: ControlFlowNode) -> str:
         return f"interrupt({t.condition})"
     if isinstance(node, TerminalNode):
         return f"terminal '{node.event}'"
-    return f"{node.kind} {node.id}"
+    return _by_position(ctx, part, node, depth=0)
+
+
+def _by_position(ctx: Context, part: Part, node: ControlFlowNode, depth: int) -> str:
+    """A node without a name of its own (a wait, case, parallel, start, ...) by where it
+    is: after the node that leads into it ("the wait after 'Grasp'"), never by its id."""
+    if isinstance(node, StartNode):
+        return "the start" if node.scope is None else "the start of a parallel path"
+    cf = part.controlflow
+    pred = next((c for c in cf.connections if c.target == node.id), None)
+    if pred is not None and depth < 3:
+        src = next((n for n in cf.nodes if n.id == pred.source.node), None)
+        if src is not None:
+            before = (
+                _by_position(ctx, part, src, depth + 1)
+                if not isinstance(src, ActionNode | SourceNode | TerminalNode)
+                else describe(ctx, part, src)
+            )
+            return f"the {node.kind} after {before}"
+    return f"an unconnected {node.kind}"
+
+
+def condition_text(condition: str | None, source: str | None) -> str:
+    """A wait's condition or a case's branch by what it tests (`source`: the event
+    source already described)."""
+    return f"'{condition}'" if condition else f"on the event of {source}"
 
 
 def describe_scope(flow: Flow, scope: str | None) -> str:
@@ -209,7 +234,7 @@ def describe_scope(flow: Flow, scope: str | None) -> str:
     if par is None:
         return f"path {scope}"
     name = next((p.name for p in par.paths if p.id == scope), None)
-    return f"path '{name}' of parallel {par.id}" if name else f"path {scope} of parallel {par.id}"
+    return f"path '{name}' of a parallel block" if name else "a path of a parallel block"
 
 
 def part_events(part: Part) -> list[str] | None:
@@ -264,15 +289,16 @@ def _scopes(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
         if isinstance(n, ParallelNode) and not n.paths:
             yield ctx.diag(
                 "F018",
-                f"parallel {n.id} has no paths: add a path (with its own start) or remove "
-                "the block",
+                f"{describe(ctx, flow.part, n)} has no paths: add a path (with its own start) "
+                "or remove the block",
                 view=view,
                 element=n.id,
             )
         if isinstance(n, WaitNode) and not n.conditions:
             yield ctx.diag(
                 "F019",
-                f"wait {n.id} has no conditions and would wait forever: add a condition",
+                f"{describe(ctx, flow.part, n)} has no conditions and would wait forever: "
+                "add a condition",
                 view=view,
                 element=n.id,
             )
@@ -541,12 +567,24 @@ def _leads_nowhere(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
                     "it, e.g. to a terminal"
                 )
             elif isinstance(n, CaseNode):
-                label = "the else branch" if p.role == "else" else f"branch {p.name}"
-                msg = f"{label} of case {n.id} leads nowhere: connect it"
+                branch = next((b for b in n.branches if b.id == p.name), None)
+                label = (
+                    "the else branch"
+                    if p.role == "else"
+                    else f"branch {condition_text(branch.condition if branch else None, None)}"
+                )
+                msg = f"{label} of {describe(ctx, part, n)} leads nowhere: connect it"
             elif isinstance(n, WaitNode):
-                msg = f"condition {p.name} of wait {n.id} leads nowhere: connect it"
+                cond = next((c for c in n.conditions if c.id == p.name), None)
+                src = flow.nodes.get(cond.source) if cond and cond.source else None
+                src_text = describe(ctx, part, src) if src is not None else None
+                text = condition_text(cond.condition, src_text) if cond else "a condition"
+                msg = f"condition {text} of {describe(ctx, part, n)} leads nowhere: connect it"
             elif isinstance(n, ParallelNode):
-                msg = f"'done' of parallel {n.id} leads nowhere: connect it to what follows"
+                msg = (
+                    f"'done' of {describe(ctx, part, n)} leads nowhere: connect it to what "
+                    "follows"
+                )
             elif isinstance(n, BodyNode):
                 msg = (
                     "the body's 'out' leads nowhere: connect it to what the device does "
@@ -598,7 +636,12 @@ def _conditions(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
     for n in flow.nodes.values():
         if isinstance(n, CaseNode):
             for b in n.branches:
-                yield from expr(b.condition, n.id, b.id, f"branch {b.id} of case {n.id}")
+                yield from expr(
+                    b.condition,
+                    n.id,
+                    b.id,
+                    f"a branch of {describe(ctx, part, n)}",
+                )
         elif isinstance(n, WaitNode):
             for cond in n.conditions:
                 yield from source_or_condition(
@@ -606,7 +649,7 @@ def _conditions(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
                     cond.source,
                     n.id,
                     cond.id,
-                    f"condition {cond.id} of wait {n.id}",
+                    f"a condition of {describe(ctx, part, n)}",
                 )
         elif isinstance(n, SourceNode) and isinstance(n.trigger, InterruptTrigger):
             yield from expr(n.trigger.condition, n.id, None, "the interrupt condition")

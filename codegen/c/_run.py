@@ -56,7 +56,7 @@ def compile_c(
         diags = blocks.check(doc, loader)
         if blocks.has_errors(diags):
             first = next(d for d in diags if d.severity == "error")
-            raise CodegenError(f"the program has errors: {first.format()}", first.ref)
+            raise CodegenError(f"the program has errors: {first.code} {first.message}", first.ref)
     seq = sch2seq(thr2sch(res2thr(doc2res(doc, loader, overrides))))
     mapped = seq2map(seq, mapping, "c")
     mapped.overrides = dict(overrides or {})  # type: ignore[attr-defined]

@@ -133,7 +133,7 @@ export function cfLabel(node: ControlFlowNode, part: Part): string {
   }
 }
 
-function outLabel(node: ControlFlowNode, port: string): string {
+export function outLabel(node: ControlFlowNode, port: string): string {
   if (node.kind === "case") return port === "else" ? "else" : (node.branches.find((b) => b.id === port)?.condition ?? port);
   if (node.kind === "wait") {
     const c = node.conditions.find((x) => x.id === port);

@@ -1,5 +1,6 @@
 // The diagnostics of the shown revision; a click selects and reveals the element in its
 // view and tab.
+import { refName } from "../engine/names";
 import { useEditor, useVersion } from "./context";
 
 export function Diagnostics() {
@@ -18,7 +19,7 @@ export function Diagnostics() {
       <ul>
         {list.map((d, i) => (
           <li key={i} className={d.severity} data-code={d.code} data-element={d.ref.element ?? ""} onClick={() => editor.reveal(d)}>
-            <b>{d.code}</b> <span className="where">{[d.ref.view, d.ref.element, d.ref.port].filter(Boolean).join(" · ")}</span> {d.message}
+            <b>{d.code}</b> <span className="where" title={[d.ref.view, d.ref.element, d.ref.port].filter(Boolean).join(" · ")}>{refName(editor.store.ws, d.ref)}</span> {d.message}
           </li>
         ))}
       </ul>

@@ -4,9 +4,11 @@
 // the plots (the 3D view) receives through `beside`.
 import { useEffect, useRef, useState, useSyncExternalStore, type ReactNode } from "react";
 import type { RunInfo, ScenarioSummary } from "../api/client";
+import { runElementName } from "../engine/names";
 import { advance, SPEEDS } from "../engine/playback";
 import type { RunSession } from "../engine/run";
 import type { TraceView } from "../engine/trace";
+import { useEditor } from "./context";
 import { Plots } from "./Plots";
 import { ErrorBox, TargetPicker, mappingOf, type Target } from "./Target";
 
@@ -57,6 +59,7 @@ function ScenarioPicker({ list, value, onChange, disabled }: {
 }
 
 function Outcome({ run }: { run: RunInfo }) {
+  const ws = useEditor().editor.store.ws;
   const o = run.outcome;
   const common = { "data-testid": "run-outcome", "data-state": run.state };
   if (run.state === "cancelled") return <div className="outcome cancelled" {...common}>cancelled</div>;
@@ -80,8 +83,8 @@ function Outcome({ run }: { run: RunInfo }) {
   const e = o.error;
   return (
     <div className="outcome error" {...common} data-event="error" data-code={e?.code ?? ""} data-element={e?.element ?? ""} data-tick={e?.tick ?? ""}>
-      <b>error {e?.code}</b>{e?.element && <> on <b>{e.element}</b></>}{e?.tick != null && <> at tick {e.tick}</>}
-      {e?.via && <span className="muted"> (via {e.via})</span>}
+      <b>error {e?.code}</b>{e?.element && <> on <b title={e.element}>{runElementName(ws, e.element)}</b></>}{e?.tick != null && <> at tick {e.tick}</>}
+      {e?.via && <span className="muted" title={e.via}> (via {runElementName(ws, e.via)})</span>}
     </div>
   );
 }

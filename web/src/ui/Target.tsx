@@ -1,6 +1,8 @@
 // Language and task mapping, as the code view and the run panel choose them.
 import type { ErrorInfo } from "../api/client";
 import { LANGUAGES, MAPPINGS, mappingText, type Language, type MappingKind } from "../engine/codegen";
+import { refTextName } from "../engine/names";
+import { useEditor } from "./context";
 
 export interface Target {
   language: Language;
@@ -45,11 +47,18 @@ export function TargetPicker({ value, onChange, prefix, disabled }: {
 
 /** A refusal of the server with its code, element and details, never swallowed. */
 export function ErrorBox({ error, testid }: { error: ErrorInfo; testid: string }) {
+  const ws = useEditor().editor.store.ws;
   return (
     <div className="error-box" role="alert" data-testid={testid} data-code={error.code} data-element={error.element ?? ""}>
-      <b>{error.code}</b>{error.element ? <span className="where"> · {error.element}</span> : null} {error.message}
+      <b>{error.code}</b>{error.element ? <span className="where" title={error.element}> · {refTextName(ws, error.element)}</span> : null} {error.message}
       {error.details && error.details.length > 0 && (
-        <ul>{error.details.map((d, i) => <li key={i}><span className="where">{d.location}</span> {d.message}</li>)}</ul>
+        <ul>
+          {error.details.map((d, i) => {
+            // `CODE severity REF: message` (a diagnostic's line): the reference by name
+            const line = d.message.startsWith(`${d.location}`) ? d.message.slice(d.location.length) : d.message.replace(` ${d.location}:`, ":");
+            return <li key={i}><span className="where" title={d.location}>{refTextName(ws, d.location)}</span> {line}</li>;
+          })}
+        </ul>
       )}
     </div>
   );
