@@ -14,7 +14,7 @@ $(VENV)/stamp: pyproject.toml
 
 # The browser editor (web/, docs/editor.md): npm packages from the lock file, then the
 # built single-page app in web/dist, rebuilt when a source changes.
-WEB_SOURCES := $(shell find web/src -type f ! -name '*.gen.ts' 2>/dev/null) \
+WEB_SOURCES := $(shell find web/src web/public -type f ! -name '*.gen.ts' 2>/dev/null) \
 	web/index.html web/vite.config.ts web/tsconfig.json web/openapi.json web/package.json
 
 web/node_modules/stamp: web/package-lock.json

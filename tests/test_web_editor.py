@@ -43,7 +43,7 @@ def test_a_new_user_draws_a_periodic_expression(page: Any, live_server: Any) -> 
     """Constant → expression evaluator → variable in the data flow; the matching action
     appears in the control flow; a periodic timer drives it; no diagnostics; the stored
     document holds exactly those elements."""
-    page.set_default_timeout(15_000)
+    page.set_default_timeout(weblib.TIMEOUT_MS)
     page.goto(live_server.url + "/")
     page.get_by_test_id("start-new").click()
     page.get_by_test_id("new-program-name").fill("FirstSteps")
@@ -190,7 +190,7 @@ def test_connecting_two_instances_merges_their_actions_a_variable_splits_them(
 
 def open_program_empty(page: Any, server: Any, name: str) -> None:
     """Open a program whose data-flow view is still empty."""
-    page.set_default_timeout(15_000)
+    page.set_default_timeout(weblib.TIMEOUT_MS)
     page.goto(f"{server.url}/edit/{name}")
     expect(page.get_by_test_id("revision")).to_contain_text(f"{name} · revision")
 

@@ -181,9 +181,14 @@ describe("commands send logical operations", () => {
     const expr = { kind: "function" as const, ref: "std.Expr", library: "std", generic: true, label: "Expr", doc: "" };
     await editor.drop(expr, df, { x: 10.4, y: 20.6 });
     const ops = api.sent.at(-1)!.ops;
-    expect(ops.map((o) => o.op)).toEqual(["add_instance", "set_box"]);
+    expect(ops.map((o) => o.op)).toEqual(["add_instance", "set_box", "set_box"]);
     const ids = new IdPredictor(PNP);
     expect(ops[1]).toMatchObject({ element: ids.take("i"), box: { x: 10, y: 21 } });
+    // its counterpart, the action, gets a place in the control flow: below the lowest node
+    const cfBoxes = Object.values(PNP.layout[cf]!);
+    const lowest = Math.max(...cfBoxes.map((b) => b.y));
+    expect(ops[2]).toMatchObject({ op: "set_box", view: cf, element: ids.take("a") });
+    expect((ops[2] as { box: { y: number } }).box.y).toBeGreaterThan(lowest);
     expect((ops[0] as { generic: { outputs: { formula: string }[] } }).generic.outputs[0]!.formula).toBe("x");
 
     await editor.connect({ source: id(df, byName("Grasp")), sourceHandle: "out:wrist", target: id(df, byName("yAxis")), targetHandle: "in:pos" });
@@ -224,13 +229,18 @@ describe("commands send logical operations", () => {
     expect(editor.copy(df)).toBe(true);
     await editor.paste(df);
     const ops = api.sent[0]!.ops;
-    expect(ops.map((o) => o.op)).toEqual(["add_instance", "add_constant", "connect", "set_box", "set_box"]);
+    expect(ops.map((o) => o.op)).toEqual(["add_instance", "add_constant", "connect", "set_box", "set_box", "set_box"]);
     const ids = new IdPredictor(PNP);
     const inst = ids.take("i");
-    ids.take("a");
+    const action = ids.take("a");
     const konst = ids.take("k");
     expect(ops[0]).toMatchObject({ name: "OpenF2", function: "std.Move" });
     expect(ops[2]).toMatchObject({ source: { node: konst }, sinks: [{ node: inst, path: ["goal"] }] });
+    // the copy lands below the group, not on it; its action next to the original's
+    const orig = PNP.layout[df]![byName("OpenF")]!;
+    const copy = (ops[3] as { box: { x: number; y: number } }).box;
+    expect(copy.y).toBeGreaterThanOrEqual(orig.y + 100);
+    expect(ops[5]).toMatchObject({ op: "set_box", view: cf, element: action });
   });
 });
 

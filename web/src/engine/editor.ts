@@ -24,6 +24,11 @@ export interface ClipboardGroup {
   connections: { source: Endpoint; sinks: Endpoint[] }[];
   boxes: Record<string, Point>;
   flow: { kind: string; spec: Record<string, unknown>; at: Point }[];
+  /** Cut only: the connections between the cut elements and the ones left in place,
+   * restored by the first paste (a cut and paste moves, it does not unwire). */
+  external?: { source: Endpoint; sinks: Endpoint[] }[];
+  /** Pastes so far: each lands a step further, never on the originals. */
+  pasted?: number;
 }
 
 /** The default spec of a new expression evaluator: one input, one output, `y = x`. */
@@ -394,6 +399,13 @@ export class Editor {
     const result = await this.run(`add ${item.label}`, () => {
       const ids = new IdPredictor(s.doc!);
       const ops: Operation[] = [];
+      // The element made in the other view as the counterpart of this drop gets a place
+      // there too (never none): data flow grows to the right, control flow downwards.
+      const start = item.kind === "function" || item.kind === "flow" ? this.placeUnplacedStart(cf, ops, inControl ? { x: box.x, y: box.y - 100 } : { x: 40, y: 40 }) : null;
+      const place = (other: string, element: string) => {
+        const spot = other === cf && start ? { x: start.x, y: start.y + 100 } : this.freeSpot(other, other === cf ? "below" : "right");
+        ops.push({ op: "set_box", view: other, element, box: spot });
+      };
       if ((item.kind === "function" || item.kind === "device") && item.library && !s.doc!.imports.some((i) => i.library === item.library)) {
         ops.push({ op: "add_import", library: item.library, version: s.libraries.get(item.library)?.version ?? "" });
       }
@@ -403,18 +415,23 @@ export class Editor {
         const action = ids.take("a");
         ops.push({ op: "add_instance", view: df, function: item.ref, generic, attributes: {} });
         ops.push({ op: "set_box", view: inControl ? cf : df, element: inControl ? action : inst, box });
+        if (inControl) place(df, inst);
+        else place(cf, action);
       } else if (item.kind === "device") {
         const dev = ids.take("d");
         ops.push({ op: "add_device", view: df, device_type: item.ref, attributes: {} });
         if (!inControl) ops.push({ op: "set_box", view: df, element: dev, box });
+        else place(df, dev);
       } else if (item.kind === "variable") {
         const v = ids.take("v");
         ops.push({ op: "add_variable", view: df, type: "REAL", name: this.freshName(part.dataflow.nodes, "v") });
         if (!inControl) ops.push({ op: "set_box", view: df, element: v, box });
+        else place(df, v);
       } else if (item.kind === "constant") {
         const k = ids.take("k");
         ops.push({ op: "add_constant", view: df, type: "REAL", value: 0.0 });
         if (!inControl) ops.push({ op: "set_box", view: df, element: k, box });
+        else place(df, k);
       } else {
         const id = ids.take(FLOW_PREFIX[item.node.kind] ?? "x");
         ops.push({ op: "add_flow_node", view: cf, node: item.node });
@@ -423,6 +440,35 @@ export class Editor {
       return ops;
     });
     return result ? result.created : null;
+  }
+
+  /** A free place in a view for an element the user did not place: right of everything
+   * at the top (data flow), or below the lowest node at its left edge (control flow). */
+  freeSpot(view: string, where: "right" | "below"): { x: number; y: number } {
+    const s = this.store;
+    const boxes = [...s.view(view).layout.values()]
+      .filter((b) => b.stored)
+      .map((b) => {
+        const rec = s.node(`${view}/${b.element}`);
+        return { x: b.x, y: b.y, w: b.w ?? rec?.width ?? 150, h: b.h ?? rec?.height ?? 60 };
+      });
+    if (!boxes.length) return { x: 40, y: 40 };
+    if (where === "right") {
+      return { x: Math.round(Math.max(...boxes.map((b) => b.x + b.w)) + 60), y: Math.round(Math.min(...boxes.map((b) => b.y))) };
+    }
+    const low = boxes.reduce((a, b) => (b.y + b.h > a.y + a.h ? b : a));
+    return { x: Math.round(low.x), y: Math.round(low.y + low.h + 50) };
+  }
+
+  /** A control flow whose start has no box yet (a new program) gets one at `at`, so that
+   * what follows it is drawn below it; the box given, or null when it had one. */
+  private placeUnplacedStart(cf: string, ops: Operation[], at: { x: number; y: number }) {
+    const v = this.store.view(cf);
+    const start = v.nodes.find((n) => n.kind === "start" && n.scope === null);
+    if (!start || v.layout.get(start.element)?.stored || [...v.layout.values()].some((b) => b.stored)) return null;
+    const box = { x: Math.round(at.x), y: Math.round(at.y) };
+    ops.push({ op: "set_box", view: cf, element: start.element, box });
+    return box;
   }
 
   private freshName(nodes: DataFlowNode[], stem: string): string {
@@ -523,8 +569,22 @@ export class Editor {
     const views = view ? [view] : [...new Set([...sel].map((id) => id.slice(0, id.indexOf("/"))))];
     const ops = views.flatMap((v) => this.deleteOps(v, sel));
     if (!ops.length) return s.say("nothing selected to delete");
-    await this.run(ops.length === 1 ? `delete ${ops[0]!.op === "remove_node" ? "node" : "connection"}` : `delete ${ops.length} elements`, ops);
+    // What the other view loses with it (an instance's action, an action's instances):
+    // said in the status bar, with Undo, never silently.
+    const part = s.ws?.partOfView(views[0]!);
+    const others = part ? [part.dataflow.id, part.controlflow.id].filter((v) => !views.includes(v)) : [];
+    const before = new Map(others.flatMap((v) => s.view(v).nodes.map((n) => [n.id, n.label] as const)));
+    const done = await this.run(ops.length === 1 ? `delete ${ops[0]!.op === "remove_node" ? "node" : "connection"}` : `delete ${ops.length} elements`, ops);
     s.select([]);
+    if (!done || !others.length) return;
+    const after = new Set(others.flatMap((v) => s.view(v).nodes.map((n) => n.id)));
+    const gone = [...before].filter(([id]) => !after.has(id)).map(([, label]) => label || "(unnamed)");
+    if (gone.length) {
+      const where = others[0] === part!.controlflow.id ? "control flow" : "data flow";
+      s.say(`deleted; also removed in the ${where}: ${gone.join(", ")} — Ctrl+Z undoes both`);
+      s.session = { ...s.session, status: { ...s.session.status!, undo: true } };
+      s.emit();
+    }
   }
 
   // ---- data-flow editing ------------------------------------------------------------
@@ -552,7 +612,7 @@ export class Editor {
 
   // ---- copy / paste -----------------------------------------------------------------
 
-  copy(view: string): boolean {
+  copy(view: string, forCut = false): boolean {
     const s = this.store;
     const part = s.ws?.partOfView(view);
     if (!part) return false;
@@ -592,25 +652,43 @@ export class Editor {
       s.say("select blocks to copy");
       return false;
     }
-    this.clipboard = { nodes, connections, boxes, flow };
+    const external = part.dataflow.connections
+      .map((c) => ({ source: c.source, sinks: c.sinks.filter((k) => ids.has(k.node) !== ids.has(c.source.node)) }))
+      .filter((c) => c.sinks.length > 0); // only the sinks across the edge of the group
+    this.clipboard = { nodes, connections, boxes, flow, external: forCut ? external : undefined };
     s.say(`copied ${nodes.length + flow.length} element(s)`);
     return true;
   }
 
   async cut(view: string) {
-    if (this.copy(view)) await this.deleteSelection(view);
+    if (this.copy(view, true)) await this.deleteSelection(view);
   }
 
   /** Paste the clipboard into the active part, offset; one request, one history entry
    * (the ids the server will hand out are predicted so connections and boxes can name
    * the new elements). */
-  async paste(view: string, offset: Point = { x: 40, y: 40 }) {
+  async paste(view: string, at?: Point) {
     const s = this.store;
     const clip = this.clipboard;
     const part = s.ws?.partOfView(view);
     if (!clip || !part || part.doc) return;
     const df = part.dataflow.id;
     const cf = part.controlflow.id;
+    // Each paste lands below the group by its own height (and a little right), one step
+    // further each time: never on the originals.
+    const ys = [...Object.values(clip.boxes), ...clip.flow.map((f) => f.at)].map((b) => b.y);
+    const height = ys.length ? Math.max(...ys) - Math.min(...ys) + 100 : 100;
+    const k = (clip.pasted ?? 0) + 1;
+    const offset = at ?? { x: 30 * k, y: height * k };
+    const restore = clip.external && !clip.pasted ? clip.external : [];
+    clip.pasted = k;
+    const actionBoxes = new Map<string, Point>(); // pasted instance → its action's box
+    const cfLayout = s.view(cf).layout;
+    for (const n of clip.nodes) {
+      const action = part.controlflow.nodes.find((a) => a.kind === "action" && a.instances.includes(n.id));
+      const b = action ? cfLayout.get(action.id) : undefined;
+      if (b) actionBoxes.set(n.id, { x: b.x + offset.x, y: b.y + offset.y });
+    }
     await this.run("paste", () => {
       const ids = new IdPredictor(s.doc!);
       const ops: Operation[] = [];
@@ -624,10 +702,12 @@ export class Editor {
         names.add(candidate);
         return candidate;
       };
+      const actions: [string, Point][] = [];
       for (const n of clip.nodes) {
         if (n.kind === "instance") {
           map.set(n.id, ids.take("i"));
-          ids.take("a");
+          const action = ids.take("a");
+          actions.push([action, actionBoxes.get(n.id) ?? this.freeSpot(cf, "below")]);
           const generic = n.generic
             ? {
                 inputs: n.generic.inputs.map((p) => ({ ...p, id: ids.fresh("g") })),
@@ -653,10 +733,22 @@ export class Editor {
         ids.take("c");
         ops.push({ op: "connect", view: df, source: { node: src, path: c.source.path ?? [] }, sinks });
       }
+      // Cut and paste: the wires to what stayed in place come back (the other end still
+      // exists; a sink now fed otherwise is refused by the server and the paste with it).
+      const present = new Set(part.dataflow.nodes.map((n) => n.id));
+      for (const c of restore) {
+        const end = (e: Endpoint) => ({ node: map.get(e.node) ?? (present.has(e.node) ? e.node : ""), path: e.path ?? [] });
+        const src = end(c.source);
+        const sinks = c.sinks.map(end);
+        if (!src.node || sinks.some((k) => !k.node)) continue;
+        ids.take("c");
+        ops.push({ op: "connect", view: df, source: src, sinks });
+      }
       for (const [old, b] of Object.entries(clip.boxes)) {
         const id = map.get(old);
-        if (id) ops.push({ op: "set_box", view: df, element: id, box: { x: b.x + offset.x, y: b.y + offset.y } });
+        if (id) ops.push({ op: "set_box", view: df, element: id, box: { x: Math.round(b.x + offset.x), y: Math.round(b.y + offset.y) } });
       }
+      for (const [action, b] of actions) ops.push({ op: "set_box", view: cf, element: action, box: { x: Math.round(b.x), y: Math.round(b.y) } });
       for (const f of clip.flow) {
         const id = ids.take(FLOW_PREFIX[f.kind] ?? "x");
         ops.push({ op: "add_flow_node", view: cf, node: f.spec as never });

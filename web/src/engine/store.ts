@@ -29,7 +29,7 @@ export interface Session {
   selection: ReadonlySet<string>; // node/connection record ids
   hover: string | null; // the node or edge under the pointer (its counterparts are lit)
   focusView: string | null; // the view that had the last pointer interaction
-  status: { text: string; tone: "info" | "error" } | null;
+  status: { text: string; tone: "info" | "error"; undo?: boolean } | null; // undo: offer Undo
   connecting: { from: string; reason: string | null } | null;
   reveal: { view: string; element: string; seq: number } | null;
   conflict: Conflict | null;

@@ -6,10 +6,10 @@ import { paletteOf, type PaletteItem } from "../engine/palette";
 import { useEditor, useVersion } from "./context";
 import { Diagnostics } from "./Diagnostics";
 import { Dock, type DockTab } from "./Dock";
-import { FlowView, viewApis, type Menu } from "./FlowView";
+import { FlowView, type Menu } from "./FlowView";
 import { Inspector } from "./Inspector";
 import { MenuBar, useMenus, useShortcuts } from "./MenuBar";
-import { Palette } from "./Palette";
+import { Palette, viewCentre } from "./Palette";
 import { Tabs } from "./Tabs";
 
 type Dialog =
@@ -22,6 +22,12 @@ type Dialog =
   | { kind: "insert"; what: "function" | "device" };
 
 function Modal({ title, children, onClose }: { title: string; children: ReactNode; onClose: () => void }) {
+  // Esc closes the dialog (a field inside that handles Esc itself stops it first).
+  useEffect(() => {
+    const onKey = (e: KeyboardEvent) => e.key === "Escape" && onClose();
+    window.addEventListener("keydown", onKey);
+    return () => window.removeEventListener("keydown", onKey);
+  }, [onClose]);
   return (
     <div className="modal-back" onClick={onClose}>
       <div className="modal" role="dialog" aria-label={title} onClick={(e) => e.stopPropagation()}>
@@ -139,23 +145,30 @@ function Revisions({ onDone }: { onDone: () => void }) {
 function InsertPicker({ what, onDone }: { what: "function" | "device"; onDone: () => void }) {
   const { editor } = useEditor();
   const s = editor.store;
-  const items = s.ws ? paletteOf(s.ws).flatMap((g) => g.items).filter((i) => i.kind === what) : [];
+  const [query, setQuery] = useState("");
+  const q = query.trim().toLowerCase();
+  const items = (s.ws ? paletteOf(s.ws).flatMap((g) => g.items).filter((i) => i.kind === what) : [])
+    .filter((i) => !q || ("ref" in i ? i.ref : i.label).toLowerCase().includes(q) || i.doc.toLowerCase().includes(q));
   const place = (item: PaletteItem) => {
     const part = s.activePart();
     if (!part) return;
     const view = part.dataflow.id;
-    const api = viewApis.get(view);
-    const el = document.querySelector(`[data-view="${view}"]`)?.getBoundingClientRect();
-    const at = api && el ? api.screenToFlowPosition({ x: el.left + el.width / 2, y: el.top + el.height / 2 }) : { x: 100, y: 100 };
-    void editor.drop(item, view, at);
+    void editor.drop(item, view, viewCentre(view));
     onDone();
   };
   return (
-    <ul className="picker">
-      {items.map((i) => (
-        <li key={"ref" in i ? i.ref : i.label}><button onClick={() => place(i)}>{"ref" in i ? i.ref : i.label}</button> <span className="muted">{i.doc}</span></li>
-      ))}
-    </ul>
+    <>
+      <input type="search" className="picker-search" placeholder="Search…" autoFocus value={query} data-testid="picker-search"
+        onChange={(e) => setQuery(e.target.value)}
+        onKeyDown={(e) => {
+          if (e.key === "Enter" && items[0]) place(items[0]);
+        }} />
+      <ul className="picker">
+        {items.map((i) => (
+          <li key={"ref" in i ? i.ref : i.label}><button onClick={() => place(i)}>{"ref" in i ? i.ref : i.label}</button> <span className="muted">{i.doc}</span></li>
+        ))}
+      </ul>
+    </>
   );
 }
 
@@ -204,6 +217,9 @@ function Status() {
     <footer className="status">
       <span data-testid="revision">{s.doc ? `${s.name} · revision ${s.revision}` : ""}</span>
       <span data-testid="status" className={s.session.status?.tone ?? ""}>{s.session.busy ? "saving…" : (s.session.status?.text ?? "")}</span>
+      {!s.session.busy && s.session.status?.undo && editor.history.canUndo && (
+        <button className="link" data-testid="status-undo" onClick={() => void editor.undo()}>Undo</button>
+      )}
     </footer>
   );
 }
@@ -243,6 +259,13 @@ export function App() {
     window.addEventListener("popstate", onPop);
     return () => window.removeEventListener("popstate", onPop);
   }, [editor]);
+  // Esc closes the context menu.
+  useEffect(() => {
+    if (!menu) return;
+    const onKey = (e: KeyboardEvent) => e.key === "Escape" && setMenu(null);
+    window.addEventListener("keydown", onKey);
+    return () => window.removeEventListener("keydown", onKey);
+  }, [menu]);
   const part = s.activePart();
   return (
     <div className="app" onClick={() => setMenu(null)}>
@@ -254,8 +277,8 @@ export function App() {
             <Tabs />
             <Banners />
             <div className="views">
-              <FlowView key={part.dataflow.id} view={part.dataflow.id} title="Data flow" onMenu={setMenu} />
-              <FlowView key={part.controlflow.id} view={part.controlflow.id} title="Control flow" onMenu={setMenu} />
+              <FlowView key={part.dataflow.id} view={part.dataflow.id} title="Data flow" onMenu={setMenu} onInsert={dialogs.insertFunction} />
+              <FlowView key={part.controlflow.id} view={part.controlflow.id} title="Control flow" onMenu={setMenu} onInsert={dialogs.insertFunction} />
             </div>
             <Diagnostics />
           </div>
@@ -278,7 +301,7 @@ export function App() {
       {menu && (
         <div className="context-menu" style={{ left: menu.x, top: menu.y }} role="menu" onClick={(e) => e.stopPropagation()}>
           {menu.items.map((it) => (
-            <button key={it.label} role="menuitem" disabled={it.disabled} onClick={() => { setMenu(null); it.run(); }}>{it.label}</button>
+            <button key={it.label} role="menuitem" disabled={it.disabled} data-testid={`context-${it.label.toLowerCase().replace(/[^a-z]+/g, "-").replace(/-+$/, "")}`} onClick={() => { setMenu(null); it.run(); }}>{it.label}</button>
           ))}
         </div>
       )}

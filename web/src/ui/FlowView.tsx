@@ -37,6 +37,7 @@ interface Props {
   view: string;
   title: string;
   onMenu: (m: Menu | null) => void;
+  onInsert?: () => void; // the "Insert a function" picker
 }
 
 export function FlowView(props: Props) {
@@ -104,8 +105,8 @@ function windowOf(nodes: readonly FlowNode[], edges: readonly FlowEdge[], win: B
 
 export const viewApis = new Map<string, ReturnType<typeof useReactFlow>>();
 
-function Canvas({ view, title, onMenu }: Props) {
-  const { editor, tool } = useEditor();
+function Canvas({ view, title, onMenu, onInsert }: Props) {
+  const { editor, tool, layout } = useEditor();
   const store = editor.store;
   const version = useSyncExternalStore(store.subscribe, store.getVersion);
   const adapter = useMemo(() => new ViewAdapter(view), [view]);
@@ -126,6 +127,9 @@ function Canvas({ view, title, onMenu }: Props) {
   // A large view opens at its top left corner at a readable zoom instead of fitting it
   // all (which would draw every block at once, too small to read).
   const bigAtMount = useRef(derivedNodes.length > BIG);
+  // An empty view is not fitted when its first node comes (React Flow's fit-on-init
+  // waits for nodes: the first drop would re-fit the view and the block would jump).
+  const fitAtMount = useRef(derivedNodes.length > 0 && !bigAtMount.current);
   const big = nodes.length > BIG;
 
   // Large views: the window of the flow React Flow is given, moved when the screen leaves
@@ -270,6 +274,25 @@ function Canvas({ view, title, onMenu }: Props) {
     },
     [editor, onMenu, store, view],
   );
+  // The empty canvas: insert, paste, lay out, fit.
+  const onPaneContextMenu = useCallback(
+    (e: MouseEvent | globalThis.MouseEvent) => {
+      e.preventDefault();
+      store.session = { ...store.session, focusView: view };
+      const ro = store.readOnly || !!store.ws?.partOfView(view)?.doc;
+      onMenu({
+        x: e.clientX,
+        y: e.clientY,
+        items: [
+          { label: "Insert function…", run: () => onInsert?.(), disabled: ro || !onInsert },
+          { label: "Paste", run: () => void editor.paste(view), disabled: ro },
+          { label: "Auto-layout", run: () => void layout(view), disabled: ro },
+          { label: "Fit", run: () => void (big ? fitAll() : rf.fitView(FIT)) },
+        ],
+      });
+    },
+    [editor, layout, onInsert, onMenu, store, view, big, fitAll, rf],
+  );
   const onEdgeContextMenu = useCallback(
     (e: MouseEvent, edge: FlowEdge) => {
       e.preventDefault();
@@ -364,6 +387,7 @@ function Canvas({ view, title, onMenu }: Props) {
         onNodeDragStop={onNodeDragStop}
         onNodeContextMenu={onNodeContextMenu}
         onEdgeContextMenu={onEdgeContextMenu}
+        onPaneContextMenu={onPaneContextMenu}
         onPaneClick={onPaneClick}
         onNodeMouseEnter={onNodeMouseEnter}
         onNodeMouseLeave={onLeave}
@@ -374,7 +398,7 @@ function Canvas({ view, title, onMenu }: Props) {
         deleteKeyCode={null}
         selectionKeyCode="Shift"
         multiSelectionKeyCode={MULTI_SELECT}
-        fitView={!bigAtMount.current}
+        fitView={fitAtMount.current}
         fitViewOptions={FIT}
         defaultViewport={START}
         minZoom={0.05}

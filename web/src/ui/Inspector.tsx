@@ -2,7 +2,7 @@
 // instance's ports and formulas, a variable's or constant's type and value, a node's
 // condition or trigger), or, with nothing selected, the part's declarations: interfaces,
 // types, attributes and the uses-list.
-import { useEffect, useState } from "react";
+import { useEffect, useRef, useState } from "react";
 import type { Operation } from "../api/client";
 import { counterparts } from "../engine/counterparts";
 import { instanceInterface } from "../engine/derive";
@@ -12,16 +12,31 @@ import { useEditor, useVersion } from "./context";
 
 function Field(props: { label: string; value: string; onCommit?: (v: string) => void; testid?: string; placeholder?: string }) {
   const [v, setV] = useState(props.value);
+  const cancelled = useRef(false);
   useEffect(() => setV(props.value), [props.value]);
   const ro = !props.onCommit;
   const commit = () => {
+    if (cancelled.current) {
+      cancelled.current = false;
+      return;
+    }
     if (!ro && v !== props.value) props.onCommit!(v);
+  };
+  // Esc cancels the edit: the stored value comes back, nothing is sent.
+  const onKey = (e: React.KeyboardEvent<HTMLInputElement>) => {
+    if (e.key === "Enter") commit();
+    else if (e.key === "Escape") {
+      e.stopPropagation();
+      cancelled.current = true;
+      setV(props.value);
+      e.currentTarget.blur();
+    }
   };
   return (
     <label className="field">
       <span>{props.label}</span>
       <input value={v} readOnly={ro} placeholder={props.placeholder} data-testid={props.testid}
-        onChange={(e) => setV(e.target.value)} onBlur={commit} onKeyDown={(e) => e.key === "Enter" && commit()} />
+        onChange={(e) => setV(e.target.value)} onBlur={commit} onKeyDown={onKey} />
     </label>
   );
 }

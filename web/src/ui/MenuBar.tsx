@@ -69,6 +69,20 @@ export function useMenus(d: Dialogs): [string, MenuItem[]][] {
       { label: "New program…", keys: ["alt+n"], shortcut: "Alt+N", run: d.newProgram, testid: "menu-new" },
       { label: "Open…", keys: ["mod+o"], shortcut: "Ctrl+O", run: d.open },
       { label: "Import JSON…", run: d.importJson },
+      {
+        label: "Save",
+        keys: ["mod+s"],
+        shortcut: "Ctrl+S",
+        testid: "menu-save",
+        tip: "Every change is saved as it is made",
+        disabled: !hasDoc,
+        run: () =>
+          s.say(
+            s.session.busy
+              ? "saving… every change is saved as it is made"
+              : `all changes are saved: ${s.name} revision ${s.revision}`,
+          ),
+      },
       { separator: true, label: "" },
       { label: "Export JSON", run: () => window.location.assign(links.exportJson(s.name, s.viewingRevision ?? undefined)), disabled: !hasDoc },
       { label: "Export SVG (this part)", run: drawing("svg"), disabled: !hasDoc, testid: "menu-export-svg" },
@@ -124,8 +138,13 @@ export function MenuBar({ menus }: { menus: [string, MenuItem[]][] }) {
   const [open, setOpen] = useState<string | null>(null);
   useEffect(() => {
     const close = () => setOpen(null);
+    const onKey = (e: KeyboardEvent) => e.key === "Escape" && setOpen(null);
     window.addEventListener("click", close);
-    return () => window.removeEventListener("click", close);
+    window.addEventListener("keydown", onKey);
+    return () => {
+      window.removeEventListener("click", close);
+      window.removeEventListener("keydown", onKey);
+    };
   }, []);
   return (
     <nav className="menubar" role="menubar">
@@ -172,6 +191,12 @@ export function useShortcuts(menus: [string, MenuItem[]][]) {
   useEffect(() => {
     const onKey = (e: KeyboardEvent) => {
       const t = e.target as HTMLElement | null;
+      if ((e.ctrlKey || e.metaKey) && e.key.toLowerCase() === "s") {
+        // Everything is saved as it is made: Ctrl+S says so instead of saving the page.
+        e.preventDefault();
+        for (const [, items] of menus) items.find((it) => it.keys?.includes("mod+s"))?.run?.();
+        return;
+      }
       if (t && (t.tagName === "INPUT" || t.tagName === "TEXTAREA" || t.tagName === "SELECT" || t.isContentEditable)) return;
       const parts = [e.shiftKey ? "shift" : "", e.altKey ? "alt" : "", e.ctrlKey || e.metaKey ? "mod" : "", e.key.toLowerCase()];
       const combo = parts.filter(Boolean).join("+");
