@@ -145,6 +145,11 @@ def test_run_pick_and_place_nominal_progress_outcome_and_plots_reach_p2(
             const note = () => {
               const p = document.querySelector('[data-testid="run-progress"]');
               const done = !!document.querySelector('[data-testid="run-outcome"]');
+              // when the outcome came, and when all five plots were drawn after it
+              if (done && window.__outcomeAt === undefined) window.__outcomeAt = performance.now();
+              if (done && window.__plotsAt === undefined
+                  && document.querySelectorAll('[data-testid="run-plots"] canvas').length >= 5)
+                window.__plotsAt = performance.now();
               if (p) window.__seen.push(
                 {progress: Number(p.dataset.progress), state: p.dataset.state, outcome: done});
             };
@@ -165,6 +170,12 @@ def test_run_pick_and_place_nominal_progress_outcome_and_plots_reach_p2(
     for plot in ("x", "y", "fingers", "u", "touch"):
         expect(page.get_by_test_id(f"plot-{plot}").locator("canvas")).to_have_count(1)
     expect(page.get_by_test_id("run-markers")).to_contain_text("done")
+    # The plots come within 2 s of the outcome on an idle machine (bench/editor_bench.py
+    # measures it); here with a margin for a loaded one.
+    page.wait_for_function("() => window.__plotsAt !== undefined")
+    after = page.evaluate("() => window.__plotsAt - window.__outcomeAt") / 1000
+    print(f"plots drawn {after:.2f} s after the outcome")
+    assert after <= 2.0 * 4, after
 
     doc = live_server.document("RunNominal")["document"]
     p2 = target_of(doc, "MoveP2", "goal")

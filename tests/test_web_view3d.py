@@ -73,18 +73,20 @@ def test_dx_plus10_in_the_3d_view_is_drawn(page: Any, live_server: Any) -> None:
     assert info["run"] == run_id and info["mode"] == "replay", info
     expect(page.get_by_test_id("interference-none")).to_be_visible()
 
+    # The scene loads when asked for (it would share the editor's main thread).
+    expect(page.get_by_test_id("view3d-frame")).to_have_count(0)
+    page.get_by_test_id("view3d-show").click()
     frame = page.frame_locator('[data-testid="view3d-frame"]')
     canvas = frame.locator("canvas").first
     expect(canvas).to_be_visible(timeout=60_000)
-    # viser's own overlays would hide the machine: its notice about software WebGL (this
-    # is SwiftShader), hidden by a style whether or not it has come yet, and its control
-    # panel, minimised by an event (a pointer click waits for the animated element to be
-    # still for two frames, which software WebGL on loaded cores can take many seconds to
-    # give).
+    # viser's control panel starts minimised (server/view3d/scene.py); its notice about
+    # software WebGL (this is SwiftShader) would hide the machine: hidden by a style,
+    # whether or not it has come yet (no pointer click on viser's animated elements: it
+    # waits for them to be still for two frames, many seconds on loaded cores).
     content = page.get_by_test_id("view3d-frame").element_handle().content_frame()
     assert content is not None
     content.add_style_tag(content=".mantine-Notifications-root { display: none !important }")
-    frame.locator('[aria-label="Minimize panel"]').first.dispatch_event("click")
+    expect(frame.locator('[aria-label="Minimize panel"]')).to_have_count(0)
     page.mouse.move(0, 0)  # no tooltip over the scene
     # Readiness is the picture itself: the client builds the scene from its websocket
     # messages at its own pace, so take screenshots until the machine is drawn.
@@ -106,12 +108,8 @@ def test_end_stop_hit_is_listed_at_the_time_the_axis_reaches_its_stop(
     page: Any, live_server: Any
 ) -> None:
     # This test reads the list, the times and what the server shows, not the scene's
-    # pixels (the test above does): the scene is not drawn, because viser redraws every
-    # frame, which in software WebGL on two loaded cores starves the page's own frames.
-    page.add_init_script(
-        "addEventListener('DOMContentLoaded', () => { const s = document.createElement('style');"
-        " s.textContent = '.view3d-frame { display: none }'; document.head.append(s); });"
-    )
+    # pixels (the test above does): the scene is not loaded (its default), so the page's
+    # frames are its own.
     run_id = run_from_panel(page, live_server, "View3DEndStop", "end_stop", "error")
     with live_server.http() as h:
         trace = h.get(

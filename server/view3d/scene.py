@@ -192,7 +192,11 @@ def start_server(host: str = "127.0.0.1", port: int = 0) -> Any:
     import viser
 
     with contextlib.redirect_stdout(io.StringIO()):
-        return viser.ViserServer(host=host, port=port, verbose=False)
+        server = viser.ViserServer(host=host, port=port, verbose=False)
+    # viser's own control panel starts minimised (replayed to every client that connects):
+    # the scene is the point of the view, and the run panel has its own controls.
+    server.gui.main_panel.minimize()
+    return server
 
 
 def stop_server(server: Any) -> None:

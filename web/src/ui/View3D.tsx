@@ -21,6 +21,10 @@ export function View3D({ api, at, onTime }: { api: View3DApi; at: RunTime; onTim
   const [error, setError] = useState("");
   const [list, setList] = useState<InterferenceList | null>(null);
   const [shown, setShown] = useState<ShowResult | null>(null);
+  // The scene loads only when asked for: viser's page renders WebGL on this page's main
+  // thread (same origin, same process), which on a slow machine stalls the editor and the
+  // plots; the time, the interference list and the export work without it.
+  const [scene, setScene] = useState(false);
   useEffect(() => {
     api.info().then(setInfo, (e: unknown) => setError(message(e)));
   }, [api]);
@@ -42,9 +46,14 @@ export function View3D({ api, at, onTime }: { api: View3DApi; at: RunTime; onTim
   const active = new Set((shown?.active ?? []).map((iv) => `${iv.kind}/${iv.subject}/${iv.tick_start}`));
   return (
     <div className="view3d" data-testid="view3d">
-      {info && (
+      {info && scene && (
         <iframe className="view3d-frame" data-testid="view3d-frame" title="3D view of the machine"
           src={`${info.url}?hideViserLogo`} />
+      )}
+      {info && !scene && (
+        <div className="view3d-frame view3d-off">
+          <button data-testid="view3d-show" onClick={() => setScene(true)}>Show the 3D scene</button>
+        </div>
       )}
       <div className="view3d-side">
         <div data-testid="view3d-time" data-mode={at.live ? "live" : "replay"} data-t={shown?.t ?? ""} data-tick={shown?.tick ?? ""}>
@@ -69,6 +78,7 @@ export function View3D({ api, at, onTime }: { api: View3DApi; at: RunTime; onTim
             </ul>
           </>
         )}
+        {scene && <button className="link" data-testid="view3d-hide" onClick={() => setScene(false)}>Hide the 3D scene</button>}
         {!at.live && (
           <a data-testid="view3d-export" href={replayHtmlLink(at.runId)} download>Export HTML replay</a>
         )}
