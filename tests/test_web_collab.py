@@ -5,6 +5,7 @@ SVG and PDF drawings download; the README screenshot is taken here so it stays t
 from __future__ import annotations
 
 import re
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -34,14 +35,23 @@ def test_two_pages_edit_one_program_and_both_changes_are_kept(
     base = revision_of(second)
     before = kinds(live_server.document("Shared")["document"])
 
+    # The second page's write is on its way (held in the network) when the first page's
+    # lands: it is based on the old revision, so it is stale.
+    held: list[Any] = []
+    second.route("**/api/programs/Shared/operations", lambda route: held.append(route))
+    drop(second, "constant:Constant", "df1", 160, 560)
+    deadline = time.monotonic() + 60
+    while not held and time.monotonic() < deadline:
+        second.wait_for_timeout(50)
+    assert held, "the second page sent nothing"
     drop(first, "variable:Variable", "df1", 80, 560)
     wait_revision(first, base + 1)
-    # The second page still shows the old revision: its write is stale.
-    drop(second, "constant:Constant", "df1", 160, 560)
+    held[0].continue_()
     conflict = second.get_by_test_id("conflict")
     expect(conflict).to_be_visible()
     expect(conflict).to_contain_text(f"revision {base + 1}")
     assert revision_of(second) == base
+    second.unroute("**/api/programs/Shared/operations")
     second.get_by_test_id("conflict-reapply").click()
     wait_revision(second, base + 2)
     expect(conflict).to_be_hidden()
@@ -64,6 +74,45 @@ def test_two_pages_edit_one_program_and_both_changes_are_kept(
     assert sorted(kinds(live_server.document("Shared")["document"])) == sorted(
         [*before, "variable"]
     )
+
+
+def test_an_edit_in_one_page_appears_in_the_other_without_reload(
+    context: Any, live_server: Any
+) -> None:
+    live_server.import_copy("pick_and_place.json", "LiveShared")
+    first, second = context.new_page(), context.new_page()
+    open_program(first, live_server, "LiveShared")
+    open_program(second, live_server, "LiveShared")
+    base = revision_of(first)
+    grasp = next(
+        n["id"] for n in store_doc(first)["body"]["dataflow"]["nodes"] if n.get("name") == "Grasp"
+    )
+    node(first, "df1", grasp).click()
+    name = first.get_by_test_id("inspector-name")
+    name.fill("GraspLive")
+    # when the first page's write was answered, and when the second page showed it
+    second.evaluate(
+        """() => { window.__seenAt = undefined;
+            new MutationObserver(() => {
+              if (window.__seenAt === undefined && document.body.innerText.includes("GraspLive"))
+                window.__seenAt = Date.now();
+            }).observe(document.body, {subtree: true, childList: true, characterData: true}); }"""
+    )
+    with first.expect_response(lambda r: r.url.endswith("/operations")) as answered:
+        name.press("Enter")
+    t_write = first.evaluate("() => Date.now()")
+    assert answered.value.status == 200
+    wait_revision(first, base + 1)
+    expect(second.get_by_test_id("revision")).to_have_text(
+        re.compile(rf"· revision {base + 1}$")
+    )
+    expect(node(second, "df1", grasp)).to_contain_text("GraspLive")
+    expect(second.get_by_test_id("status")).to_contain_text(f"revision {base + 1} by editor-")
+    second.wait_for_function("() => window.__seenAt !== undefined")
+    delay = (second.evaluate("() => window.__seenAt") - t_write) / 1000
+    print(f"the second page showed the change {delay:.2f} s after the first's write")
+    assert delay <= 1.0 * 5, delay  # 1 s on an idle machine; a margin for a loaded one
+    assert store_doc(second) == live_server.document("LiveShared")["document"]
 
 
 def test_revisions_are_listed_shown_and_restored(page: Any, live_server: Any) -> None:

@@ -97,9 +97,8 @@ class LiveServer:
     """The app served by uvicorn in a thread, on its own temporary database."""
 
     def __init__(self, directory: Path) -> None:
-        import uvicorn
-
         from server.app import create_app
+        from server.serving import server_for
         from server.settings import Settings
 
         self.port = free_port()
@@ -110,8 +109,9 @@ class LiveServer:
             view3d_port=0,  # any free port: never collide with a running `make run`
         )
         self.app = create_app(settings)
-        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
-        self.server = uvicorn.Server(config)
+        # server.serving: open event streams (every editor page follows its program) are
+        # told to end before uvicorn waits for its connections to close
+        self.server = server_for(self.app, host="127.0.0.1", port=self.port)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 
     @property

@@ -42,7 +42,15 @@ export interface Api {
   restoreRevision(kind: Kind, name: string, revision: number, body: Schemas["RestoreRequest"]): Promise<WriteResult>;
   importDocument(kind: Kind, name: string, body: Schemas["ImportRequest"]): Promise<WriteResult>;
   check(kind: Kind, name: string, revision?: number): Promise<CheckResult>;
+  /** Follow a document's accepted revisions after `after` (`GET …/events`, SSE); the
+   * returned function stops. Optional: the headless tests have no server to push. */
+  follow?(kind: Kind, name: string, after: number, on: (e: LiveEvent) => void): () => void;
 }
+
+/** What the editor reads of a document's event stream (docs/api.md, "Live changes"). */
+export type LiveEvent =
+  | { event: "revision"; revision: number; author: string | null; created_at: string; change: string }
+  | { event: "reset"; revision: number };
 
 // The server compares diffs strictly (`1` and `1.0` differ, docs/operations.md), but
 // JSON.parse turns `200.0` into 200. The diff of an answer is therefore parsed a second
@@ -99,6 +107,19 @@ export function httpApi(base = ""): Api {
       call("POST", `${path(kind, name)}/revisions/${revision}/restore`, body),
     importDocument: (kind, name, body) => call("PUT", path(kind, name), body),
     check: (kind, name, revision) => call("GET", `${path(kind, name)}/check${q(revision)}`),
+    follow: (kind, name, after, on) => {
+      // EventSource reconnects by itself and resumes with Last-Event-ID (the revision).
+      const source = new EventSource(`${path(kind, name)}/events?after=${after}`);
+      source.addEventListener("revision", (e) => {
+        const d = JSON.parse((e as MessageEvent<string>).data) as { revision: number; author: string | null; created_at: string; change: string };
+        on({ event: "revision", revision: d.revision, author: d.author, created_at: d.created_at, change: d.change });
+      });
+      source.addEventListener("reset", (e) => {
+        const d = JSON.parse((e as MessageEvent<string>).data) as { latest_revision: number };
+        on({ event: "reset", revision: d.latest_revision });
+      });
+      return () => source.close();
+    },
   };
 }
 

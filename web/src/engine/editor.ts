@@ -3,7 +3,7 @@
 // diff, diagnostics) to the store. Undo/redo go through the inverted diffs; a stale write
 // (409) becomes a conflict that is resolved by re-sending the same operations on the new
 // revision. No React here.
-import { ApiError, type Api, type Diagnostic, type Operation, type OperationsResult } from "../api/client";
+import { ApiError, type Api, type Diagnostic, type LiveEvent, type Operation, type OperationsResult } from "../api/client";
 import { concat, invert, isEmpty } from "./diff";
 import { History } from "./history";
 import { FLOW_PREFIX, IdPredictor } from "./ids";
@@ -59,7 +59,14 @@ export class Editor {
 
   // ---- opening ----------------------------------------------------------------------
 
+  /** This page's name in the revisions it writes (`author`), so that the other pages
+   * can say who changed the program. */
+  readonly author = `editor-${Math.random().toString(36).slice(2, 8)}`;
+  private unfollow: (() => void) | null = null;
+
   async open(name: string, revision?: number): Promise<void> {
+    this.unfollow?.();
+    this.unfollow = null;
     const rev = await this.api.getDocument("program", name, revision);
     mark("dualflow:document");
     const doc = rev.document as unknown as Document;
@@ -79,6 +86,9 @@ export class Editor {
     s.session = { ...s.session, status: { text: "checking…", tone: "info" } };
     s.emit();
     mark("dualflow:rendered");
+    if (s.viewingRevision === null && this.api.follow) {
+      this.unfollow = this.api.follow("program", name, rev.revision, (e) => void this.onLive(name, e));
+    }
     // The views are drawn at once; the diagnostics follow when the checker answers.
     const check = await this.api.check("program", name, rev.revision);
     if (s.name === name && s.revision === rev.revision) {
@@ -146,7 +156,7 @@ export class Editor {
     if (!operations || !operations.length) return null;
     s.patchSession({ busy: true });
     try {
-      const result = await this.api.applyOperations("program", s.name, { base_revision: s.revision, operations });
+      const result = await this.api.applyOperations("program", s.name, { base_revision: s.revision, operations, author: this.author });
       this.accept(result);
       if (record && !isEmpty(result.diff)) this.history.push({ label, diff: result.diff });
       s.session = { ...s.session, status: null, busy: false };
@@ -180,6 +190,30 @@ export class Editor {
           s.emit();
         }
       });
+    }
+  }
+
+  // ---- live changes from other editors ------------------------------------------------
+
+  /** A revision accepted by the server (another page, another server process): an idle
+   * editor shows it at once and says who made it and when; a page with a change in flight
+   * leaves it to that write, which meets 409 and goes through the conflict below. */
+  private async onLive(name: string, e: LiveEvent) {
+    const s = this.store;
+    if (s.name !== name || s.viewingRevision !== null || e.revision <= s.revision) return;
+    await this.queue; // after our own writes (their answers carry their revisions)
+    if (s.name !== name || e.revision <= s.revision || s.session.busy || s.session.conflict) return;
+    const rev = await this.api.getDocument("program", name);
+    if (s.name !== name || rev.revision <= s.revision || s.session.busy || s.session.conflict) return;
+    s.setDocument(rev.document as unknown as Document, rev.revision, null);
+    this.history.dropRedo();
+    const who = e.event === "revision" && e.author ? e.author : "another editor";
+    const at = e.event === "revision" ? new Date(e.created_at).toLocaleTimeString() : "";
+    s.say(`revision ${rev.revision} by ${who}${at ? ` at ${at}` : ""}`);
+    const check = await this.api.check("program", name, rev.revision);
+    if (s.name === name && s.revision === rev.revision) {
+      s.setDiagnostics(check.diagnostics);
+      s.emit();
     }
   }
 
