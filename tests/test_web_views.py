@@ -7,6 +7,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
+import pictures
+import pytest
 import weblib
 from playwright.sync_api import expect
 from weblib import node, open_program, revision_of, store_doc, view, wait_revision
@@ -105,6 +107,7 @@ def lit(page: Any, view_id: str) -> set[str]:
     return {str(i) for i in ids}
 
 
+@pytest.mark.pictures
 def test_selecting_an_element_lights_exactly_its_counterparts_in_the_other_view(
     page: Any, live_server: Any
 ) -> None:
@@ -156,3 +159,10 @@ def test_selecting_an_element_lights_exactly_its_counterparts_in_the_other_view(
     first = f"df1/{action['instances'][0]}"
     expect(node(page, "df1", action["instances"][0])).to_have_class(re.compile(r"\bselected\b"))
     assert f"{cf}/{action['id']}" in lit(page, cf), first
+
+    # For docs/editor.md: Grasp selected in the data flow, its action lit in the control flow.
+    grasp = next(n["id"] for n in instances if n["name"] == "Grasp")
+    page.evaluate("(id) => window.dualflow.editor.select([id])", f"df1/{grasp}")
+    expect(view(page, cf).locator(".react-flow__node.counterpart")).to_have_count(1)
+    page.mouse.move(0, 0)
+    pictures.taken("editor-linked-views.png", page.locator(".views").screenshot())
