@@ -3,6 +3,7 @@ against a live server. Each test works on its own program, so they run in any or
 
 from __future__ import annotations
 
+import json
 import re
 from typing import Any
 
@@ -253,3 +254,45 @@ def test_implementation_tabs_palette_inspector_copy_paste_and_layout(
     page.keyboard.press("Control+z")
     wait_revision(page, start + 4)
     assert live_server.document("PnPTour")["document"]["layout"]["cf2"] == before
+
+
+def test_an_element_connection_through_the_sub_port_picker(page: Any, live_server: Any) -> None:
+    """docs/language.md §7.4 by pointer gestures: MoveP1.pos (an array) dropped on
+    xAxis.pos (a REAL) asks which element; pos[0] makes the expansion PickAndPlace has."""
+    doc = json.loads((weblib.ROOT / "examples" / "pick_and_place.json").read_text())
+    doc["name"] = "SubPorts"
+    nodes = {n.get("name"): n["id"] for n in doc["body"]["dataflow"]["nodes"]}
+    mp1, x = nodes["MoveP1"], nodes["xAxis"]
+    wanted = next(
+        c
+        for c in doc["body"]["dataflow"]["connections"]
+        if c["source"] == {"node": mp1, "path": ["pos", 0]}
+    )
+    doc["body"]["dataflow"]["connections"].remove(wanted)
+    with live_server.http() as h:
+        assert h.post("/api/programs", json={"document": doc}).status_code == 201
+    open_program(page, live_server, "SubPorts")
+    start = revision_of(page)
+
+    connect(page, handle(page, "df1", mp1, "out:pos"), handle(page, "df1", x, "in:pos"))
+    picker = page.get_by_test_id("subport-picker")
+    expect(picker).to_be_visible()
+    expect(picker.get_by_role("menuitem")).to_have_text(["pos[0]", "pos[1]", "cancel"])
+    page.get_by_test_id("subport-pos[0]").click()
+    wait_revision(page, start + 1)
+    expect(picker).to_have_count(0)
+    stored = live_server.document("SubPorts")["document"]["body"]["dataflow"]["connections"]
+    assert any(
+        c["source"] == {"node": mp1, "path": ["pos", 0]}
+        and c["sinks"] == [{"node": x, "path": ["pos"]}]
+        for c in stored
+    ), stored
+    expect(page.get_by_test_id("diagnostic-count")).to_have_text("none")
+    # drawn with its path label, like the example's own element connections
+    same = sum(
+        1
+        for c in stored
+        if c["source"]["path"] == ["pos", 0] and [k["path"] for k in c["sinks"]] == [["pos"]]
+    )
+    labels = view(page, "df1").locator(".edge-label", has_text="pos[0] → pos")
+    expect(labels).to_have_count(same)  # the new one among the example's own

@@ -11,7 +11,7 @@ import type { ControlFlowNode, DataFlowNode, Document, Endpoint, GenericSpec } f
 import type { PaletteItem } from "./palette";
 import type { ConnectionRecord, NodeRecord } from "./records";
 import { Store } from "./store";
-import { validateConnection, type Attempt } from "./validate";
+import { validateConnection, type Attempt, type SubPort } from "./validate";
 import { partId } from "./workspace";
 
 export interface Point {
@@ -384,11 +384,18 @@ export class Editor {
     return validateConnection(this.store, attempt);
   }
 
-  async connect(attempt: Attempt): Promise<void> {
+  async connect(attempt: Attempt, choice?: SubPort): Promise<void> {
     const verdict = this.validate(attempt);
     const s = this.store;
     if (!verdict.ok) {
       s.say(`connection refused: ${verdict.reason}`, "error");
+      return;
+    }
+    if (verdict.choices && !choice) {
+      // A structured port met one of its element types: the user picks the element
+      // (the sub-port picker, ui/SubPortPicker.tsx), or the only one is taken.
+      if (verdict.choices.length === 1) return this.connect(attempt, verdict.choices[0]);
+      s.patchSession({ subport: { attempt, choices: verdict.choices } });
       return;
     }
     let { source, sourceHandle, target, targetHandle } = attempt;
@@ -403,6 +410,8 @@ export class Editor {
     }
     const src = endpoint(a.element, sourceHandle);
     const sink = endpoint(b.element, targetHandle);
+    if (choice?.side === "source") src.path = [...(src.path ?? []), ...choice.path];
+    if (choice?.side === "sink") sink.path = [...(sink.path ?? []), ...choice.path];
     const existing = s.view(a.view).connections.find(
       (c) => c.source.node === a.id && JSON.stringify(c.source.path) === JSON.stringify(src.path),
     );
@@ -410,6 +419,13 @@ export class Editor {
       ? { op: "add_sink", view: a.view, connection: existing.element, sink }
       : { op: "connect", view: a.view, source: src, sinks: [sink] };
     await this.run(`connect ${a.label} → ${b.label}`, [op]);
+  }
+
+  /** The element the user picked in the sub-port picker (null: cancelled). */
+  async pickSubPort(choice: SubPort | null): Promise<void> {
+    const pending = this.store.session.subport;
+    this.store.patchSession({ subport: null });
+    if (pending && choice) await this.connect(pending.attempt, choice);
   }
 
   // ---- adding -----------------------------------------------------------------------

@@ -3,6 +3,7 @@
 // is never saved. No React here: views subscribe and read snapshots.
 import type { Diagnostic, Kind, Operation } from "../api/client";
 import { counterpartsOf } from "./counterparts";
+import type { Attempt, SubPort } from "./validate";
 import { derivePart } from "./derive";
 import type { Document } from "./model";
 import type { AnyRecord, ConnectionRecord, LayoutRecord, NodeRecord, PortRecord } from "./records";
@@ -31,6 +32,8 @@ export interface Session {
   focusView: string | null; // the view that had the last pointer interaction
   status: { text: string; tone: "info" | "error"; undo?: boolean } | null; // undo: offer Undo
   connecting: { from: string; reason: string | null } | null;
+  /** A connection waiting for the user to pick an element of a structured port. */
+  subport: { attempt: Attempt; choices: SubPort[] } | null;
   reveal: { view: string; element: string; seq: number } | null;
   conflict: Conflict | null;
   busy: boolean;
@@ -70,6 +73,7 @@ export class Store {
     focusView: null,
     status: null,
     connecting: null,
+    subport: null,
     reveal: null,
     conflict: null,
     busy: false,

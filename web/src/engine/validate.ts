@@ -1,11 +1,24 @@
 // Connection rules checked while the user drags (DESIGN §1.5, §1.6): the answer carries
 // the reason a connection is refused. The server checks again; this is for the hand.
 import type { Store } from "./store";
-import { typesMatch } from "./workspace";
+import { shapeOf, typesMatch, type Workspace } from "./workspace";
+import type { Document } from "./model";
+import type { NodeRecord, PortRecord } from "./records";
+
+/** An element connection offered when a structured port meets a port of one of its
+ * element types (docs/language.md §7.4): `pos[0]` of a source (expansion) or `goal[1]`
+ * of a sink (compression). `path` is below the port. */
+export interface SubPort {
+  side: "source" | "sink";
+  path: (string | number)[];
+  label: string;
+}
 
 export interface Verdict {
   ok: boolean;
   reason: string | null;
+  /** When the whole ports' types differ but elements fit: the user picks one. */
+  choices?: SubPort[];
 }
 
 const yes: Verdict = { ok: true, reason: null };
@@ -52,18 +65,79 @@ export function validateConnection(store: Store, attempt: Attempt): Verdict {
     return no(`a ${a.kind} and a ${b.kind} are never connected directly: one end must be a function instance`);
   }
   const view = store.view(a.view);
+  let choices: SubPort[] | undefined;
   if (pa.type && pb.type && !typesMatch(ws, home, pa.type, pb.type)) {
-    return no(`types differ: ${pa.type} does not flow into ${pb.type} (no implicit conversions)`);
+    choices = subPorts(store, ws, home, a, pa, b, pb);
+    if (!choices.length) return no(`types differ: ${pa.type} does not flow into ${pb.type} (no implicit conversions)`);
   }
   if (pa.flow && pb.flow && pa.flow !== pb.flow) {
     return no(`kinds differ: a ${pa.flow} output cannot feed a ${pb.flow} input`);
   }
-  if (b.kind === "instance" || b.kind === "port") {
+  if ((b.kind === "instance" || b.kind === "port") && !choices?.some((c) => c.side === "sink")) {
     const taken = view.connections.some((c) => c.sinks.some((s) => s.node === b.id && s.handle === targetHandle));
     if (taken) {
       const what = b.kind === "instance" ? `input '${pb.name}' of '${b.label}'` : `output '${b.label}'`;
       return no(`${what} already has a source: it has at most one`);
     }
   }
-  return yes;
+  return choices ? { ok: true, reason: null, choices } : yes;
+}
+
+const fmt = (name: string, path: readonly (string | number)[]) =>
+  name + path.map((s) => (typeof s === "number" ? `[${s}]` : `.${s}`)).join("");
+
+/** The elements (fields) of a structured type, one level down; an open array takes its
+ * length from `open` (null: unknown, nothing offered). */
+function parts(ws: Workspace, home: Document, type: string, open: number | null): { step: string | number; type: string }[] {
+  const shape = shapeOf(ws, home, type);
+  if (shape.kind === "record") return shape.fields.map((f) => ({ step: f.name, type: f.type }));
+  if (shape.kind === "array") {
+    const n = shape.length ?? open;
+    return n === null ? [] : Array.from({ length: Math.min(n, 64) }, (_, i) => ({ step: i, type: shape.element }));
+  }
+  return [];
+}
+
+/** The length of an instance's open arrays: its `array_length`, else the length of a
+ * fixed-length array feeding one of its open-array inputs (as the checker infers it). */
+function openLength(store: Store, ws: Workspace, home: Document, inst: NodeRecord): number | null {
+  const part = store.part(inst.part);
+  const node = part?.dataflow.nodes.find((n) => n.id === inst.element);
+  if (node?.kind === "instance" && node.array_length) return node.array_length;
+  for (const c of store.view(inst.view).connections) {
+    for (const k of c.sinks) {
+      if (k.node !== inst.id) continue;
+      const sinkPort = store.port(k.node, k.handle);
+      const srcPort = store.port(c.source.node, c.source.handle);
+      const sinkShape = sinkPort?.type ? shapeOf(ws, home, sinkPort.type) : null;
+      const srcShape = srcPort?.type ? shapeOf(ws, home, srcPort.type) : null;
+      if (sinkShape?.kind === "array" && sinkShape.length === null && srcShape?.kind === "array" && srcShape.length !== null) {
+        return srcShape.length;
+      }
+    }
+  }
+  return null;
+}
+
+function subPorts(store: Store, ws: Workspace, home: Document, a: NodeRecord, pa: PortRecord, b: NodeRecord, pb: PortRecord): SubPort[] {
+  const out: SubPort[] = [];
+  const view = store.view(a.view);
+  // Expansion: elements of the source that fit the sink.
+  for (const e of parts(ws, home, pa.type!, a.kind === "instance" ? openLength(store, ws, home, a) : null)) {
+    if (typesMatch(ws, home, e.type, pb.type!)) out.push({ side: "source", path: [e.step], label: fmt(pa.name, [e.step]) });
+  }
+  if (out.length) return out;
+  // Compression: elements of the sink that the source fits and nothing feeds yet.
+  const fed = new Set(
+    view.connections.flatMap((c) =>
+      c.sinks.filter((k) => k.node === b.id && k.handle === pb.handle).map((k) => JSON.stringify(pb.name ? k.path.slice(1) : k.path)),
+    ),
+  );
+  if (fed.has("[]")) return [];
+  for (const e of parts(ws, home, pb.type!, b.kind === "instance" ? openLength(store, ws, home, b) : null)) {
+    if (typesMatch(ws, home, pa.type!, e.type) && !fed.has(JSON.stringify([e.step]))) {
+      out.push({ side: "sink", path: [e.step], label: fmt(pb.name, [e.step]) });
+    }
+  }
+  return out;
 }

@@ -10,6 +10,7 @@ import { FlowView, type Menu } from "./FlowView";
 import { Inspector } from "./Inspector";
 import { MenuBar, useMenus, useShortcuts } from "./MenuBar";
 import { Palette, viewCentre } from "./Palette";
+import { SubPortPicker } from "./SubPortPicker";
 import { Tabs } from "./Tabs";
 
 type Dialog =
@@ -298,6 +299,7 @@ export function App() {
         <Dock key={s.name} tab={dockTab} open={dock !== null} onTab={setDock} onClose={() => setDock(null)} />
       )}
       <Status />
+      <SubPortPicker />
       {menu && (
         <div className="context-menu" style={{ left: menu.x, top: menu.y }} role="menu" onClick={(e) => e.stopPropagation()}>
           {menu.items.map((it) => (
