@@ -83,3 +83,38 @@ describe("sub-port picker", () => {
     expect(sent.at(-1)![0]).toMatchObject({ op: "add_sink", sink: { node: mp2, path: ["goal", 1] } });
   });
 });
+
+describe("expand and compress", () => {
+  it("a structured connection expands into one per element, and compresses back", async () => {
+    const doc = structuredClone(PNP);
+    const mp1 = byName(doc, "MoveP1");
+    const conn = doc.body!.dataflow.connections.find((c) => c.sinks.some((k) => k.node === mp1 && k.path?.[0] === "goal"))!;
+    const sent: Operation[][] = [];
+    const editor = new Editor(api(doc, sent));
+    await editor.open("P");
+    await editor.expand(`df1/${conn.id}#0`);
+    const ops = sent[0]!;
+    expect(ops[0]).toMatchObject({ op: "disconnect", connection: conn.id });
+    expect(ops.slice(1)).toMatchObject([
+      { op: "connect", source: { node: conn.source.node, path: [0] }, sinks: [{ node: mp1, path: ["goal", 0] }] },
+      { op: "connect", source: { node: conn.source.node, path: [1] }, sinks: [{ node: mp1, path: ["goal", 1] }] },
+    ]);
+
+    // the expanded form, as the server would store it, compresses back to the whole
+    const expanded = structuredClone(PNP);
+    expanded.body!.dataflow.connections = expanded.body!.dataflow.connections.filter((c) => c.id !== conn.id);
+    expanded.body!.dataflow.connections.push(
+      { id: "e0", source: { node: conn.source.node, path: [0] }, sinks: [{ node: mp1, path: ["goal", 0] }] },
+      { id: "e1", source: { node: conn.source.node, path: [1] }, sinks: [{ node: mp1, path: ["goal", 1] }] },
+    );
+    const sent2: Operation[][] = [];
+    const e2 = new Editor(api(expanded, sent2));
+    await e2.open("P");
+    await e2.compress("df1/e1#0");
+    expect(sent2[0]).toMatchObject([
+      { op: "disconnect", connection: "e0" },
+      { op: "disconnect", connection: "e1" },
+      { op: "connect", source: { node: conn.source.node, path: [] }, sinks: [{ node: mp1, path: ["goal"] }] },
+    ]);
+  });
+});

@@ -11,8 +11,8 @@ import type { ControlFlowNode, DataFlowNode, Document, Endpoint, GenericSpec } f
 import type { PaletteItem } from "./palette";
 import type { ConnectionRecord, NodeRecord } from "./records";
 import { Store } from "./store";
-import { validateConnection, type Attempt, type SubPort } from "./validate";
-import { partId } from "./workspace";
+import { openLength, parts, validateConnection, type Attempt, type SubPort } from "./validate";
+import { partId, typeAtPath } from "./workspace";
 
 export interface Point {
   x: number;
@@ -419,6 +419,70 @@ export class Editor {
       ? { op: "add_sink", view: a.view, connection: existing.element, sink }
       : { op: "connect", view: a.view, source: src, sinks: [sink] };
     await this.run(`connect ${a.label} → ${b.label}`, [op]);
+  }
+
+  /** Expand (docs/language.md §7.4): a connection of a structured type becomes one
+   * connection per element or field, same source and sinks one step deeper. */
+  async expand(edgeId: string) {
+    const s = this.store;
+    const rec = s.records.get(edgeId.split("#")[0]!);
+    if (!rec || rec.typeName !== "connection" || rec.control) return;
+    const ws = s.ws!;
+    const part = ws.partOfView(rec.view)!;
+    const home = ws.home(part);
+    const port = s.port(rec.source.node, rec.source.handle);
+    const srcNode = s.node(rec.source.node)!;
+    const type = port?.type ? typeAtPath(ws, home, port.type, port.name ? rec.source.path.slice(1) : rec.source.path) : null;
+    const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(s, ws, home, srcNode) : null) : [];
+    if (!elements.length) return s.say("only a connection of a record or array type (of known length) expands", "error");
+    const el = (e: string) => e.slice(e.indexOf("/") + 1);
+    const ops: Operation[] = [{ op: "disconnect", view: rec.view, connection: rec.element }];
+    for (const e of elements) {
+      ops.push({
+        op: "connect",
+        view: rec.view,
+        source: { node: el(rec.source.node), path: [...rec.source.path, e.step] },
+        sinks: rec.sinks.map((k) => ({ node: el(k.node), path: [...k.path, e.step] })),
+      });
+    }
+    await this.run(`expand ${rec.label || "connection"}`, ops);
+  }
+
+  /** Compress: the element connections from one structured source into the same sinks,
+   * covering every element, become one connection of the whole. */
+  async compress(edgeId: string) {
+    const s = this.store;
+    const rec = s.records.get(edgeId.split("#")[0]!);
+    if (!rec || rec.typeName !== "connection" || rec.control || !rec.source.path.length) return;
+    const parent = rec.source.path.slice(0, -1);
+    const last = (p: readonly (string | number)[]) => JSON.stringify(p.slice(0, -1));
+    const siblings = s.view(rec.view).connections.filter(
+      (c) =>
+        c.source.node === rec.source.node &&
+        last(c.source.path) === JSON.stringify(parent) &&
+        c.sinks.length === rec.sinks.length &&
+        c.sinks.every((k, i) => k.node === rec.sinks[i]!.node && last(k.path) === last(rec.sinks[i]!.path) && k.path.at(-1) === c.source.path.at(-1)),
+    );
+    const ws = s.ws!;
+    const part = ws.partOfView(rec.view)!;
+    const home = ws.home(part);
+    const port = s.port(rec.source.node, rec.source.handle);
+    const srcNode = s.node(rec.source.node)!;
+    const type = port?.type ? typeAtPath(ws, home, port.type, port.name ? parent.slice(1) : parent) : null;
+    const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(s, ws, home, srcNode) : null) : [];
+    const covered = new Set(siblings.map((c) => JSON.stringify(c.source.path.at(-1))));
+    if (!elements.length || !elements.every((e) => covered.has(JSON.stringify(e.step)))) {
+      return s.say("compress joins element connections that cover every element of the same source into the same sinks", "error");
+    }
+    const el = (e: string) => e.slice(e.indexOf("/") + 1);
+    const ops: Operation[] = siblings.map((c) => ({ op: "disconnect", view: rec.view, connection: c.element }));
+    ops.push({
+      op: "connect",
+      view: rec.view,
+      source: { node: el(rec.source.node), path: parent },
+      sinks: rec.sinks.map((k) => ({ node: el(k.node), path: k.path.slice(0, -1) })),
+    });
+    await this.run("compress connections", ops);
   }
 
   /** The element the user picked in the sub-port picker (null: cancelled). */

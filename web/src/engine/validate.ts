@@ -88,7 +88,7 @@ const fmt = (name: string, path: readonly (string | number)[]) =>
 
 /** The elements (fields) of a structured type, one level down; an open array takes its
  * length from `open` (null: unknown, nothing offered). */
-function parts(ws: Workspace, home: Document, type: string, open: number | null): { step: string | number; type: string }[] {
+export function parts(ws: Workspace, home: Document, type: string, open: number | null): { step: string | number; type: string }[] {
   const shape = shapeOf(ws, home, type);
   if (shape.kind === "record") return shape.fields.map((f) => ({ step: f.name, type: f.type }));
   if (shape.kind === "array") {
@@ -100,7 +100,7 @@ function parts(ws: Workspace, home: Document, type: string, open: number | null)
 
 /** The length of an instance's open arrays: its `array_length`, else the length of a
  * fixed-length array feeding one of its open-array inputs (as the checker infers it). */
-function openLength(store: Store, ws: Workspace, home: Document, inst: NodeRecord): number | null {
+export function openLength(store: Store, ws: Workspace, home: Document, inst: NodeRecord): number | null {
   const part = store.part(inst.part);
   const node = part?.dataflow.nodes.find((n) => n.id === inst.element);
   if (node?.kind === "instance" && node.array_length) return node.array_length;

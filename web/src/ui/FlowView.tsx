@@ -303,6 +303,8 @@ function Canvas({ view, title, onMenu, onInsert }: Props) {
         y: e.clientY,
         items: [
           { label: "Insert variable", run: () => void editor.insertVariable(edge.id), disabled: rec.control || store.readOnly },
+          { label: "Expand", run: () => void editor.expand(edge.id), disabled: rec.control || store.readOnly || !rec.structured },
+          { label: "Compress", run: () => void editor.compress(edge.id), disabled: rec.control || store.readOnly || rec.source.path.length < 2 },
           { label: "Delete", run: () => void editor.deleteSelection(view), disabled: store.readOnly },
         ],
       });
