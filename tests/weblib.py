@@ -270,3 +270,20 @@ def bare_ids(page: Any) -> list[tuple[str, str]]:
         list(TEXT_PLACES),
     )
     return [(str(a), str(b)) for a, b in found]
+
+
+ALL_ON_SCREEN = """(v) => {
+    const pane = document.querySelector(`[data-view="${v}"] .react-flow__renderer`)
+        .getBoundingClientRect();
+    return [...document.querySelectorAll(`[data-view="${v}"] .react-flow__node`)]
+        .every((n) => { const b = n.getBoundingClientRect();
+            return b.left >= pane.left - 0.5 && b.top >= pane.top - 0.5
+                && b.right <= pane.right + 0.5 && b.bottom <= pane.bottom + 0.5; });
+}"""
+
+
+def fit(page: Any, view_id: str) -> None:
+    """View ▸ Fit by its key in a view, then wait until every node is drawn inside it."""
+    view(page, view_id).locator(".react-flow__pane").click(position={"x": 4, "y": 4})
+    page.keyboard.press("Shift+F")
+    page.wait_for_function(ALL_ON_SCREEN, arg=view_id)

@@ -147,7 +147,7 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
         <p className="iface">in: {ports(iface?.inputs ?? [])}<br />out: {ports(iface?.outputs ?? [])}<br />events: {(iface?.events ?? []).join(", ")}</p>
         {attrs.length > 0 && <h4>Attributes</h4>}
         {attrs.map((a) => (
-          <Field key={a.name} label={`${a.name}: ${a.type}`} value={node.attributes?.[a.name] ?? ""} placeholder={a.value ?? "(must be set)"}
+          <Field key={a.name} label={`${a.name}: ${a.type}`} value={node.attributes?.[a.name] ?? ""} placeholder={a.value ?? "(must be set)"} testid={`attribute-${a.name}`}
             onCommit={commit((v) => void editor.setAttribute(view, node.id, a.name, v.trim() ? v : null))} />
         ))}
         <Field label="array length" value={node.array_length ? String(node.array_length) : ""} placeholder="inferred"
@@ -161,10 +161,10 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
       <>
         <h3>Device of {node.device_type}</h3>
         <UsedBy view={view} node={node} />
-        <Field label="name" value={node.name} onCommit={commit((v) => void editor.rename(view, node.id, v))} />
+        <Field label="name" value={node.name} testid="inspector-name" onCommit={commit((v) => void editor.rename(view, node.id, v))} />
         <p className="iface">fields: {(dt?.decl.fields ?? []).map((f) => `${f.name}: ${f.type} (${f.direction ?? "inout"})`).join(", ")}</p>
         {(dt?.decl.attributes ?? []).map((a) => (
-          <Field key={a.name} label={`${a.name}: ${a.type}`} value={node.attributes?.[a.name] ?? ""} placeholder={a.value ?? "(must be set)"}
+          <Field key={a.name} label={`${a.name}: ${a.type}`} value={node.attributes?.[a.name] ?? ""} placeholder={a.value ?? "(must be set)"} testid={`attribute-${a.name}`}
             onCommit={commit((v) => void editor.setAttribute(view, node.id, a.name, v.trim() ? v : null))} />
         ))}
       </>
@@ -224,7 +224,7 @@ function FlowNodeInspector({ view, node }: { view: string; node: ControlFlowNode
       return (
         <>
           <h3>Terminal</h3>
-          <Field label="event" value={node.event} onCommit={ro ? undefined : (v) => commit("set event", { op: "update_flow_node", view, node: node.id, event: v })?.()} />
+          <Field label="event" value={node.event} testid="inspector-event" onCommit={ro ? undefined : (v) => commit("set event", { op: "update_flow_node", view, node: node.id, event: v })?.()} />
         </>
       );
     case "case":
@@ -380,12 +380,12 @@ export function Inspector() {
     if (part) {
       const dn = part.dataflow.nodes.find((n) => n.id === single.element);
       const cn = part.controlflow.nodes.find((n) => n.id === single.element);
-      if (single.viewKind === "dataflow" && dn) body = <DataNodeInspector view={single.view} node={dn} />;
-      else if (cn) body = <FlowNodeInspector view={single.view} node={cn} />;
+      if (single.viewKind === "dataflow" && dn) body = <DataNodeInspector key={single.id} view={single.view} node={dn} />;
+      else if (cn) body = <FlowNodeInspector key={single.id} view={single.view} node={cn} />;
     }
   } else if (sel.length > 1) body = <h3>{sel.length} elements selected</h3>;
   return (
-    <aside className="inspector" data-testid="inspector">
+    <aside className="inspector" data-testid="inspector" data-element={single?.element ?? ""}>
       {body}
     </aside>
   );
