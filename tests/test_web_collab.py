@@ -38,7 +38,10 @@ def test_two_pages_edit_one_program_and_both_changes_are_kept(
     # The second page's write is on its way (held in the network) when the first page's
     # lands: it is based on the old revision, so it is stale.
     held: list[Any] = []
-    second.route("**/api/programs/Shared/operations", lambda route: held.append(route))
+    second.route(
+        "**/api/programs/Shared/operations",
+        lambda route: route.continue_() if held else held.append(route),
+    )
     drop(second, "constant:Constant", "df1", 160, 560)
     deadline = time.monotonic() + 60
     while not held and time.monotonic() < deadline:
@@ -47,14 +50,10 @@ def test_two_pages_edit_one_program_and_both_changes_are_kept(
     drop(first, "variable:Variable", "df1", 80, 560)
     wait_revision(first, base + 1)
     held[0].continue_()
-    conflict = second.get_by_test_id("conflict")
-    expect(conflict).to_be_visible()
-    expect(conflict).to_contain_text(f"revision {base + 1}")
-    assert revision_of(second) == base
-    second.unroute("**/api/programs/Shared/operations")
-    second.get_by_test_id("conflict-reapply").click()
+    # 409; the two gestures set no common field: the second is rebased at once.
     wait_revision(second, base + 2)
-    expect(conflict).to_be_hidden()
+    expect(second.get_by_test_id("status")).to_contain_text(f"rebased on revision {base + 1}")
+    expect(second.get_by_test_id("conflict")).to_have_count(0)
 
     stored = live_server.document("Shared")
     assert stored["revision"] == base + 2
@@ -113,6 +112,64 @@ def test_an_edit_in_one_page_appears_in_the_other_without_reload(
     print(f"the second page showed the change {delay:.2f} s after the first's write")
     assert delay <= 1.0 * 5, delay  # 1 s on an idle machine; a margin for a loaded one
     assert store_doc(second) == live_server.document("LiveShared")["document"]
+
+
+def _rename_held(second: Any, name: str, element: str, text: str) -> Any:
+    """Rename in the second page with its write held in the network; the held route."""
+    held: list[Any] = []
+
+    def hold_first(route: Any) -> None:  # later writes (the answer's re-apply) go through
+        if held:
+            route.continue_()
+        else:
+            held.append(route)
+
+    second.route(f"**/api/programs/{name}/operations", hold_first)
+    node(second, "df1", element).click()
+    field = second.get_by_test_id("inspector-name")
+    field.fill(text)
+    field.press("Enter")
+    deadline = time.monotonic() + 60
+    while not held and time.monotonic() < deadline:
+        second.wait_for_timeout(50)
+    assert held, "the second page sent nothing"
+    return held[0]
+
+
+@pytest.mark.parametrize("keep", ["mine", "theirs"])
+def test_both_pages_set_the_same_field_and_the_user_chooses(
+    context: Any, live_server: Any, keep: str
+) -> None:
+    name = f"SameField{keep.title()}"
+    live_server.import_copy("pick_and_place.json", name)
+    first, second = context.new_page(), context.new_page()
+    open_program(first, live_server, name)
+    open_program(second, live_server, name)
+    base = revision_of(first)
+    grasp = next(
+        n["id"] for n in store_doc(first)["body"]["dataflow"]["nodes"] if n.get("name") == "Grasp"
+    )
+    held = _rename_held(second, name, grasp, "Mine")
+    node(first, "df1", grasp).click()
+    field = first.get_by_test_id("inspector-name")
+    field.fill("Theirs")
+    field.press("Enter")
+    wait_revision(first, base + 1)
+    held.continue_()
+
+    question = second.get_by_test_id("conflict")
+    expect(question).to_have_attribute("data-clash", "true")
+    expect(second.get_by_test_id("clash-theirs")).to_have_text("Theirs")
+    expect(second.get_by_test_id("clash-mine")).to_have_text("Mine")
+    second.get_by_test_id(f"conflict-keep-{keep}").click()
+    expect(question).to_have_count(0)
+    want = "Mine" if keep == "mine" else "Theirs"
+    if keep == "mine":
+        wait_revision(second, base + 2)
+    stored = live_server.document(name)["document"]
+    assert any(n.get("name") == want for n in stored["body"]["dataflow"]["nodes"]), want
+    expect(node(second, "df1", grasp)).to_contain_text(want)
+    expect(node(first, "df1", grasp)).to_contain_text(want)  # pushed to the first page too
 
 
 def test_revisions_are_listed_shown_and_restored(page: Any, live_server: Any) -> None:

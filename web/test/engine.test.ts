@@ -269,28 +269,44 @@ describe("history", () => {
 });
 
 describe("conflicts", () => {
-  it("a stale write becomes a conflict; re-applying sends the same operations on the new base", async () => {
+  it("a stale write is rebased at once when no field clashes: the same operations on the new base", async () => {
     api.stale = true;
     await editor.rename(df, byName("OpenF"), "Open");
-    const c = editor.store.session.conflict!;
-    expect(c).toMatchObject({ label: "rename to Open", currentRevision: 2 });
-    expect(editor.history.canUndo).toBe(false);
-    await editor.rename(df, byName("Grasp"), "G"); // refused while the conflict is open
-    expect(api.sent).toHaveLength(1);
-    await editor.resolveConflict(true);
+    await editor.idle();
     expect(api.sent).toHaveLength(2);
     expect(api.sent[1]).toEqual({ base: 2, ops: api.sent[0]!.ops });
     expect(editor.store.session.conflict).toBeNull();
     expect(editor.store.revision).toBe(3);
     expect(editor.history.labels().undo).toBe("rename to Open");
+    expect(editor.store.session.status?.text).toMatch(/rebased on revision 2/);
   });
 
-  it("discarding reloads the latest revision and sends nothing", async () => {
+  it("a field both editors set is a question: keep theirs sends nothing, keep mine re-applies", async () => {
+    // the other editor renamed OpenF to Theirs before our rename reached the server
+    const theirs = structuredClone(PNP);
+    (theirs.body!.dataflow.nodes.find((n) => n.id === byName("OpenF")) as { name: string }).name = "Theirs";
+    api.doc = theirs;
     api.stale = true;
-    await editor.rename(df, byName("OpenF"), "Open");
-    await editor.resolveConflict(false);
+    await editor.rename(df, byName("OpenF"), "Mine");
+    await editor.idle();
+    const c = editor.store.session.conflict!;
+    expect(c.clashes).toEqual([{ what: "name of Theirs", theirs: "Theirs", mine: "Mine" }]);
+    expect(api.sent).toHaveLength(1);
+    await editor.rename(df, byName("Grasp"), "G"); // refused while the question is open
+    expect(api.sent).toHaveLength(1);
+    await editor.resolveConflict(false); // keep theirs
     expect(api.sent).toHaveLength(1);
     expect(editor.store.revision).toBe(2);
+    expect(editor.store.session.conflict).toBeNull();
+
+    api.doc = structuredClone(PNP);
+    (api.doc.body!.dataflow.nodes.find((n) => n.id === byName("OpenF")) as { name: string }).name = "Theirs2";
+    api.stale = true;
+    await editor.rename(df, byName("OpenF"), "Mine");
+    await editor.idle();
+    expect(editor.store.session.conflict?.clashes).toHaveLength(1);
+    await editor.resolveConflict(true); // keep mine
+    expect(api.sent.at(-1)!.ops).toEqual([{ op: "rename", view: df, element: byName("OpenF"), name: "Mine" }]);
   });
 });
 

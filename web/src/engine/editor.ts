@@ -5,6 +5,7 @@
 // revision. No React here.
 import { ApiError, type Api, type Diagnostic, type LiveEvent, type Operation, type OperationsResult } from "../api/client";
 import { concat, invert, isEmpty } from "./diff";
+import { fieldClashes } from "./rebase";
 import { History } from "./history";
 import { FLOW_PREFIX, IdPredictor } from "./ids";
 import type { ControlFlowNode, DataFlowNode, Document, Endpoint, GenericSpec } from "./model";
@@ -63,6 +64,18 @@ export class Editor {
    * can say who changed the program. */
   readonly author = `editor-${Math.random().toString(36).slice(2, 8)}`;
   private unfollow: (() => void) | null = null;
+  private rebasing: Promise<void> | null = null;
+
+  /** Resolves when every write sent so far, and an automatic rebase, has been answered. */
+  async idle(): Promise<void> {
+    await this.queue;
+    while (this.rebasing) {
+      const r = this.rebasing;
+      await r;
+      if (this.rebasing === r) this.rebasing = null;
+      await this.queue;
+    }
+  }
 
   async open(name: string, revision?: number): Promise<void> {
     this.unfollow?.();
@@ -154,6 +167,7 @@ export class Editor {
     }
     const operations = s.doc ? build() : null;
     if (!operations || !operations.length) return null;
+    const base = s.doc!;
     s.patchSession({ busy: true });
     try {
       const result = await this.api.applyOperations("program", s.name, { base_revision: s.revision, operations, author: this.author });
@@ -165,12 +179,17 @@ export class Editor {
     } catch (err) {
       s.session = { ...s.session, busy: false };
       if (err instanceof ApiError && err.stale) {
+        // Another editor's revision landed first. Rebased at once unless both set the
+        // same field: then the user is asked which value stays (engine/rebase.ts).
+        const latest = await this.api.getDocument("program", s.name).catch(() => null);
+        const clashes = latest ? fieldClashes(base, latest.document as unknown as Document, operations) : [];
         s.session = {
           ...s.session,
-          conflict: { label, operations, rebuild: build, currentRevision: err.info.current_revision ?? s.revision + 1 },
-          status: { text: `not saved: the program changed elsewhere (now revision ${err.info.current_revision})`, tone: "error" },
+          conflict: { label, operations, rebuild: build, currentRevision: latest?.revision ?? err.info.current_revision ?? s.revision + 1, clashes },
+          status: { text: `not saved: the program changed elsewhere (now revision ${latest?.revision ?? err.info.current_revision})`, tone: "error" },
         };
         s.emit();
+        if (latest && !clashes.length) this.rebasing = this.resolveConflict(true, true);
         return null;
       }
       s.say(err instanceof ApiError ? `refused: ${err.info.message}` : String(err), "error");
@@ -221,7 +240,7 @@ export class Editor {
 
   /** Re-read the latest revision and re-send the pending operations on top of it:
    * operations are logical, so rebasing is sending them again with the new base. */
-  async resolveConflict(reapply: boolean): Promise<void> {
+  async resolveConflict(reapply: boolean, automatic = false): Promise<void> {
     const s = this.store;
     const conflict = s.session.conflict;
     if (!conflict) return;
@@ -241,7 +260,13 @@ export class Editor {
       // The same logical operations on the new base; ids the gesture predicted (a new
       // node's box) are predicted again from the new document.
       const result = await this.run(conflict.label, conflict.rebuild ?? conflict.operations, !isUndo);
-      if (result) s.say(`"${conflict.label}" re-applied on revision ${rev.revision}: now revision ${result.revision}`);
+      if (result) {
+        s.say(
+          automatic
+            ? `"${conflict.label}" rebased on revision ${rev.revision} (changed in another editor): now revision ${result.revision}`
+            : `"${conflict.label}" re-applied on revision ${rev.revision}: now revision ${result.revision}`,
+        );
+      }
     } catch {
       s.say(`"${conflict.label}" no longer applies to revision ${rev.revision}; it was dropped`, "error");
     }

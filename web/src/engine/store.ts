@@ -3,6 +3,7 @@
 // is never saved. No React here: views subscribe and read snapshots.
 import type { Diagnostic, Kind, Operation } from "../api/client";
 import { counterpartsOf } from "./counterparts";
+import type { Clash } from "./rebase";
 import type { Attempt, SubPort } from "./validate";
 import { derivePart } from "./derive";
 import type { Document } from "./model";
@@ -22,6 +23,8 @@ export interface Conflict {
   /** Builds the gesture's operations again on the latest document (predicted ids). */
   rebuild?: () => Operation[] | null;
   currentRevision: number;
+  /** Fields both editors set (engine/rebase.ts): the user picks which value stays. */
+  clashes?: Clash[];
 }
 
 export interface Session {

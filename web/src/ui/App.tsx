@@ -193,11 +193,22 @@ function Banners() {
   return (
     <>
       {c && (
-        <div className="banner conflict" role="alert" data-testid="conflict">
-          The program changed elsewhere (now revision {c.currentRevision}); your change “{c.label}” was not saved.
-          <button data-testid="conflict-reapply" onClick={() => void editor.resolveConflict(true)}>Re-apply my change on revision {c.currentRevision}</button>
-          <button data-testid="conflict-discard" onClick={() => void editor.resolveConflict(false)}>Discard it and reload</button>
-        </div>
+        c.clashes && c.clashes.length ? (
+          <div className="banner conflict" role="alert" data-testid="conflict" data-clash="true">
+            Another editor changed the same {c.clashes.length === 1 ? "field" : "fields"} (now revision {c.currentRevision}):
+            {c.clashes.map((k) => (
+              <span key={k.what} className="clash" data-testid="clash"> {k.what}: theirs <b data-testid="clash-theirs">{k.theirs}</b>, mine <b data-testid="clash-mine">{k.mine}</b>.</span>
+            ))}
+            <button data-testid="conflict-keep-mine" onClick={() => void editor.resolveConflict(true)}>Keep mine</button>
+            <button data-testid="conflict-keep-theirs" onClick={() => void editor.resolveConflict(false)}>Keep theirs</button>
+          </div>
+        ) : (
+          <div className="banner conflict" role="alert" data-testid="conflict">
+            The program changed elsewhere (now revision {c.currentRevision}); your change “{c.label}” was not saved.
+            <button data-testid="conflict-reapply" onClick={() => void editor.resolveConflict(true)}>Re-apply my change on revision {c.currentRevision}</button>
+            <button data-testid="conflict-discard" onClick={() => void editor.resolveConflict(false)}>Discard it and reload</button>
+          </div>
+        )
       )}
       {s.viewingRevision !== null && (
         <div className="banner revision" data-testid="viewing-revision">
