@@ -4,6 +4,7 @@ SVG and PDF drawings download; the README screenshot is taken here so it stays t
 
 from __future__ import annotations
 
+import random
 import re
 import time
 import xml.etree.ElementTree as ET
@@ -229,3 +230,55 @@ def test_readme_screenshot_of_pick_and_place(page: Any, live_server: Any) -> Non
     png = page.screenshot()
     assert len(png) > 20_000
     pictures.taken("editor-pickandplace.png", png)
+
+
+def test_no_change_is_lost_in_100_interleaved_edits_from_two_pages(
+    context: Any, live_server: Any
+) -> None:
+    """Two pages edit at once, each its own fields (one renames the instances, the other
+    moves the blocks), 100 edits in a random interleaving without waiting for each other:
+    writes meet 409, are rebased, and in the end the server holds every page's last value
+    of every field it set, and both pages show what the server holds."""
+    live_server.import_copy("pick_and_place.json", "Interleaved")
+    a, b = context.new_page(), context.new_page()
+    open_program(a, live_server, "Interleaved")
+    open_program(b, live_server, "Interleaved")
+    nodes = store_doc(a)["body"]["dataflow"]["nodes"]
+    instances = [n["id"] for n in nodes if n["kind"] == "instance"]
+    blocks = [n["id"] for n in nodes if n["kind"] in ("device", "constant")]
+    rng = random.Random(11)
+    names: dict[str, str] = {}
+    boxes: dict[str, tuple[int, int]] = {}
+    for k in range(100):
+        if rng.random() < 0.5:
+            inst = rng.choice(instances)
+            names[inst] = f"N{k}"
+            a.evaluate(
+                "([i, n]) => { void window.dualflow.editor.rename('df1', i, n); }", [inst, f"N{k}"]
+            )
+        else:
+            el = rng.choice(blocks)
+            boxes[el] = (rng.randrange(0, 2000), rng.randrange(0, 2000))
+            b.evaluate(
+                "([e, x, y]) => { void window.dualflow.editor.move('df1', "
+                "[{element: e, x: x, y: y}]); }",
+                [el, *boxes[el]],
+            )
+        if rng.random() < 0.3:  # let some answers come back in between
+            (a if k % 2 else b).wait_for_timeout(rng.choice([0, 5, 20]))
+    for page in (a, b, a, b):  # a rebase may follow the other page's last answer
+        page.evaluate("() => window.dualflow.editor.idle()")
+    for page in (a, b):
+        banner = page.get_by_test_id("conflict")
+        assert banner.count() == 0, banner.inner_text()
+    stored = live_server.document("Interleaved")
+    doc = stored["document"]
+    got = {n["id"]: n.get("name") for n in doc["body"]["dataflow"]["nodes"]}
+    assert {i: got[i] for i in names} == names
+    layout = doc["layout"]["df1"]
+    assert {e: (layout[e]["x"], layout[e]["y"]) for e in boxes} == boxes
+    for page in (a, b):
+        expect(page.get_by_test_id("revision")).to_have_text(
+            re.compile(rf"· revision {stored['revision']}$")
+        )
+        assert store_doc(page) == doc

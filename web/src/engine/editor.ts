@@ -64,17 +64,13 @@ export class Editor {
    * can say who changed the program. */
   readonly author = `editor-${Math.random().toString(36).slice(2, 8)}`;
   private unfollow: (() => void) | null = null;
-  private rebasing: Promise<void> | null = null;
-
-  /** Resolves when every write sent so far, and an automatic rebase, has been answered. */
+  /** Resolves when every write sent so far has been answered (rebases included). */
   async idle(): Promise<void> {
-    await this.queue;
-    while (this.rebasing) {
-      const r = this.rebasing;
-      await r;
-      if (this.rebasing === r) this.rebasing = null;
-      await this.queue;
-    }
+    let q: Promise<unknown>;
+    do {
+      q = this.queue;
+      await q;
+    } while (q !== this.queue);
   }
 
   async open(name: string, revision?: number): Promise<void> {
@@ -165,35 +161,56 @@ export class Editor {
       s.say("resolve the conflict first: re-apply or discard your change", "error");
       return null;
     }
-    const operations = s.doc ? build() : null;
+    let operations = s.doc ? build() : null;
     if (!operations || !operations.length) return null;
-    const base = s.doc!;
+    let base = s.doc!;
+    let rebasedOn: number | null = null;
     s.patchSession({ busy: true });
-    try {
-      const result = await this.api.applyOperations("program", s.name, { base_revision: s.revision, operations, author: this.author });
-      this.accept(result);
-      if (record && !isEmpty(result.diff)) this.history.push({ label, diff: result.diff });
-      s.session = { ...s.session, status: null, busy: false };
-      s.emit();
-      return result;
-    } catch (err) {
-      s.session = { ...s.session, busy: false };
-      if (err instanceof ApiError && err.stale) {
-        // Another editor's revision landed first. Rebased at once unless both set the
-        // same field: then the user is asked which value stays (engine/rebase.ts).
+    // A write that meets 409 (another editor's revision landed first) is rebased here, in
+    // the queue, so the gestures behind it wait for it instead of being refused: the
+    // latest revision is shown and the gesture's operations are built again on it and
+    // sent. Only a field both editors set stops it: the user is asked (engine/rebase.ts).
+    for (let attempt = 0; ; attempt++) {
+      try {
+        const result = await this.api.applyOperations("program", s.name, { base_revision: s.revision, operations, author: this.author });
+        this.accept(result);
+        if (record && !isEmpty(result.diff)) this.history.push({ label, diff: result.diff });
+        s.session = { ...s.session, status: null, busy: false };
+        if (rebasedOn !== null) {
+          s.session = { ...s.session, status: { text: `"${label}" rebased on revision ${rebasedOn} (changed in another editor): now revision ${result.revision}`, tone: "info" } };
+        }
+        s.emit();
+        return result;
+      } catch (err) {
+        if (!(err instanceof ApiError && err.stale)) {
+          s.session = { ...s.session, busy: false };
+          s.say(err instanceof ApiError ? `refused: ${err.info.message}` : String(err), "error");
+          throw err;
+        }
         const latest = await this.api.getDocument("program", s.name).catch(() => null);
         const clashes = latest ? fieldClashes(base, latest.document as unknown as Document, operations) : [];
-        s.session = {
-          ...s.session,
-          conflict: { label, operations, rebuild: build, currentRevision: latest?.revision ?? err.info.current_revision ?? s.revision + 1, clashes },
-          status: { text: `not saved: the program changed elsewhere (now revision ${latest?.revision ?? err.info.current_revision})`, tone: "error" },
-        };
-        s.emit();
-        if (latest && !clashes.length) this.rebasing = this.resolveConflict(true, true);
-        return null;
+        if (!latest || clashes.length || attempt >= 100) {
+          s.session = {
+            ...s.session,
+            busy: false,
+            conflict: { label, operations, rebuild: build, currentRevision: latest?.revision ?? err.info.current_revision ?? s.revision + 1, clashes },
+            status: { text: `not saved: the program changed elsewhere (now revision ${latest?.revision ?? err.info.current_revision})`, tone: "error" },
+          };
+          s.emit();
+          return null;
+        }
+        s.setDocument(latest.document as unknown as Document, latest.revision, null);
+        this.history.dropRedo();
+        rebasedOn = latest.revision;
+        const again = build();
+        if (!again || !again.length) {
+          s.session = { ...s.session, busy: false };
+          s.say(`"${label}" no longer applies to revision ${latest.revision}; it was dropped`, "error");
+          return null;
+        }
+        operations = again;
+        base = s.doc!;
       }
-      s.say(err instanceof ApiError ? `refused: ${err.info.message}` : String(err), "error");
-      throw err;
     }
   }
 
@@ -240,7 +257,7 @@ export class Editor {
 
   /** Re-read the latest revision and re-send the pending operations on top of it:
    * operations are logical, so rebasing is sending them again with the new base. */
-  async resolveConflict(reapply: boolean, automatic = false): Promise<void> {
+  async resolveConflict(reapply: boolean): Promise<void> {
     const s = this.store;
     const conflict = s.session.conflict;
     if (!conflict) return;
@@ -260,13 +277,7 @@ export class Editor {
       // The same logical operations on the new base; ids the gesture predicted (a new
       // node's box) are predicted again from the new document.
       const result = await this.run(conflict.label, conflict.rebuild ?? conflict.operations, !isUndo);
-      if (result) {
-        s.say(
-          automatic
-            ? `"${conflict.label}" rebased on revision ${rev.revision} (changed in another editor): now revision ${result.revision}`
-            : `"${conflict.label}" re-applied on revision ${rev.revision}: now revision ${result.revision}`,
-        );
-      }
+      if (result) s.say(`"${conflict.label}" re-applied on revision ${rev.revision}: now revision ${result.revision}`);
     } catch {
       s.say(`"${conflict.label}" no longer applies to revision ${rev.revision}; it was dropped`, "error");
     }

@@ -61,6 +61,21 @@ const at = (o: Obj | null, path: string[]): unknown => path.reduce<unknown>((v, 
 export function fieldClashes(base: Document, latest: Document, ops: readonly Operation[]): Clash[] {
   const out: Clash[] = [];
   for (const op of ops) {
+    const o = op as unknown as Obj;
+    if (o.op === "set_box") {
+      // a position is a field too: both moved the same element
+      const view = String(o.view);
+      const el = String(o.element);
+      const before = base.layout?.[view]?.[el];
+      const now = latest.layout?.[view]?.[el];
+      const mine = o.box as { x: number; y: number };
+      if (now && !same(before, now) && (now.x !== mine.x || now.y !== mine.y)) {
+        const named = byId(latest, el);
+        const name = named && typeof named.name === "string" ? named.name : "an element";
+        out.push({ what: `position of ${name}`, theirs: `(${now.x}, ${now.y})`, mine: `(${mine.x}, ${mine.y})` });
+      }
+      continue;
+    }
     for (const [id, path, mine] of fieldsSet(op)) {
       const before = at(byId(base, id), path);
       const now = at(byId(latest, id), path);
