@@ -335,9 +335,12 @@ function Canvas({ view, title, onMenu, onInsert }: Props) {
   );
   const onPaneClick = useCallback(() => onMenu(null), [onMenu]);
   // Hovering an element lights its counterparts in the other view (engine/counterparts.ts).
+  // Not during a drag, a pan or a new connection: each change re-renders both views, and
+  // the pointer passes over many elements then.
   const hover = useCallback((id: string | null) => {
+    if (id !== null && (live.current || store.session.connecting || rfStore.getState().paneDragging)) return;
     if (store.session.hover !== id) store.patchSession({ hover: id });
-  }, [store]);
+  }, [store, rfStore]);
   const onNodeMouseEnter = useCallback((_: unknown, n: FlowNode) => hover(n.id), [hover]);
   const onEdgeMouseEnter = useCallback((_: unknown, e: FlowEdge) => hover(e.id), [hover]);
   const onLeave = useCallback(() => hover(null), [hover]);
