@@ -52,17 +52,7 @@ def fit_by_button(page: Any, view_id: str) -> None:
 def expect_all_on_screen(page: Any, view_id: str) -> None:
     """Fit may animate: wait (for the application's drawing, not a fixed time) until every
     node is inside the pane."""
-    page.wait_for_function(
-        """(v) => {
-            const pane = document.querySelector(`[data-view="${v}"] .react-flow__renderer`)
-                .getBoundingClientRect();
-            return [...document.querySelectorAll(`[data-view="${v}"] .react-flow__node`)]
-                .every((n) => { const b = n.getBoundingClientRect();
-                    return b.left >= pane.left - 0.5 && b.top >= pane.top - 0.5
-                        && b.right <= pane.right + 0.5 && b.bottom <= pane.bottom + 0.5; });
-        }""",
-        arg=view_id,
-    )
+    page.wait_for_function(weblib.ALL_ON_SCREEN, arg=view_id)
     assert off_screen(page, view_id) == []
 
 
