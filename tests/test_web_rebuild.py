@@ -108,9 +108,17 @@ class Session:
 
     def field(self, view_id: str, element: str, testid: str, text: str) -> None:
         """Select the element, type into an inspector field, Enter: one revision."""
-        node(self.page, view_id, element).click()
         inspector = self.page.get_by_test_id("inspector")
-        expect(inspector).to_have_attribute("data-element", element)
+        # A click right after a drop was once not taken as a selection on a loaded machine
+        # (the inspector stayed on the program); a user clicks again, so does this test.
+        for attempt in range(3):
+            node(self.page, view_id, element).click()
+            try:
+                expect(inspector).to_have_attribute("data-element", element, timeout=10_000)
+                break
+            except AssertionError:
+                if attempt == 2:
+                    raise
         box = inspector.get_by_test_id(testid)
         if box.input_value() == text:
             return  # already so (std.Grasp's instance is called Grasp by default)
