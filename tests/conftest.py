@@ -85,7 +85,7 @@ class FileProgress:
         outcomes = self.outcomes.setdefault(path, Counter())
         self.seconds[path] += report.duration
         if report.when == "call" or (report.when == "setup" and not report.passed):
-            outcomes["xfailed" if hasattr(report, "wasxfail") else report.outcome] += 1
+            outcomes[report.outcome] += 1
         elif report.when == "teardown" and report.failed:
             outcomes["error"] += 1
         if report.when != "teardown":
@@ -108,7 +108,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def pytest_report_teststatus(report: pytest.TestReport, config: pytest.Config) -> Any:
     """No dot per passed test: the per-file lines are the progress (failures still show)."""
-    if report.when == "call" and report.passed and not hasattr(report, "wasxfail"):
+    if report.when == "call" and report.passed:
         return "passed", "", "PASSED"
     return None
 
