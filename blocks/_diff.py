@@ -1,4 +1,4 @@
-"""Diffs of records (STYLE 9): what an editing operation changed, as data.
+"""Diffs of records: what an editing operation changed, as data.
 
 A document is a JSON tree. A list whose items are all objects with an `id`, and any
 free-form object (a dict such as `layout` or an instance's `attributes`), is a keyed

@@ -1,4 +1,4 @@
-"""Expressions (DESIGN 1.7): parser with positions, type checker, reference evaluator.
+"""Expressions (docs/expressions.md): parser with positions, type checker, reference evaluator.
 
 One small Modula-2 flavoured grammar serves the expression evaluator, CASE, WAIT and
 conditions. The parser is hand-written recursive descent with hard limits on length and

@@ -1,4 +1,4 @@
-"""The simulated machine (DESIGN §4): an X-Y table with a two-finger gripper, the Python
+"""The simulated machine (docs/machine.md): an X-Y table with a two-finger gripper, the Python
 reference engine.
 
 Three axes (channel 0 x: the wrist's carriage, 1 y: the table, 2 fingers: the opening
@@ -10,7 +10,7 @@ plain floats per axis. End stops clamp. The object is pushed by one finger and g
 by both; position sensors are quantised and optionally noisy; faults come from the
 scenario. docs/machine.md describes the model, its parameters and its rules.
 
-One tick, as the generated program drives it (DESIGN §2.3):
+One tick, as the generated program drives it (docs/language.md §9.3):
 
     machine.read_position(ch), read_touch(ch), *_status(ch)   # sensors at t_k
     ... the program reacts and commits ...
@@ -30,7 +30,7 @@ from ._scenario import AXIS_NAMES, OBJECT_FAULTS, Fault, Scenario
 
 # Statuses of position sensors (`position_status`) and drives (`actuator_status`).
 # 0 is fine; every other code is a device fault, raised by the generated code as the
-# program error named STATUS_NAMES[code] on the device element (DESIGN §2.6).
+# program error named STATUS_NAMES[code] on the device element (docs/language.md §9.5).
 OK = 0
 SENSOR_DEAD = 1
 SENSOR_STUCK = 2

@@ -1,4 +1,4 @@
-"""The document model: one JSON document per program or library (DESIGN §1, §6).
+"""The document model: one JSON document per program or library (docs/language.md, docs/editor.md).
 
 Every element has a stable id (never reused within a document's lineage) and, where the
 language gives it one, a name. Layout lives in `Document.layout`, keyed by view id and

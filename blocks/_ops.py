@@ -1,4 +1,4 @@
-"""Logical editing operations (DESIGN §6.1, STYLE 9).
+"""Logical editing operations (docs/operations.md).
 
 The editor never edits one view alone: it sends operations, and each is applied to both
 views of a part at once (adding an instance adds its action, connecting two instances

@@ -1,4 +1,4 @@
-"""Scenario files for the simulated machine (DESIGN §4): the machine's parameters, the
+"""Scenario files for the simulated machine (docs/machine.md): the machine's parameters, the
 object's pose and size, the faults to inject, the run length and overrides of global
 attributes.
 
@@ -203,7 +203,7 @@ class Fault(_Model):
 
 
 class Expectation(_Model):
-    """What the reference program should do in this scenario (DESIGN §5.4): advisory,
+    """What the reference program should do in this scenario (docs/machine.md): advisory,
     for tests and people; the machine ignores it."""
 
     event: Literal["done", "error"]

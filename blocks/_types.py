@@ -1,4 +1,4 @@
-"""Resolved data types of the language (DESIGN 1.1) and the values that inhabit them.
+"""Resolved data types of the language (docs/language.md §2) and the values that inhabit them.
 
 Values are plain Python, exactly as they travel in JSON documents:
 BOOLEAN -> bool, INTEGER -> int (32-bit signed), REAL -> float, CHAR -> str of length 1

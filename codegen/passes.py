@@ -1,5 +1,5 @@
 """The pass driver: one helper runs every pass, names it, times it and can dump its IR
-(Heptagon's pass list; STYLE §6).
+(after Heptagon's pass list).
 
     check    doc → doc           the checker (blocks.check): no errors, or stop
     resolve  doc2res             elaborated, typed program (codegen/doc2res.py)

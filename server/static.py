@@ -1,4 +1,4 @@
-"""Serving the browser editor (web/dist) from the same app as the API (TECH-NOTES §4).
+"""Serving the browser editor (web/dist) from the same app as the API (docs/architecture.md).
 
     mount_editor(app, dist=None)
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import httpx
 
-# Starlette's TestClient warns that it wants `httpx2`; the plain httpx works (TECH-NOTES §4).
+# Starlette's TestClient warns that it wants `httpx2`; the plain httpx works (docs/architecture.md).
 warnings.filterwarnings("ignore", message=".*httpx2.*")
 
 from fastapi.testclient import TestClient  # noqa: E402

@@ -1,4 +1,4 @@
-"""Attribute scopes as the checker and the code generators see them (DESIGN §1.2)."""
+"""Attribute scopes as the checker and the code generators see them (docs/language.md §3)."""
 
 from __future__ import annotations
 

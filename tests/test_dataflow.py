@@ -1,4 +1,4 @@
-"""Data triggering (DESIGN §1.5): sets joined by direct connections and their order."""
+"""Data triggering (docs/language.md §7): sets joined by direct connections and their order."""
 
 from __future__ import annotations
 

@@ -82,6 +82,6 @@ def test_pick_and_place_has_the_devices_of_the_design() -> None:
         "fingers": ("std.Servo", "2"),
         "touch": ("std.LRSensor", "0"),
     }
-    # The gripper's servo is outermost, then x, then y (DESIGN §2.4).
+    # The gripper's servo is outermost, then x, then y (docs/language.md §8.2).
     uses = [nodes[i].name for i in doc.body.controlflow.uses]
     assert uses[:3] == ["fingers", "xAxis", "yAxis"]

@@ -1,5 +1,5 @@
 """PickAndPlace on the simulated machine, through `dualflow run` (the generated code runs
-in a separate process): the acceptance of DESIGN §5.4, judged from the physics in the
+in a separate process): the acceptance of docs/machine.md, judged from the physics in the
 trace."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The Servo's PI gains give a stable, well-damped sampled loop on every axis of the
-default machine (DESIGN §5.1; docs/machine.md, "Gains").
+default machine (docs/language.md §10.1; docs/machine.md, "Gains").
 
 The loop as the generated code runs it: the PI runs every T_servo = 20 ms (20 ticks of
 1 ms), reads the sensor at t_k, and its command is held (zero-order hold) from t_k until

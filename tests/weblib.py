@@ -74,7 +74,7 @@ def require_browser() -> None:
 
 @pytest.fixture(scope="session")
 def browser_type_launch_args(browser_type_launch_args: dict[str, Any]) -> dict[str, Any]:
-    """Debian's Chromium, never a downloaded one (TECH-NOTES §3)."""
+    """Debian's Chromium, never a downloaded one (docs/testing.md)."""
     return {**browser_type_launch_args, "executable_path": CHROMIUM, "args": LAUNCH_ARGS}
 
 
@@ -211,7 +211,7 @@ def _centre(locator: Any) -> tuple[float, float]:
 
 def connect(page: Any, source: Any, target: Any) -> None:
     """Press on a source handle, move in steps to the target handle, release (d3-drag
-    needs several moves, TECH-NOTES §3)."""
+    needs several moves, docs/testing.md)."""
     sx, sy = _centre(source)
     tx, ty = _centre(target)
     page.mouse.move(sx, sy)

@@ -1,4 +1,4 @@
-"""Build the reference program PickAndPlace (DESIGN §5) through editing operations only.
+"""Build the reference program PickAndPlace (docs/language.md §11) through editing operations only.
 
     python tools/build_pick_and_place.py [OUT]    (default: examples/pick_and_place.json)
 

@@ -1,4 +1,4 @@
-"""Write the scenario files of the simulated machine (DESIGN §4, §5.4).
+"""Write the scenario files of the simulated machine (docs/machine.md).
 
     python tools/build_scenarios.py [OUT_DIR]    (default: examples/scenarios/)
 

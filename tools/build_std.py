@@ -1,4 +1,4 @@
-"""Build the standard library `std` (DESIGN §1.7) as a library document.
+"""Build the standard library `std` (docs/language.md §10) as a library document.
 
 Primitives are declared here; their Python and C bodies live with the code generators
 under the same symbol. The composites (Servo, Move, DMove, Grasp) are drawn in the
@@ -203,7 +203,7 @@ def expr_spec(inputs: list[tuple[str, str]], outputs: list[tuple[str, str, str]]
 
 
 def servo() -> DeviceTypeDecl:
-    """PI position control of one axis (DESIGN §5.1): hold the measured position on
+    """PI position control of one axis (docs/language.md §10.1): hold the measured position on
     start, run the PI loop every T_servo while the user's control flow (the body) runs,
     set the actuator to zero when it ends."""
     p = Part("Servo")
@@ -256,7 +256,7 @@ def servo() -> DeviceTypeDecl:
 
 
 def move(name: str, relative: bool) -> FunctionDecl:
-    """Coordinated straight-line motion of one or several axes (DESIGN §1.6 sketch):
+    """Coordinated straight-line motion of one or several axes (docs/language.md §8 sketch):
     plan once from the positions read at start, then update the desired positions every
     T_move until the trajectory is finished."""
     p = Part(name)
@@ -319,7 +319,7 @@ def move(name: str, relative: bool) -> FunctionDecl:
 
 
 def grasp() -> FunctionDecl:
-    """Centring grasp (DESIGN §5.3): close the fingers; while closing, a source-driven
+    """Centring grasp (docs/language.md §10.3): close the fingers; while closing, a source-driven
     centring action moves the wrist toward the side that touched first, so the object is
     not pushed; both touching → grasped (a terminal ends the other paths); the fingers
     closed fully first → the block joins on its first path → missed."""

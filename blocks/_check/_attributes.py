@@ -1,4 +1,4 @@
-"""A — attributes (DESIGN §1.2, §2.1): named, typed values fixed for a run.
+"""A — attributes (docs/language.md §3, docs/language.md §9.1): named, typed values fixed for a run.
 
 A declared value and an instance's setting are constant expressions (literals and other
 attributes) of the attribute's type; attributes are not defined in terms of each other;

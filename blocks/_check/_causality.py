@@ -1,4 +1,4 @@
-"""Causality (K): cycles of data triggering (DESIGN §1.5) and instantaneous loops in the
+"""Causality (K): cycles of data triggering (docs/language.md §7) and instantaneous loops in the
 control flow (§2.3).
 
 When does time pass? (docs/diagnostics/flow.md, K002) Within one tick a thread passes

@@ -1,4 +1,4 @@
-"""Write conflicts (W): two writers of the same datum in the same tick (DESIGN §2.3),
+"""Write conflicts (W): two writers of the same datum in the same tick (docs/language.md §9.3),
 where the checker can prove it.
 
 An instance writes a datum when a data-flow connection runs from one of its outputs to a

@@ -1,4 +1,4 @@
-"""C — data-flow connections (DESIGN §1.5).
+"""C — data-flow connections (docs/language.md §7).
 
 Each end must exist; one end at least is a function instance or an interface port;
 sources can be read and sinks written; types match (`compatible(sink, source)`);

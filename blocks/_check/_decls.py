@@ -1,4 +1,5 @@
-"""R, T, D, N — references, types, declarations and names (DESIGN §1.1 to §1.5, §1.8).
+"""R, T, D, N — references, types, declarations and names (docs/language.md
+§1.3, §2, §7).
 
 R: imports that cannot be loaded, instances and devices of undeclared functions and
 device types, port nodes naming no interface port.

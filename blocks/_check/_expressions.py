@@ -1,4 +1,5 @@
-"""E — expressions of the data-flow views (DESIGN §1.5, §1.7): the formulas of the
+"""E — expressions of the data-flow views (docs/language.md §7,
+docs/expressions.md): the formulas of the
 expression evaluator (a generic function whose ports and formulas are given per
 instance).
 

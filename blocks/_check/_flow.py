@@ -1,8 +1,9 @@
 """Control-flow structure (F): scopes and starts, out-ports and their connections,
 terminals and bodies, event sources, reachability, out-ports that lead nowhere, and the
-conditions of cases, waits, interrupts and external events (DESIGN §1.6, §2.6).
+conditions of cases, waits, interrupts and external events (docs/language.md §8,
+§9.5).
 
-The out-ports of a node (DESIGN §1.6, and our rule for data-triggered sets):
+The out-ports of a node (docs/language.md §8, and our rule for data-triggered sets):
 - `start`: `out`; `body`: `out` (control goes on after the user's control flow ended);
 - an action holding one instance: its function's events (the first is the normal one,
   `error` implicit) and the names of its external events;

@@ -1,4 +1,4 @@
-"""Timing (S): timer periods and phases (DESIGN §1.6, §2.1).
+"""Timing (S): timer periods and phases (docs/language.md §8, docs/language.md §9.1).
 
 A timer's period and phase are constant expressions (attributes and literals) of type
 REAL, in seconds; the period is positive, the phase not negative, and both are whole

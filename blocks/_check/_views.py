@@ -1,4 +1,5 @@
-"""Consistency between the two views of a part (V, DESIGN §1.5, §1.6, §6.1).
+"""Consistency between the two views of a part (V, docs/language.md §7,
+§8, docs/operations.md).
 
 The editing operations keep these rules by construction; a document uploaded whole or
 edited by hand is checked against them here:

@@ -1,4 +1,4 @@
-"""The control-flow view of a part as drawn elements (DESIGN §1.6).
+"""The control-flow view of a part as drawn elements (docs/language.md §8).
 
 Control flows downwards. Nodes by kind: `start` a filled circle; `action` a rounded box
 naming its instance(s) and their functions; `case` and `wait` hexagons (the wait with an

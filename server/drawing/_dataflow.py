@@ -1,4 +1,4 @@
-"""The data-flow view of a part as drawn elements (DESIGN §1.5).
+"""The data-flow view of a part as drawn elements (docs/language.md §7).
 
 Nodes: a function instance is a box with its name and function, inputs on the left and
 outputs on the right in declared order; a device a double-bordered box with its fields

@@ -1,4 +1,4 @@
-"""The 3D view of the simulated machine (DESIGN §6, issue #6), with viser 1.1.1.
+"""The 3D view of the simulated machine (docs/editor.md, issue #6), with viser 1.1.1.
 
     geometry.py      Geometry from a scenario (+ the program's targets)   pure
     poses.py         machine state (trace row / progress line) → scene frame   pure

@@ -5,7 +5,7 @@ inside): no server, no network.
 
 Built on a *separate* ViserServer(port=0), never the app's: a recorder captures every
 broadcast of its server, so recording on the shared one would make its viewers see the
-export play at full speed (TECH-NOTES §1). The frames are the trace sampled at `fps`
+export play at full speed (docs/view3d.md). The frames are the trace sampled at `fps`
 (the last tick at or before each frame time) on viser's virtual clock, so building does
 not wait in real time.
 """

@@ -1,4 +1,4 @@
-// The one adapter between the engine's records and React Flow (STYLE 11): records of a
+// The one adapter between the engine's records and React Flow: records of a
 // view become React Flow nodes and edges. Unchanged records give the identical node and
 // edge objects as before, so React Flow re-processes only what changed.
 import { Position, type Edge, type Node } from "@xyflow/react";

@@ -1,4 +1,4 @@
-// Headless tests of the editor engine, one or more per command (STYLE 12): a fake API
+// Headless tests of the editor engine, one or more per command: a fake API
 // records what the engine sends and answers as the server would; the documents are the
 // project's own (examples/pick_and_place.json, blocks/stdlib/std.json).
 import { readFileSync } from "node:fs";

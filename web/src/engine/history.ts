@@ -1,4 +1,4 @@
-// History (STYLE 9): one user gesture is one labelled entry holding the diff the server
+// History: one user gesture is one labelled entry holding the diff the server
 // answered; undo sends the inverted diff as an `apply_diff` operation, redo the diff again.
 import type { Diff } from "../api/client";
 

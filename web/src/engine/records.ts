@@ -1,4 +1,4 @@
-// Records (STYLE 10): everything the editor draws is a record with an id and a type name.
+// Records: everything the editor draws is a record with an id and a type name.
 // Nodes, ports, connections and per-view layout are separate records, derived from the
 // stored document; relations are by id. Session state (selection, viewport, open tabs)
 // lives apart in the store and is never saved.

@@ -1,4 +1,4 @@
-// Connection rules checked while the user drags (DESIGN §1.5, §1.6): the answer carries
+// Connection rules checked while the user drags (docs/language.md §7, docs/language.md §8): the answer carries
 // the reason a connection is refused. The server checks again; this is for the hand.
 import type { Store } from "./store";
 import { shapeOf, typesMatch, type Workspace } from "./workspace";

@@ -369,7 +369,7 @@ function Canvas({ view, title, onMenu, onInsert }: Props) {
   }, [selection]); // eslint-disable-line react-hooks/exhaustive-deps
   const onMove = useCallback((_: unknown, vp: Viewport) => follow(vp), [follow]);
 
-  // Large views: no minimap, and only what is on screen is rendered (TECH-NOTES §2).
+  // Large views: no minimap, and only what is on screen is rendered (docs/editor.md).
   const connecting = store.session.connecting;
   const reason = connecting?.reason;
   return (

@@ -1,4 +1,4 @@
-// ELK in a web worker (TECH-NOTES §2): the layout never blocks the page.
+// ELK in a web worker (docs/editor.md): the layout never blocks the page.
 import ELK from "elkjs/lib/elk-api.js";
 import workerUrl from "elkjs/lib/elk-worker.min.js?url";
 import type { ElkLike, ElkNode } from "../engine/layout";
