@@ -93,19 +93,7 @@ class Session:
     def drop_new(self, key: str, view_id: str, x: float, y: float) -> str:
         """Drop a palette item; the id of the data-flow (or control-flow) node it made."""
         before = self._ids()
-        r = self.rev()
-        status = self.page.get_by_test_id("status")
-        for attempt in range(3):  # as for a drag in wire(): again only if nothing was sent
-            drop(self.page, key, view_id, x, y)
-            try:
-                expect(self.page.get_by_test_id("revision")).to_have_text(
-                    re.compile(rf"· revision {r + 1}$"), timeout=20_000
-                )
-                break
-            except AssertionError:
-                if attempt == 2 or self.rev() != r or status.inner_text() == "saving…":
-                    break
-        wait_revision(self.page, r + 1)
+        self._until_sent(lambda: drop(self.page, key, view_id, x, y))
         made = [i for i in self._ids() if i not in before]
         kind = "controlflow" if view_id.startswith("cf") else "dataflow"
         mine = [i for i in made if i in self._ids(kind)]
@@ -144,15 +132,9 @@ class Session:
     def wire(
         self, view_id: str, src: str, out: str, dst: str, into: str, pick: str | None = None
     ) -> None:
-        """Drag from an output handle to an input handle; pick a sub-port when asked.
+        """Drag from an output handle to an input handle; pick a sub-port when asked."""
 
-        A drag that did not make a connection (seen in about one run in four, twice in
-        the same session's runs: a click or a drag right after another write was not
-        taken; not found yet, see the session notes) is done again, as a user would:
-        only when nothing was sent (no new revision, no write in flight)."""
-        r = self.rev()
-        status = self.page.get_by_test_id("status")
-        for attempt in range(3):
+        def gesture() -> None:
             connect(
                 self.page,
                 handle(self.page, view_id, src, out),
@@ -160,6 +142,18 @@ class Session:
             )
             if pick is not None:
                 self.page.get_by_test_id(f"subport-{pick}").click()
+
+        self._until_sent(gesture, cancel_key="Escape")
+
+    def _until_sent(self, gesture: Any, cancel_key: str | None = None) -> None:
+        """Do a gesture and wait for the revision it makes. A drop or a drag that made
+        nothing (seen in about one run in four: a gesture right after another write was
+        not taken; not found yet, see the session notes) is done again, as a user would,
+        only when nothing was sent (no new revision, no write in flight)."""
+        r = self.rev()
+        status = self.page.get_by_test_id("status")
+        for attempt in range(3):
+            gesture()
             try:
                 expect(self.page.get_by_test_id("revision")).to_have_text(
                     re.compile(rf"· revision {r + 1}$"), timeout=20_000
@@ -168,7 +162,8 @@ class Session:
             except AssertionError:
                 if attempt == 2 or self.rev() != r or status.inner_text() == "saving…":
                     break  # something was sent: wait for it below
-                self.page.keyboard.press("Escape")  # a picker left open
+                if cancel_key:
+                    self.page.keyboard.press(cancel_key)  # a picker left open
         wait_revision(self.page, r + 1)
 
 

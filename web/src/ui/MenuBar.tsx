@@ -4,6 +4,7 @@ import { links } from "../api/client";
 import { STANDARD_FLOW, type PaletteItem } from "../engine/palette";
 import { useEditor, useVersion } from "./context";
 import { viewApis } from "./FlowView";
+import { viewCentre } from "./Palette";
 
 export interface MenuItem {
   label: string;
@@ -43,13 +44,7 @@ export function useMenus(d: Dialogs): [string, MenuItem[]][] {
   const hasDoc = !!s.doc;
   const isProgram = hasDoc && s.kind === "program";
   const ro = s.readOnly || !!part?.doc;
-  const center = (view: string) => {
-    const api = viewApis.get(view);
-    const el = document.querySelector(`[data-view="${view}"]`)?.getBoundingClientRect();
-    if (!api || !el) return { x: 100, y: 100 };
-    return api.screenToFlowPosition({ x: el.left + el.width / 2, y: el.top + el.height / 2 });
-  };
-  const insert = (item: PaletteItem, view: string) => () => void editor.drop(item, view, center(view));
+  const insert = (item: PaletteItem, view: string) => () => void editor.drop(item, view, viewCentre(view));
   const flow = (label: string) => STANDARD_FLOW.find((i) => i.label === label)!;
   const { undo, redo } = editor.history.labels();
   const drawing = (format: "svg" | "pdf") => () => {
