@@ -10,6 +10,9 @@ For each size it prints
   latency (a Playwright move until its frame is rendered) and interval (the old figure:
   intervals between frames while Playwright moves the mouse, mostly idle 60 Hz frames);
 with the targets (2,000 blocks load <= 2 s, drag frame p95 <= 16.7 ms, read on "frame").
+Then it runs PickAndPlace on `nominal` from the Run panel and prints when the plots were
+drawn after the outcome came (target <= 2 s), beside the run's own time from Start to the
+outcome as the reference measured in the same run.
 Needs the built editor (make web/dist/index.html), Debian's
 Chromium and playwright (make browser).
 """
@@ -35,6 +38,7 @@ from weblib import CHROMIUM, free_port, missing  # noqa: E402
 
 TARGET_LOAD_S = 2.0
 TARGET_DRAG_P95_MS = 16.7
+TARGET_PLOTS_S = 2.0
 ARGS = [
     "--disable-quic",
     "--disable-sync",
@@ -291,8 +295,8 @@ def wait_idle(server: Server, quiet_ms: float = 50.0, limit_s: float = 60.0) -> 
     return time.perf_counter() - t0
 
 
-def measure(page: Any, server: Server, blocks: int, steps: int) -> dict[str, Any]:
-    name = f"Bench{blocks}"
+def measure(page: Any, server: Server, blocks: int, steps: int, tag: str) -> dict[str, Any]:
+    name = f"Bench{blocks}x{tag}"
     page.goto("about:blank")
     idle_s = wait_idle(server)
     with server.http() as h:
@@ -366,10 +370,56 @@ def measure(page: Any, server: Server, blocks: int, steps: int) -> dict[str, Any
     return result
 
 
+# When the outcome appeared and when all five plots had a canvas, in the page's clock.
+WATCH_RUN = """() => {
+  window.__startAt = performance.now();
+  const note = () => {
+    const done = !!document.querySelector('[data-testid="run-outcome"]');
+    if (done && window.__outcomeAt === undefined) window.__outcomeAt = performance.now();
+    if (done && window.__plotsAt === undefined
+        && document.querySelectorAll('[data-testid="run-plots"] canvas').length >= 5)
+      window.__plotsAt = performance.now();
+  };
+  new MutationObserver(note).observe(document.body, {subtree: true, childList: true,
+    attributes: true});
+}"""
+
+
+def measure_plots(page: Any, server: Server) -> dict[str, Any]:
+    """PickAndPlace on `nominal` (python, single) from Program ▸ Run: seconds from the
+    outcome to the five plots drawn, and from Start to the outcome."""
+    name = "BenchRun"
+    doc = json.loads((ROOT / "examples" / "pick_and_place.json").read_text())
+    doc["name"] = name
+    with server.http() as h:
+        r = h.post("/api/programs", json={"document": doc})
+        assert r.status_code == 201, r.text[:500]
+    page.goto(f"{server.url}/edit/{name}")
+    page.wait_for_selector(".react-flow__node")
+    page.get_by_role("menuitem", name="Program", exact=True).click()
+    page.get_by_test_id("menu-run").click()
+    page.get_by_test_id("run-scenario").select_option("nominal")
+    page.get_by_test_id("run-language").select_option("python")
+    page.get_by_test_id("run-mapping").select_option("single")
+    page.evaluate(WATCH_RUN)
+    page.get_by_test_id("run-start").click()
+    page.wait_for_function("() => window.__plotsAt !== undefined", timeout=300_000)
+    t = page.evaluate("() => [window.__startAt, window.__outcomeAt, window.__plotsAt]")
+    event = page.get_by_test_id("run-outcome").get_attribute("data-event")
+    return {
+        "event": event,
+        "run_s": round((t[1] - t[0]) / 1000, 3),
+        "plots_after_outcome_s": round((t[2] - t[1]) / 1000, 3),
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--blocks", type=int, nargs="+", default=[1000, 2000])
     parser.add_argument("--frames", type=int, default=120, help="mouse moves per gesture")
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="measure each size this many times (targets: median)"
+    )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args()
     reason = missing()
@@ -387,16 +437,20 @@ def main() -> int:
         page.goto(f"{server.url}/")
         page.wait_for_selector("[data-testid=start-new]")
         page.wait_for_timeout(500)
-        for blocks in args.blocks:
-            # Each size in a new tab: loading it in the tab that held the previous size
-            # waits for that page's teardown in the same renderer process (the new page's
-            # script arrived 2-4 s late after 1,000 blocks), which is not the load.
-            page.close()
-            page = browser.new_page(viewport={"width": 1600, "height": 900})
-            results.append(measure(page, server, blocks, args.frames))
+        for attempt in range(args.repeat):
+            for blocks in args.blocks:
+                # Each size in a new tab: loading it in the tab that held the previous size
+                # waits for that page's teardown in the same renderer process (the new
+                # page's script arrived 2-4 s late after 1,000 blocks), which is not the load.
+                page.close()
+                page = browser.new_page(viewport={"width": 1600, "height": 900})
+                results.append(measure(page, server, blocks, args.frames, f"{attempt}"))
+        page.close()
+        page = browser.new_page(viewport={"width": 1600, "height": 900})
+        run = measure_plots(page, server)
         browser.close()
     if args.json:
-        print(json.dumps(results, indent=2))
+        print(json.dumps({"sizes": results, "run": run}, indent=2))
         return 0
     cols = [(g, m) for g in ("drag", "pan") for m in ("frame", "latency", "interval")]
     print(f"{'':>15}" + "".join(f"{g + ' ' + m:>17}" for g, m in cols))
@@ -413,18 +467,32 @@ def main() -> int:
             f"{r['blocks']:>6} load phases (ms since navigation): {r['load_phases_ms']}"
             f" (waited {r['idle_wait_s']} s for an idle server first)"
         )
-    for r in results:
-        if r["blocks"] == 2000:
-            load_ok = r["load_s"] <= TARGET_LOAD_S
-            drag_ok = r["drag_frame_p95_ms"] <= TARGET_DRAG_P95_MS
-            print(
-                f"target 2,000 blocks load ≤ {TARGET_LOAD_S} s: {r['load_s']:.2f} s "
-                f"{'met' if load_ok else 'NOT met'}"
-            )
-            print(
-                f"target drag frame p95 ≤ {TARGET_DRAG_P95_MS} ms: {r['drag_frame_p95_ms']:.2f} ms "
-                f"{'met' if drag_ok else 'NOT met'}"
-            )
+    big = [r for r in results if r["blocks"] == 2000]
+    if big:
+        # The machine is noisy (one run's drag p95 moves by 2x): the targets are read on
+        # the median of the repeated measurements.
+        load = statistics.median(r["load_s"] for r in big)
+        drag = statistics.median(r["drag_frame_p95_ms"] for r in big)
+        runs = f"median of {len(big)} run{'s' if len(big) > 1 else ''}"
+        print(
+            f"target 2,000 blocks load ≤ {TARGET_LOAD_S} s: {load:.2f} s ({runs}) "
+            f"{'met' if load <= TARGET_LOAD_S else 'NOT met'}"
+        )
+        print(
+            f"target drag frame p95 ≤ {TARGET_DRAG_P95_MS} ms: {drag:.2f} ms ({runs}) "
+            f"{'met' if drag <= TARGET_DRAG_P95_MS else 'NOT met'}"
+        )
+    ratio = run["plots_after_outcome_s"] / run["run_s"] if run["run_s"] else float("nan")
+    print(
+        f"run PickAndPlace nominal: outcome {run['event']} {run['run_s']:.2f} s after Start;"
+        f" plots drawn {run['plots_after_outcome_s']:.2f} s after the outcome"
+        f" ({ratio:.2f} of the run's time)"
+    )
+    plots_ok = run["plots_after_outcome_s"] <= TARGET_PLOTS_S
+    print(
+        f"target plots ≤ {TARGET_PLOTS_S} s after the outcome:"
+        f" {run['plots_after_outcome_s']:.2f} s {'met' if plots_ok else 'NOT met'}"
+    )
     return 0
 
 
