@@ -5,7 +5,7 @@ modules behind it are private."""
 from ._check import Context, check, codes
 from ._dataflow import execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
-from ._diff import Diff, DiffError, apply_diff, invert
+from ._diff import Diff, DiffError, apply_diff, diff, invert
 from ._io import (
     FORMAT_VERSION,
     MIGRATIONS,
@@ -59,6 +59,7 @@ __all__ = [
     "apply_ops",
     "check",
     "codes",
+    "diff",
     "document_from_json",
     "document_to_json",
     "dump",

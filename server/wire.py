@@ -93,6 +93,20 @@ class RevisionDocument(_Wire):
     document: DocumentJSON
 
 
+class HistoryEntry(_Wire):
+    label: str = Field(description="The gesture's label (the revision's comment).")
+    revision: int = Field(description="The revision the gesture made.")
+    diff: Diff = Field(description="What it changed: the diff of that revision's documents.")
+
+
+class HistoryResult(_Wire):
+    """An editor's undo and redo stacks rebuilt from the stored revisions (docs/editor.md,
+    "Undo and redo"); each list is oldest first, its last entry the next to undo/redo."""
+
+    undo: list[HistoryEntry]
+    redo: list[HistoryEntry]
+
+
 class WriteResult(_Wire):
     """The answer to every write: the new revision, its document and its diagnostics (a
     program that fails checking is stored and answered normally)."""

@@ -50,18 +50,17 @@ def test_palette_search_double_click_and_enter_place_items(page: Any, live_serve
     cf = next(k for k in doc["layout"] if k.startswith("cf"))
     # both the block and its counterpart action have a place of their own
     assert new["id"] in doc["layout"]["df1"] and action["id"] in doc["layout"][cf]
-    lowest = max(
-        b["y"] for k, b in doc["layout"][cf].items() if k != action["id"]
-    )
+    lowest = max(b["y"] for k, b in doc["layout"][cf].items() if k != action["id"])
     assert doc["layout"][cf][action["id"]]["y"] > lowest  # below the rest, not on it
 
     page.get_by_test_id("palette-constant:Constant").focus()
     page.keyboard.press("Enter")
     wait_revision(page, start + 2)
     kinds = [n["kind"] for n in store_doc(page)["body"]["dataflow"]["nodes"]]
-    assert kinds.count("constant") == sum(
-        1 for n in doc["body"]["dataflow"]["nodes"] if n["kind"] == "constant"
-    ) + 1
+    assert (
+        kinds.count("constant")
+        == sum(1 for n in doc["body"]["dataflow"]["nodes"] if n["kind"] == "constant") + 1
+    )
 
 
 def test_escape_closes_menus_and_dialogs_and_cancels_a_field_edit(
@@ -154,3 +153,47 @@ def test_a_drop_into_an_empty_program_places_every_counterpart(page: Any, live_s
     start = next(n for n in doc["body"]["controlflow"]["nodes"] if n["kind"] == "start")
     action = next(n for n in doc["body"]["controlflow"]["nodes"] if n["kind"] == "action")
     assert doc["layout"]["cf2"][start["id"]]["y"] < doc["layout"]["cf2"][action["id"]]["y"]
+
+
+def test_undo_and_redo_survive_a_reload(page: Any, live_server: Any) -> None:
+    """Delete Release, reload: Edit ▸ Undo names the gesture and brings Release back;
+    reload again: Redo deletes it again. The history comes from the stored revisions."""
+    live_server.import_copy("pick_and_place.json", "ReloadHistory")
+    open_program(page, live_server, "ReloadHistory")
+
+    def names() -> list[str]:
+        return [n.get("name") for n in store_doc(page)["body"]["dataflow"]["nodes"]]
+
+    release = next(
+        n["id"] for n in store_doc(page)["body"]["dataflow"]["nodes"] if n.get("name") == "Release"
+    )
+    start = revision_of(page)
+    node(page, "df1", release).click()
+    page.keyboard.press("Delete")
+    wait_revision(page, start + 1)
+    assert "Release" not in names()
+
+    def edit_item(label: str) -> Any:
+        page.get_by_role("menuitem", name="Edit", exact=True).click()
+        return page.get_by_role("menuitem", name=re.compile(rf"^{label}\b"))
+
+    page.reload()
+    open_program(page, live_server, "ReloadHistory")
+    undo = edit_item("Undo")
+    expect(undo).to_have_text(re.compile(r"Undo delete"))
+    expect(undo).to_be_enabled()
+    undo.click()
+    wait_revision(page, start + 2)
+    assert "Release" in names()
+
+    page.reload()
+    open_program(page, live_server, "ReloadHistory")
+    redo = edit_item("Redo")
+    expect(redo).to_have_text(re.compile(r"Redo delete"))
+    expect(redo).to_be_enabled()
+    redo.click()
+    wait_revision(page, start + 3)
+    assert "Release" not in names()
+    with live_server.http() as h:
+        comments = [r["comment"] for r in h.get("/api/programs/ReloadHistory/revisions").json()]
+    assert comments[-3:] == [comments[-3], f"undo {comments[-3]}", f"redo {comments[-3]}"]

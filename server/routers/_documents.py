@@ -20,6 +20,7 @@ from fastapi.sse import EventSourceResponse
 from blocks import (
     STDLIB_DIR,
     Diagnostic,
+    Diff,
     Document,
     LibraryLoader,
     apply_ops,
@@ -32,6 +33,7 @@ from blocks import (
     package_libraries,
 )
 
+from .. import history
 from ..errors import ERROR_RESPONSES, ApiError
 from ..events import EventStreams, StreamStart, TooManyStreams, document_events, stream_start
 from ..storage import (
@@ -51,6 +53,8 @@ from ..wire import (
     DocumentEventData,
     DocumentSummary,
     ErrorBody,
+    HistoryEntry,
+    HistoryResult,
     ImportRequest,
     OperationsRequest,
     OperationsResult,
@@ -317,6 +321,39 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
     )
     def list_revisions(name: NamePath, storage: StorageDep) -> list[RevisionInfo]:
         return [_info(m) for m in storage.list_revisions(kind, name)]
+
+    @router.get(
+        "/{name}/history",
+        operation_id=route_id("history"),
+        summary=f"The undo and redo stacks of one author's edits of a {kind}",
+    )
+    def get_history(
+        name: NamePath,
+        storage: StorageDep,
+        author: Annotated[
+            str,
+            Query(
+                min_length=1,
+                max_length=200,
+                description="The author whose gestures are replayed (an editor page's name).",
+            ),
+        ],
+        depth: Annotated[
+            int,
+            Query(ge=1, le=history.MAX_DEPTH, description="Entries answered per stack at most."),
+        ] = 50,
+    ) -> HistoryResult:
+        try:
+            stacks = history.rebuild(storage, kind, name, author, depth)
+        except NotFound:
+            if _shipped(kind, name) is not None:
+                return HistoryResult(undo=[], redo=[])
+            raise
+
+        def entries(items: list[tuple[history.Entry, Diff]]) -> list[HistoryEntry]:
+            return [HistoryEntry(label=e.label, revision=e.after, diff=d) for e, d in items]
+
+        return HistoryResult(undo=entries(stacks.undo), redo=entries(stacks.redo))
 
     @router.post(
         "/{name}/operations",

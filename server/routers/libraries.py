@@ -13,6 +13,7 @@ router = document_router(
         "create": "createLibrary",
         "get": "getLibrary",
         "revisions": "listLibraryRevisions",
+        "history": "libraryHistory",
         "operations": "applyLibraryOperations",
         "import": "importLibrary",
         "restore": "restoreLibraryRevision",

@@ -11,6 +11,7 @@ router = document_router(
         "create": "createProgram",
         "get": "getProgram",
         "revisions": "listProgramRevisions",
+        "history": "programHistory",
         "operations": "applyOperations",
         "import": "importProgram",
         "restore": "restoreProgramRevision",

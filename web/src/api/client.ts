@@ -16,6 +16,7 @@ export type Diff = Schemas["Diff"];
 export type Change = NonNullable<Diff["changes"]>[number];
 export type ErrorInfo = Schemas["ErrorInfo"];
 export type CheckResult = Schemas["CheckResult"];
+export type HistoryResult = Schemas["HistoryResult"];
 
 export type Kind = "program" | "library";
 const plural = (kind: Kind) => (kind === "program" ? "programs" : "libraries");
@@ -42,6 +43,9 @@ export interface Api {
   restoreRevision(kind: Kind, name: string, revision: number, body: Schemas["RestoreRequest"]): Promise<WriteResult>;
   importDocument(kind: Kind, name: string, body: Schemas["ImportRequest"]): Promise<WriteResult>;
   check(kind: Kind, name: string, revision?: number): Promise<CheckResult>;
+  /** One author's undo and redo stacks, rebuilt from the stored revisions. Optional: the
+   * headless tests' fake keeps no revisions. */
+  history?(kind: Kind, name: string, author: string): Promise<HistoryResult>;
   /** Follow a document's accepted revisions after `after` (`GET …/events`, SSE); the
    * returned function stops. Optional: the headless tests have no server to push. */
   follow?(kind: Kind, name: string, after: number, on: (e: LiveEvent) => void): () => void;
@@ -107,6 +111,8 @@ export function httpApi(base = ""): Api {
       call("POST", `${path(kind, name)}/revisions/${revision}/restore`, body),
     importDocument: (kind, name, body) => call("PUT", path(kind, name), body),
     check: (kind, name, revision) => call("GET", `${path(kind, name)}/check${q(revision)}`),
+    history: (kind, name, author) =>
+      call("GET", `${path(kind, name)}/history?author=${encodeURIComponent(author)}`, undefined, (_data, text) => parseKeepingFloats(text) as HistoryResult),
     follow: (kind, name, after, on) => {
       // EventSource reconnects by itself and resumes with Last-Event-ID (the revision).
       const source = new EventSource(`${path(kind, name)}/events?after=${after}`);

@@ -62,7 +62,7 @@ export class Editor {
 
   /** This page's name in the revisions it writes (`author`), so that the other pages
    * can say who changed the program. */
-  readonly author = `editor-${Math.random().toString(36).slice(2, 8)}`;
+  readonly author = pageAuthor();
   private unfollow: (() => void) | null = null;
   /** Resolves when every write sent so far has been answered (rebases included). */
   async idle(): Promise<void> {
@@ -82,7 +82,8 @@ export class Editor {
     await this.loadLibraries(doc);
     mark("dualflow:libraries");
     const s = this.store;
-    if (s.name !== name) {
+    const reopened = s.name !== name;
+    if (reopened) {
       this.history.clear();
       s.session = { ...s.session, tabs: ["program"], activeTab: "program", selection: new Set(), conflict: null };
     }
@@ -98,6 +99,8 @@ export class Editor {
     if (s.viewingRevision === null && this.api.follow) {
       this.unfollow = this.api.follow("program", name, rev.revision, (e) => void this.onLive(name, e));
     }
+    // Undo and redo survive a reload: the server replays this page's revisions.
+    if (reopened && s.viewingRevision === null) void this.restoreHistory(name, rev.revision);
     // The views are drawn at once; the diagnostics follow when the checker answers.
     const check = await this.api.check("program", name, rev.revision);
     if (s.name === name && s.revision === rev.revision) {
@@ -105,6 +108,18 @@ export class Editor {
       s.session = { ...s.session, status: null };
       s.emit();
     }
+  }
+
+  private async restoreHistory(name: string, revision: number) {
+    const got = await this.api.history?.("program", name, this.author).catch(() => null);
+    const s = this.store;
+    // Only if nothing was done meanwhile (an edit of this page starts a history of its own).
+    if (!got || s.name !== name || s.revision !== revision || this.history.canUndo || this.history.canRedo) return;
+    this.history.restore(
+      got.undo.map((e) => ({ label: e.label, diff: e.diff })),
+      got.redo.map((e) => ({ label: e.label, diff: e.diff })),
+    );
+    s.emit();
   }
 
   private async loadLibraries(doc: Document) {
@@ -172,7 +187,13 @@ export class Editor {
     // sent. Only a field both editors set stops it: the user is asked (engine/rebase.ts).
     for (let attempt = 0; ; attempt++) {
       try {
-        const result = await this.api.applyOperations("program", s.name, { base_revision: s.revision, operations, author: this.author });
+        const result = await this.api.applyOperations("program", s.name, {
+          base_revision: s.revision,
+          operations,
+          author: this.author,
+          // The label is the revision's comment: the server rebuilds the history from it.
+          comment: label.slice(0, 2000),
+        });
         this.accept(result);
         if (record && !isEmpty(result.diff)) this.history.push({ label, diff: result.diff });
         s.session = { ...s.session, status: null, busy: false };
@@ -931,4 +952,18 @@ export class Editor {
     this.history.dropUndoTop();
     this.history.push({ label, diff: concat(b.diff, a.diff) });
   }
+}
+
+/** This page's author name: kept in the tab's session storage, so that a reload of the
+ * tab is the same author (and finds its undo history) while another tab is another. */
+function pageAuthor(): string {
+  const fresh = `editor-${Math.random().toString(36).slice(2, 8)}`;
+  try {
+    const kept = globalThis.sessionStorage?.getItem("dualflow.author");
+    if (kept && /^editor-[a-z0-9]{1,12}$/.test(kept)) return kept;
+    globalThis.sessionStorage?.setItem("dualflow.author", fresh);
+  } catch {
+    // no storage (headless tests, a locked-down browser): one name per page
+  }
+  return fresh;
 }

@@ -44,6 +44,11 @@ export class History {
   dropUndoTop() {
     this.undos.pop();
   }
+  /** The stacks as rebuilt by the server after a reload (each oldest first). */
+  restore(undos: Entry[], redos: Entry[]) {
+    this.undos = [...undos];
+    this.redos = [...redos];
+  }
   clear() {
     this.undos = [];
     this.redos = [];
