@@ -137,6 +137,7 @@ def _rename_held(second: Any, name: str, element: str, text: str) -> Any:
     return held[0]
 
 
+@pytest.mark.pictures
 @pytest.mark.parametrize("keep", ["mine", "theirs"])
 def test_both_pages_set_the_same_field_and_the_user_chooses(
     context: Any, live_server: Any, keep: str
@@ -162,6 +163,9 @@ def test_both_pages_set_the_same_field_and_the_user_chooses(
     expect(question).to_have_attribute("data-clash", "true")
     expect(second.get_by_test_id("clash-theirs")).to_have_text("Theirs")
     expect(second.get_by_test_id("clash-mine")).to_have_text("Mine")
+    if keep == "mine":  # for docs/editor.md: the question
+        second.mouse.move(0, 0)
+        pictures.taken("editor-same-field-question.png", second.screenshot())
     second.get_by_test_id(f"conflict-keep-{keep}").click()
     expect(question).to_have_count(0)
     want = "Mine" if keep == "mine" else "Theirs"

@@ -7,6 +7,8 @@ import json
 import re
 from typing import Any
 
+import pictures
+import pytest
 import weblib
 from playwright.sync_api import expect
 from weblib import (
@@ -256,6 +258,7 @@ def test_implementation_tabs_palette_inspector_copy_paste_and_layout(
     assert live_server.document("PnPTour")["document"]["layout"]["cf2"] == before
 
 
+@pytest.mark.pictures
 def test_an_element_connection_through_the_sub_port_picker(page: Any, live_server: Any) -> None:
     """docs/language.md §7.4 by pointer gestures: MoveP1.pos (an array) dropped on
     xAxis.pos (a REAL) asks which element; pos[0] makes the expansion PickAndPlace has."""
@@ -278,6 +281,8 @@ def test_an_element_connection_through_the_sub_port_picker(page: Any, live_serve
     picker = page.get_by_test_id("subport-picker")
     expect(picker).to_be_visible()
     expect(picker.get_by_role("menuitem")).to_have_text(["pos[0]", "pos[1]", "cancel"])
+    page.mouse.move(0, 0)
+    pictures.taken("editor-subport-picker.png", page.locator(".views").screenshot())
     page.get_by_test_id("subport-pos[0]").click()
     wait_revision(page, start + 1)
     expect(picker).to_have_count(0)

@@ -10,6 +10,8 @@ import re
 from typing import Any
 
 import httpx
+import pictures
+import pytest
 import weblib
 from playwright.sync_api import expect
 from weblib import drop, node, open_program, revision_of, store_doc, view, wait_revision
@@ -91,6 +93,7 @@ def test_escape_closes_menus_and_dialogs_and_cancels_a_field_edit(
     assert revision_of(page) == start
 
 
+@pytest.mark.pictures
 def test_canvas_context_menu_and_ctrl_s(page: Any, live_server: Any) -> None:
     live_server.import_copy("pick_and_place.json", "ContextHabits")
     open_program(page, live_server, "ContextHabits")
@@ -99,6 +102,7 @@ def test_canvas_context_menu_and_ctrl_s(page: Any, live_server: Any) -> None:
     menu = page.locator(".context-menu")
     for label in ("Insert function…", "Paste", "Auto-layout", "Fit"):
         expect(menu.get_by_role("menuitem", name=label)).to_be_visible()
+    pictures.taken("editor-canvas-menu.png", page.locator(".views").screenshot())
     menu.get_by_role("menuitem", name="Insert function…").click()
     expect(page.get_by_role("dialog")).to_be_visible()
     items = page.locator(".picker li")
