@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import time
 from typing import Any
 
 import pytest
 import weblib
 from playwright.sync_api import expect
-from weblib import ROOT, connect, drop, handle, node, revision_of, store_doc, wait_revision
+from weblib import ROOT, connect, drop, handle, node, revision_of, store_doc, view, wait_revision
 
 live_server = weblib.live_server
 browser_type_launch_args = weblib.browser_type_launch_args
@@ -93,11 +92,21 @@ class Session:
     def drop_new(self, key: str, view_id: str, x: float, y: float) -> str:
         """Drop a palette item; the id of the data-flow (or control-flow) node it made."""
         before = self._ids()
-        self._until_sent(lambda: drop(self.page, key, view_id, x, y))
+        self._sent(lambda: drop(self.page, key, view_id, x, y))
         made = [i for i in self._ids() if i not in before]
         kind = "controlflow" if view_id.startswith("cf") else "dataflow"
         mine = [i for i in made if i in self._ids(kind)]
         assert len(mine) == 1, (key, made)
+        # A user sees what they dropped: the node lies inside its view. (Dropped half out
+        # of the view, behind the other one, a click on it met the other view's pane.)
+        box = node(self.page, view_id, mine[0]).bounding_box()
+        area = view(self.page, view_id).bounding_box()
+        assert box is not None and area is not None
+        assert area["x"] <= box["x"] and box["x"] + box["width"] <= area["x"] + area["width"], (
+            key,
+            box,
+            area,
+        )
         return mine[0]
 
     def _ids(self, kind: str | None = None) -> list[str]:
@@ -108,16 +117,8 @@ class Session:
     def field(self, view_id: str, element: str, testid: str, text: str) -> None:
         """Select the element, type into an inspector field, Enter: one revision."""
         inspector = self.page.get_by_test_id("inspector")
-        # A click right after a drop was once not taken as a selection on a loaded machine
-        # (the inspector stayed on the program); a user clicks again, so does this test.
-        for attempt in range(3):
-            node(self.page, view_id, element).click()
-            try:
-                expect(inspector).to_have_attribute("data-element", element, timeout=10_000)
-                break
-            except AssertionError:
-                if attempt == 2:
-                    raise
+        node(self.page, view_id, element).click()
+        expect(inspector).to_have_attribute("data-element", element)
         box = inspector.get_by_test_id(testid)
         if box.input_value() == text:
             return  # already so (std.Grasp's instance is called Grasp by default)
@@ -143,27 +144,12 @@ class Session:
             if pick is not None:
                 self.page.get_by_test_id(f"subport-{pick}").click()
 
-        self._until_sent(gesture, cancel_key="Escape")
+        self._sent(gesture)
 
-    def _until_sent(self, gesture: Any, cancel_key: str | None = None) -> None:
-        """Do a gesture and wait for the revision it makes. A drop or a drag that made
-        nothing (seen in about one run in four: a gesture right after another write was
-        not taken; not found yet, see the session notes) is done again, as a user would,
-        only when nothing was sent (no new revision, no write in flight)."""
+    def _sent(self, gesture: Any) -> None:
+        """Do a gesture and wait for the one revision it makes."""
         r = self.rev()
-        status = self.page.get_by_test_id("status")
-        for attempt in range(3):
-            gesture()
-            try:
-                expect(self.page.get_by_test_id("revision")).to_have_text(
-                    re.compile(rf"· revision {r + 1}$"), timeout=20_000
-                )
-                break
-            except AssertionError:
-                if attempt == 2 or self.rev() != r or status.inner_text() == "saving…":
-                    break  # something was sent: wait for it below
-                if cancel_key:
-                    self.page.keyboard.press(cancel_key)  # a picker left open
+        gesture()
         wait_revision(self.page, r + 1)
 
 
@@ -182,7 +168,7 @@ def test_rebuild_pick_and_place_by_gestures_only(page: Any, live_server: Any) ->
     devices: dict[str, str] = {}
     for k, name in enumerate(["fingers", "xAxis", "yAxis", "touch"]):
         spec = example[name]
-        devices[name] = d = u.drop_new(f"device:{spec['device_type']}", df, 560, 60 + 110 * k)
+        devices[name] = d = u.drop_new(f"device:{spec['device_type']}", df, 400, 60 + 110 * k)
         u.field(df, d, "inspector-name", name)
         u.field(df, d, "attribute-channel", spec["attributes"]["channel"])
 
@@ -190,7 +176,7 @@ def test_rebuild_pick_and_place_by_gestures_only(page: Any, live_server: Any) ->
     instances: dict[str, str] = {}
     for k, name in enumerate(["OpenF", "MoveP1", "Grasp", "MoveP2", "Release"]):
         spec = example[name]
-        instances[name] = i = u.drop_new(f"function:{spec['function']}", df, 300, 40 + 100 * k)
+        instances[name] = i = u.drop_new(f"function:{spec['function']}", df, 220, 40 + 100 * k)
         u.field(df, i, "inspector-name", name)
 
     # The goals: constants typed and valued in the inspector, wired to each Move's goal.

@@ -214,6 +214,13 @@ def connect(page: Any, source: Any, target: Any) -> None:
     needs several moves, docs/testing.md)."""
     sx, sy = _centre(source)
     tx, ty = _centre(target)
+    # Both ends are where a user can reach them: nothing else (the other view, a panel)
+    # is drawn over them. Otherwise the press or the release lands on something else.
+    for end, (x, y) in ((source, (sx, sy)), (target, (tx, ty))):
+        reachable = end.evaluate(
+            "(el, [x, y]) => el.contains(document.elementFromPoint(x, y))", [x, y]
+        )
+        assert reachable, f"a handle is covered at ({x:.0f}, {y:.0f}): bring it into view first"
     page.mouse.move(sx, sy)
     page.mouse.down()
     page.mouse.move((sx + tx) / 2, (sy + ty) / 2, steps=8)
