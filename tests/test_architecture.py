@@ -56,6 +56,7 @@ def test_public_names_of_blocks() -> None:
             "apply_ops",
             "check",
             "codes",
+            "diff",
             "document_from_json",
             "document_to_json",
             "dump",
