@@ -181,23 +181,16 @@ def test_undo_and_redo_survive_a_reload(page: Any, live_server: Any) -> None:
         page.get_by_role("menuitem", name="Edit", exact=True).click()
         return page.get_by_role("menuitem", name=re.compile(rf"^{label}\b"))
 
-    page.reload()
-    open_program(page, live_server, "ReloadHistory")
-    undo = edit_item("Undo")
-    expect(undo).to_have_text(re.compile(r"Undo delete"))
-    expect(undo).to_be_enabled()
-    undo.click()
-    wait_revision(page, start + 2)
-    assert "Release" in names()
-
-    page.reload()
-    open_program(page, live_server, "ReloadHistory")
-    redo = edit_item("Redo")
-    expect(redo).to_have_text(re.compile(r"Redo delete"))
-    expect(redo).to_be_enabled()
-    redo.click()
-    wait_revision(page, start + 3)
-    assert "Release" not in names()
+    # Each after a reload: Undo brings Release back, Redo deletes it again.
+    for k, (command, there) in enumerate((("Undo", True), ("Redo", False))):
+        page.reload()
+        open_program(page, live_server, "ReloadHistory")
+        item = edit_item(command)
+        expect(item).to_have_text(re.compile(rf"{command} delete"))
+        expect(item).to_be_enabled()
+        item.click()
+        wait_revision(page, start + 2 + k)
+        assert ("Release" in names()) == there, command
     with live_server.http() as h:
         comments = [r["comment"] for r in h.get("/api/programs/ReloadHistory/revisions").json()]
     assert comments[-3:] == [comments[-3], f"undo {comments[-3]}", f"redo {comments[-3]}"]
