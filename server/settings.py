@@ -13,10 +13,13 @@
     event_poll_s        0.2: how often a stream looks for new revisions in the database
     event_heartbeat_s   15: a comment on an idle stream this often (proxies keep it open)
 
-Each can also come from the environment (`Settings.from_env`): DUALFLOW_HOST,
-DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES, DUALFLOW_EXAMPLES (empty = none),
-DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREAMS, DUALFLOW_MAX_EVENT_REPLAY (the two
-timings are for tests).
+`Settings(...)` is the defaults and what it is given, nothing else. `Settings.from_env`
+adds the environment (pydantic-settings): each setting that has a variable names it as its
+validation alias, DUALFLOW_HOST, DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES,
+DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREAMS,
+DUALFLOW_MAX_EVENT_REPLAY (docs/api.md "Storage and settings"); the timings and
+`view3d_at_startup` have none (the timings are for tests). A bad value from the
+environment is a `ValidationError` (a `ValueError`) that names the variable.
 """
 
 from __future__ import annotations
@@ -26,56 +29,103 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field, field_validator
+from pydantic.fields import FieldInfo
+from pydantic_settings import (
+    BaseSettings,
+    EnvSettingsSource,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+)
 
 PROJECT_DIR = Path(__file__).resolve().parent.parent
 DEFAULT_DATABASE = "var/dualflow.db"
 DEFAULT_EXAMPLES = str(PROJECT_DIR / "examples")
 MIB = 1024 * 1024
 
+Port = Annotated[int, Field(ge=0, le=65535)]
 
-class Settings(BaseModel):
-    model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
 
-    host: str = "127.0.0.1"
-    port: Annotated[int, Field(ge=0, le=65535)] = 8000
-    database: Annotated[str, Field(min_length=1)] = DEFAULT_DATABASE
-    max_body_bytes: Annotated[int, Field(ge=1024)] = 5 * MIB
-    examples_dir: str | None = DEFAULT_EXAMPLES
-    view3d_port: Annotated[int, Field(ge=0, le=65535)] = 8081
+def _variable(name: str) -> Any:
+    """The environment variable of a setting (read by `Settings.from_env` only)."""
+    return Field(validation_alias=name)
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(
+        strict=True,
+        extra="forbid",
+        frozen=True,
+        validate_by_name=True,  # Settings(port=...) as well as the variable's name
+        case_sensitive=True,  # DUALFLOW_PORT, not dualflow_port
+    )
+
+    host: Annotated[str, _variable("DUALFLOW_HOST")] = "127.0.0.1"
+    port: Annotated[Port, _variable("DUALFLOW_PORT")] = 8000
+    database: Annotated[str, Field(min_length=1), _variable("DUALFLOW_DB")] = DEFAULT_DATABASE
+    max_body_bytes: Annotated[int, Field(ge=1024), _variable("DUALFLOW_MAX_BODY_BYTES")] = 5 * MIB
+    examples_dir: Annotated[str | None, _variable("DUALFLOW_EXAMPLES")] = DEFAULT_EXAMPLES
+    view3d_port: Annotated[Port, _variable("DUALFLOW_VIEW3D_PORT")] = 8081
     # `dualflow serve` starts the viser server with the app; tests' apps start it on use
     view3d_at_startup: bool = False
-    max_event_streams: Annotated[int, Field(ge=1, le=10_000)] = 64
-    max_event_replay: Annotated[int, Field(ge=1, le=1_000_000)] = 1000
+    max_event_streams: Annotated[
+        int, Field(ge=1, le=10_000), _variable("DUALFLOW_MAX_EVENT_STREAMS")
+    ] = 64
+    max_event_replay: Annotated[
+        int, Field(ge=1, le=1_000_000), _variable("DUALFLOW_MAX_EVENT_REPLAY")
+    ] = 1000
     event_poll_s: Annotated[float, Field(gt=0, le=10)] = 0.2
     event_heartbeat_s: Annotated[float, Field(gt=0, le=300)] = 15.0
+
+    @field_validator("examples_dir", mode="before")
+    @classmethod
+    def _empty_is_none(cls, value: Any) -> Any:
+        return None if value == "" else value  # DUALFLOW_EXAMPLES= seeds nothing
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        return (init_settings,)  # no environment, .env file or secrets behind the caller's back
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: Any) -> Settings:
         """Defaults, then DUALFLOW_* variables, then the explicit overrides (None values
         in `overrides` are ignored, so CLI options that were not given keep the rest)."""
-        env = os.environ if environ is None else environ
-        values: dict[str, Any] = {}
-        if "DUALFLOW_HOST" in env:
-            values["host"] = env["DUALFLOW_HOST"]
-        if "DUALFLOW_PORT" in env:
-            values["port"] = int(env["DUALFLOW_PORT"])
-        if "DUALFLOW_DB" in env:
-            values["database"] = env["DUALFLOW_DB"]
-        if "DUALFLOW_MAX_BODY_BYTES" in env:
-            values["max_body_bytes"] = int(env["DUALFLOW_MAX_BODY_BYTES"])
-        if "DUALFLOW_EXAMPLES" in env:
-            values["examples_dir"] = env["DUALFLOW_EXAMPLES"] or None
-        if "DUALFLOW_VIEW3D_PORT" in env:
-            values["view3d_port"] = int(env["DUALFLOW_VIEW3D_PORT"])
-        if "DUALFLOW_MAX_EVENT_STREAMS" in env:
-            values["max_event_streams"] = int(env["DUALFLOW_MAX_EVENT_STREAMS"])
-        if "DUALFLOW_MAX_EVENT_REPLAY" in env:
-            values["max_event_replay"] = int(env["DUALFLOW_MAX_EVENT_REPLAY"])
-        values.update({k: v for k, v in overrides.items() if v is not None})
-        return cls(**values)
+        given = {name: value for name, value in overrides.items() if value is not None}
+        variables = _Variables(cls, os.environ if environ is None else environ)()
+        setting_of = {f.validation_alias: name for name, f in cls.model_fields.items()}
+        # keyed by the variable, so that a bad value is reported under the variable's name
+        from_environment = {
+            variable: value
+            for variable, value in variables.items()
+            if setting_of[variable] not in given
+        }
+        return cls(**from_environment, **given)
 
     @property
     def url(self) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"http://{host}:{self.port}"
+
+
+class _Variables(EnvSettingsSource):
+    """The environment as `Settings.from_env` reads it: a setting's variable is its
+    validation alias; a setting without one is not read from the environment. Values are
+    prepared as pydantic-settings prepares variables (a number's text becomes the number
+    under `strict`), keyed by the variable."""
+
+    def __init__(self, settings_cls: type[BaseSettings], environ: Mapping[str, str]) -> None:
+        super().__init__(settings_cls)
+        self.env_vars = environ
+
+    def get_field_value(self, field: FieldInfo, field_name: str) -> tuple[Any, str, bool]:
+        variable = field.validation_alias
+        if not isinstance(variable, str):
+            return None, field_name, False
+        return self.env_vars.get(variable), variable, False

@@ -407,6 +407,39 @@ def test_settings_are_strict_with_safe_defaults() -> None:
     env = {"DUALFLOW_DB": "sqlite:///x.db", "DUALFLOW_PORT": "9000"}
     s = Settings.from_env(env, port=9001, host=None)
     assert (s.database, s.port, s.host) == ("sqlite:///x.db", 9001, "127.0.0.1")
+    assert Settings.from_env({"DUALFLOW_EXAMPLES": ""}).examples_dir is None
+
+
+@pytest.mark.parametrize(
+    ("variable", "value"),
+    [
+        ("DUALFLOW_PORT", "eighty"),
+        ("DUALFLOW_PORT", "65536"),
+        ("DUALFLOW_VIEW3D_PORT", "-1"),
+        ("DUALFLOW_DB", ""),
+        ("DUALFLOW_MAX_BODY_BYTES", "1023"),
+        ("DUALFLOW_MAX_EVENT_REPLAY", "1e9"),
+    ],
+)
+def test_a_bad_variable_is_an_error_naming_it(variable: str, value: str) -> None:
+    with pytest.raises(ValueError, match=variable):
+        Settings.from_env({variable: value})
+
+
+def test_only_the_documented_variables_are_read() -> None:
+    # the timings and view3d_at_startup have no variable; names are case-sensitive
+    env = {
+        "DUALFLOW_EVENT_POLL_S": "5",
+        "DUALFLOW_VIEW3D_AT_STARTUP": "true",
+        "DUALFLOW_DATABASE": "other.db",
+        "dualflow_port": "1",
+        "port": "2",
+    }
+    assert Settings.from_env(env) == Settings()
+    # Settings(...) itself takes only its arguments and the defaults
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DUALFLOW_PORT", "9000")
+        assert (Settings().port, Settings.from_env().port) == (8000, 9000)
 
 
 def test_a_fresh_database_is_seeded_once(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -12,10 +13,17 @@ ROOT = Path(__file__).resolve().parent.parent
 PICK = ROOT / "examples" / "pick_and_place.json"
 
 
-def dualflow(*args: str) -> subprocess.CompletedProcess[str]:
+def dualflow(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
     exe = shutil.which("dualflow", path=str(Path(sys.executable).parent))
     cmd = [exe] if exe else [sys.executable, "-m", "server.cli"]
-    return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    return subprocess.run(
+        [*cmd, *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+        env=None if env is None else {**os.environ, **env},
+    )
 
 
 def test_check_pick_and_place_prints_a_summary_and_exits_0() -> None:
@@ -70,3 +78,11 @@ def test_check_not_json_is_a_clear_error(tmp_path: Path) -> None:
 def test_check_missing_file(tmp_path: Path) -> None:
     res = dualflow("check", str(tmp_path / "nope.json"))
     assert res.returncode == 1 and res.stdout.startswith("IO001 error")
+
+
+def test_serve_with_a_bad_variable_names_it_and_exits_2(tmp_path: Path) -> None:
+    res = dualflow("serve", "--db", str(tmp_path / "d.db"), env={"DUALFLOW_PORT": "http"})
+    assert res.returncode == 2
+    assert res.stderr.startswith("dualflow serve: invalid settings:"), res.stderr
+    assert "DUALFLOW_PORT" in res.stderr and "valid integer" in res.stderr
+    assert not (tmp_path / "d.db").exists()
