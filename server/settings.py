@@ -99,7 +99,9 @@ class Settings(BaseSettings):
         in `overrides` are ignored, so CLI options that were not given keep the rest)."""
         given = {name: value for name, value in overrides.items() if value is not None}
         variables = _Variables(cls, os.environ if environ is None else environ)()
-        setting_of = {f.validation_alias: name for name, f in cls.model_fields.items()}
+        setting_of = {
+            f.validation_alias: name for name, f in cls.model_fields.items() if f.validation_alias
+        }
         # keyed by the variable, so that a bad value is reported under the variable's name
         from_environment = {
             variable: value
