@@ -1,9 +1,23 @@
 """Dualflow's language: the document model, types and expressions, the checker, the
-logical editing operations and the standard library. This is the front door; the
-modules behind it are private."""
+logical editing operations and the standard library.
 
+The public API is this module's `__all__` and three namespaces for the larger vocabularies:
+`blocks.model` (every element of a document), `blocks.types` (resolved types and values)
+and `blocks.expr` (the expression language). Here: documents in and out (`load`,
+`dumps`, migrations, JSON Schema), the workspace and its parts, the checker (`check`,
+`codes`, `Diagnostic`) and its `Context` (what every rule resolves: types, interfaces,
+attributes with `AttrInfo` and the built-in `TICK`, open arrays fixed by `specialise`,
+the control-flow `out_ports` of a node, the data-triggered sets), and the editing
+operations with their diffs. Every module with a leading underscore is private to this
+package; other packages import from here (tests/test_architecture.py enforces it).
+"""
+
+from . import expr, model, types
 from ._check import Context, check, codes
-from ._dataflow import execution_order, triggered_sets
+from ._check._context import TICK, AttrInfo, specialise
+from ._check._flow import OutPort, out_ports
+from ._check._views import views_consistent
+from ._dataflow import DataTriggering, execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
 from ._diff import Diff, DiffError, apply_diff, diff, invert
 from ._io import (
@@ -42,7 +56,10 @@ __all__ = [
     "FORMAT_VERSION",
     "MIGRATIONS",
     "STDLIB_DIR",
+    "TICK",
+    "AttrInfo",
     "Context",
+    "DataTriggering",
     "Diagnostic",
     "Diff",
     "DiffError",
@@ -52,6 +69,7 @@ __all__ = [
     "OpResult",
     "Operation",
     "OperationError",
+    "OutPort",
     "Part",
     "SourceRef",
     "Workspace",
@@ -65,18 +83,24 @@ __all__ = [
     "dump",
     "dumps",
     "execution_order",
+    "expr",
     "has_errors",
     "invert",
     "json_schema",
     "load",
     "loads",
+    "model",
     "new_library",
     "new_program",
     "operations_schema",
+    "out_ports",
     "package_libraries",
     "parse_operation",
     "parse_operations",
     "part_of_view",
     "parts",
+    "specialise",
     "triggered_sets",
+    "types",
+    "views_consistent",
 ]

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import ast
+import importlib
 from pathlib import Path
+
+import pytest
 
 import blocks
 
@@ -40,6 +43,9 @@ def test_public_names_of_blocks() -> None:
             "Context",
             "MIGRATIONS",
             "STDLIB_DIR",
+            "TICK",
+            "AttrInfo",
+            "DataTriggering",
             "Diagnostic",
             "Diff",
             "DiffError",
@@ -49,6 +55,7 @@ def test_public_names_of_blocks() -> None:
             "OpResult",
             "Operation",
             "OperationError",
+            "OutPort",
             "Part",
             "SourceRef",
             "Workspace",
@@ -62,24 +69,58 @@ def test_public_names_of_blocks() -> None:
             "dump",
             "dumps",
             "execution_order",
+            "expr",
             "has_errors",
             "invert",
             "json_schema",
             "load",
             "loads",
+            "model",
             "new_library",
             "new_program",
             "operations_schema",
+            "out_ports",
             "package_libraries",
             "parse_operation",
             "parse_operations",
             "part_of_view",
             "parts",
+            "specialise",
             "triggered_sets",
+            "types",
+            "views_consistent",
         ]
     )
     for name in blocks.__all__:
         assert hasattr(blocks, name), name
+
+
+# The namespaces of blocks' larger vocabularies; a change here is an API change too.
+NAMESPACES = {
+    "blocks.model": """ActionNode AliasTypeDecl ArrayTypeDecl AttributeDecl Body BodyNode Box
+        CaseBranch CaseNode CompositeImpl Connection ConstantNode ControlFlowNode
+        ControlFlowView DataFlowNode DataFlowView DeviceNode DeviceTypeDecl Document EndNode
+        Endpoint EnumTypeDecl ExternalEvent FieldDecl FlowConnection FlowPort FunctionDecl
+        GenericOutput GenericSpec Implementation Import InstanceNode InterruptTrigger
+        ParallelNode ParallelPath PortDecl PortNode PrimitiveImpl RecordField RecordTypeDecl
+        SourceNode StartNode SubrangeTypeDecl TerminalNode TimerTrigger Trigger TypeDecl
+        VariableNode WaitCondition WaitNode""",
+    "blocks.types": """BOOLEAN CHAR INTEGER INT_MAX INT_MIN PREDEFINED REAL STRING
+        STRING_CAPACITY ArrayType EnumType FieldSpec RecordType RedefinedType ScalarType
+        SubrangeType Type Value base_of coerce_value default_value field_type format_real
+        format_type format_value is_open leaf_paths redefine subpath_type""",
+    "blocks.expr": """Binary Call Expr ExprError ExprRuntimeError ExprSyntaxError ExprTypeError
+        Field Index Literal Name Now Symbol TypedExpr Unary evaluate format_expr free_names
+        parse_expr typecheck typecheck_expected""",
+}
+
+
+@pytest.mark.parametrize("module", sorted(NAMESPACES))
+def test_public_names_of_blocks_namespaces(module: str) -> None:
+    mod = importlib.import_module(module)
+    assert sorted(mod.__all__) == sorted(NAMESPACES[module].split())
+    for name in mod.__all__:
+        assert hasattr(mod, name), name
 
 
 def test_no_eval_or_exec_anywhere() -> None:
