@@ -5,6 +5,13 @@ mapping, the back ends, and runs against the simulated machine.
     check → resolve (doc2res) → threads (res2thr) → schedule (thr2sch)
           → lower (sch2seq) → map_tasks (seq2map) → emit (map2<lang>)
 
+The public API is this module's `__all__` (compile, generate and run a program; the
+back-end and pass tables; the IR printers) and the modules without a leading underscore:
+the passes (`doc2res`, `res2thr`, `thr2sch`, `sch2seq`, `seq2map`), the sequential IR
+(`seq`), the pass driver (`passes`), runs (`runs`), the back-end table (`backends`) and the
+C back end (`c`, through its `__init__`). `_common.py` and the modules of `c/` with a
+leading underscore are private to this package (tests/test_architecture.py).
+
 docs/codegen.md describes the passes and every IR; docs/runtime.md the Python runtime;
 docs/targets.md the mappings.
 """

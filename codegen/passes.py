@@ -65,7 +65,9 @@ class Compiled:
     dumps: dict[str, str] = field(default_factory=dict)
 
 
-def _stage(name: str) -> str:
+def stage_of(name: str) -> str:
+    """The stage a pass name stands for (its stage or its src2dst name; `map_tasks` is
+    `map`), as `--dump` and `Compiled.dumps` use it."""
     if name == "map_tasks":
         return "map"
     for p in PASSES:
@@ -87,7 +89,7 @@ def compile_program(
     check: bool = True,
 ) -> Compiled:
     """Run every pass from the document to the back end's files."""
-    wanted = {_stage(d) for d in dump or []}
+    wanted = {stage_of(d) for d in dump or []}
     be = backend(language)
     timings: list[tuple[str, float]] = []
     dumps: dict[str, str] = {}

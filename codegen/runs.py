@@ -82,7 +82,9 @@ def scenario_overrides(path: Path) -> tuple[dict[str, str], float, int]:
     return dict(sc.attributes), sc.tick, sc.ticks
 
 
-def _limits(memory: int, cpu_s: float) -> Any:
+def child_limits(memory: int, cpu_s: float) -> Any:
+    """A `preexec_fn` that limits a run's child process: address space and CPU time."""
+
     def apply() -> None:  # runs in the child, before exec
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
         cpu = int(cpu_s) + 1
@@ -155,7 +157,7 @@ def run(
                 capture_output=True,
                 text=True,
                 timeout=timeout_s,
-                preexec_fn=_limits(memory_bytes, timeout_s),
+                preexec_fn=child_limits(memory_bytes, timeout_s),
             )
         except subprocess.TimeoutExpired as exc:
             raise RunError(f"the run took longer than {timeout_s:g} s and was stopped") from exc

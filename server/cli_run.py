@@ -123,9 +123,9 @@ def _gen(args: argparse.Namespace) -> int:
 
 
 def _stage_of(name: str) -> str:
-    from codegen.passes import _stage
+    from codegen.passes import stage_of
 
-    return _stage(name)
+    return stage_of(name)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -7,7 +7,7 @@ wall-time and memory limits, outcome and trace.
 
 The generated directory is written by the caller (`codegen.generate`, as `codegen.run`
 does); the job then starts the same child as `codegen.runs.run` — the generated
-`dualflow_rt.runner`, same environment, same rlimits (`codegen.runs._limits`) — but
+`dualflow_rt.runner`, same environment, same rlimits (`codegen.runs.child_limits`) — but
 through a small wrapper (one for Python runs, one for C runs) that also prints the
 simulated time and the machine's state (PROGRESS_CHANNELS) every 1/30 s on stdout, so the
 server can report progress (`progress` events at most every 0.1 s) and listeners (the 3D
@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from codegen.runs import _limits
+from codegen.runs import child_limits
 
 log = logging.getLogger("dualflow.jobs")
 
@@ -335,7 +335,7 @@ class JobManager:
                     stdout=subprocess.PIPE,
                     stderr=err,
                     text=True,
-                    preexec_fn=_limits(limits.memory_bytes, limits.wall_s),
+                    preexec_fn=child_limits(limits.memory_bytes, limits.wall_s),
                 )
         except OSError as exc:
             self._set(job, "failed", failure={"code": "start_failed", "message": str(exc)})

@@ -95,8 +95,9 @@ def test_public_names_of_blocks() -> None:
         assert hasattr(blocks, name), name
 
 
-# The namespaces of blocks' larger vocabularies; a change here is an API change too.
-NAMESPACES = {
+# The other public name lists (blocks' namespaces, codegen, its C back end): a change
+# here is an API change too.
+PUBLIC_NAMES = {
     "blocks.model": """ActionNode AliasTypeDecl ArrayTypeDecl AttributeDecl Body BodyNode Box
         CaseBranch CaseNode CompositeImpl Connection ConstantNode ControlFlowNode
         ControlFlowView DataFlowNode DataFlowView DeviceNode DeviceTypeDecl Document EndNode
@@ -112,13 +113,17 @@ NAMESPACES = {
     "blocks.expr": """Binary Call Expr ExprError ExprRuntimeError ExprSyntaxError ExprTypeError
         Field Index Literal Name Now Symbol TypedExpr Unary evaluate format_expr free_names
         parse_expr typecheck typecheck_expected""",
+    "codegen": """BACKENDS PASSES PASS_NAMES Backend CheckFailed CodegenError Compiled
+        MappedProgram RunError RunResult SeqProgram backend compile_program generate print_map
+        print_seq run""",
+    "codegen.c": "CC CEmitter c_string comment emit_c emit_module have_cc output_files",
 }
 
 
-@pytest.mark.parametrize("module", sorted(NAMESPACES))
-def test_public_names_of_blocks_namespaces(module: str) -> None:
+@pytest.mark.parametrize("module", sorted(PUBLIC_NAMES))
+def test_public_names(module: str) -> None:
     mod = importlib.import_module(module)
-    assert sorted(mod.__all__) == sorted(NAMESPACES[module].split())
+    assert sorted(mod.__all__) == sorted(PUBLIC_NAMES[module].split())
     for name in mod.__all__:
         assert hasattr(mod, name), name
 

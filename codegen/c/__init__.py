@@ -4,6 +4,7 @@ machine, runners, a Makefile and a README). docs/codegen_c.md describes it.
 
     emit_c(seq, mapping, provenance=True) -> {path: text}
     output_files(mapped, provenance=True) -> {path: text}    # the back-end table's entry
+    have_cc() -> bool                                        # is the compiler `CC` there?
 
 Back ends see only the IR (`codegen.seq.SeqProgram` and the task table of
 `codegen.seq2map`), never the document.
@@ -11,7 +12,17 @@ Back ends see only the IR (`codegen.seq.SeqProgram` and the task table of
 
 from __future__ import annotations
 
+from ._build import CC, have_cc
 from ._emit import CEmitter, c_string, comment, emit_module
 from ._output import emit_c, output_files
 
-__all__ = ["CEmitter", "c_string", "comment", "emit_c", "emit_module", "output_files"]
+__all__ = [
+    "CC",
+    "CEmitter",
+    "c_string",
+    "comment",
+    "emit_c",
+    "emit_module",
+    "have_cc",
+    "output_files",
+]
