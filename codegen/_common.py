@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from blocks import SourceRef
-from blocks import _types as ty
+from blocks import types as ty
 
 ScalarKind = Literal["REAL", "INTEGER", "BOOLEAN", "CHAR", "STRING", "ENUM"]
 

@@ -21,18 +21,22 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from blocks import (
+    TICK,
+    AttrInfo,
+    Context,
+    DataTriggering,
     Document,
     LibraryLoader,
     SourceRef,
     Workspace,
+    out_ports,
     package_libraries,
+    specialise,
 )
-from blocks import _expr as ex
-from blocks import _types as ty
-from blocks._check._context import TICK, AttrInfo, Context, specialise
-from blocks._check._flow import out_ports
-from blocks._dataflow import DataTriggering
-from blocks._model import (
+from blocks import Part as DefPart
+from blocks import expr as ex
+from blocks import types as ty
+from blocks.model import (
     ActionNode,
     AttributeDecl,
     BodyNode,
@@ -56,7 +60,6 @@ from blocks._model import (
     VariableNode,
     WaitNode,
 )
-from blocks._workspace import Part as DefPart
 
 from ._common import CodegenError, Scalar, format_value, leaf_span, leaf_values, leaves, scalar_of
 

@@ -20,8 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from blocks import SourceRef
-from blocks import _expr as ex
-from blocks import _types as ty
+from blocks import expr as ex
+from blocks import types as ty
 
 from ._common import NEVER, CodegenError, Scalar, machine_value, scalar_of
 from .doc2res import Const as RConst
