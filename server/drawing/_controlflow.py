@@ -17,9 +17,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-from blocks import Context, Part
-from blocks import _model as m
-from blocks._check._flow import out_ports
+from blocks import Context, Part, out_ports
+from blocks import model as m
 
 from ._layout import Placed, layered
 from ._scene import (

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from blocks import Context, Part
-from blocks import _model as m
-from blocks import _types as ty
+from blocks import model as m
+from blocks import types as ty
 
 from ._layout import Placed, layered
 from ._scene import (
