@@ -31,7 +31,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from blocks._io import loads  # noqa: E402
+from blocks import loads  # noqa: E402
 from codegen import compile_program  # noqa: E402
 
 TARGET_10K_S = 3.0

@@ -24,7 +24,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from blocks._io import load  # noqa: E402
+from blocks import load  # noqa: E402
 from blocks._machine import Machine  # noqa: E402
 from blocks._scenario import load_scenario  # noqa: E402
 

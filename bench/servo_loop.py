@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 import build_three_axis  # noqa: E402
 
-from blocks._io import load  # noqa: E402
+from blocks import load  # noqa: E402
 from blocks._machine import SERVO_KI, SERVO_KP, SERVO_T, discretise  # noqa: E402
 from blocks._scenario import load_scenario  # noqa: E402
 

@@ -22,7 +22,6 @@ sys.path.insert(0, str(ROOT))
 import pytest  # noqa: E402
 
 import blocks  # noqa: E402
-from blocks._check import _context  # noqa: E402
 
 OUT = ROOT / "tests" / "corpus"
 SOURCES = ["tests/test_check_*.py", "tests/test_views.py"]
@@ -31,17 +30,17 @@ SOURCES = ["tests/test_check_*.py", "tests/test_views.py"]
 class Recorder:
     def __init__(self) -> None:
         self.seen: dict[str, None] = {}
-        original = _context.Context.__init__
+        original = blocks.Context.__init__
         recorder = self
 
-        def init(ctx: _context.Context, ws: blocks.Workspace) -> None:
+        def init(ctx: blocks.Context, ws: blocks.Workspace) -> None:
             # Standalone documents only: the CLI resolves imports from the shipped ones.
             doc = ws.document
             if all(blocks.package_libraries(i.library, i.version) for i in doc.imports):
                 recorder.seen.setdefault(blocks.dumps(doc), None)
             original(ctx, ws)
 
-        _context.Context.__init__ = init  # type: ignore[method-assign]
+        blocks.Context.__init__ = init  # type: ignore[method-assign]
 
 
 def _mutants() -> list[str]:

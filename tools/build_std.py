@@ -18,8 +18,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from blocks._io import dumps  # noqa: E402
-from blocks._model import (  # noqa: E402
+from blocks import dumps  # noqa: E402
+from blocks.model import (  # noqa: E402
     ActionNode,
     AttributeDecl,
     BodyNode,

@@ -23,9 +23,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from blocks._io import dumps  # noqa: E402
-from blocks._model import Document, new_program  # noqa: E402
-from blocks._ops import apply_ops, parse_operations  # noqa: E402
+from blocks import Document, apply_ops, dumps, new_program, parse_operations  # noqa: E402
 
 NAME = "ThreeAxisServo"
 DOC = "Benchmark: Servo axes following ramp set points, updated every 20 ms (bench/servo_loop.py)."
