@@ -26,12 +26,9 @@ from collections.abc import Iterable
 from types import ModuleType
 from typing import Any, Literal
 
-from blocks._check import _codes, _expressions
-from blocks._check._context import Context
-from blocks._check._expressions import ProblemKind
-from blocks._diagnostics import Diagnostic
-from blocks._expr import Symbol
-from blocks._model import (
+from blocks import Context, Diagnostic, LibraryLoader, Workspace
+from blocks import codes as checker_codes
+from blocks.model import (
     AttributeDecl,
     Body,
     CompositeImpl,
@@ -54,9 +51,7 @@ from blocks._model import (
     RecordTypeDecl,
     VariableNode,
 )
-from blocks._model import Connection as ConnectionModel
-from blocks._types import Type
-from blocks._workspace import LibraryLoader, Workspace
+from blocks.model import Connection as ConnectionModel
 
 Flow = Literal["discrete", "continuous"]
 Direction = Literal["in", "out", "inout"]
@@ -314,28 +309,9 @@ def context(doc: Document, *libraries: Document) -> Context:
 
 def run(module: ModuleType, doc: Document, *libraries: Document) -> list[Diagnostic]:
     """The diagnostics one checker module gives for `doc`."""
-    _codes.register(module.__name__.rsplit(".", 1)[-1], module.CODES)
+    checker_codes()  # every rule module's codes registered, as `check` has them
     ctx = context(doc, *libraries)
     return list(module.check(ctx))
-
-
-def expr_diagnostic(
-    text: str,
-    *,
-    names: dict[str, Type] | None = None,
-    expected: Type | None = None,
-    codes: dict[ProblemKind, str] | None = None,
-    element: str = "e1",
-) -> Diagnostic | None:
-    """What `blocks._check._expressions.expr_diagnostic` (the helper the checker modules
-    share for every expression) says about `text`, with `names` as variables in scope.
-    By default the codes are `X-syntax`, `X-type`, `X-result` (test-only codes)."""
-    codes = codes or {"syntax": "X-syntax", "type": "X-type", "result": "X-result"}
-    _codes.register("checkerlib", {c: ("error", f"test {k}") for k, c in codes.items()})
-    symbols = {n: Symbol(kind="variable", type=t) for n, t in (names or {}).items()}
-    return _expressions.expr_diagnostic(
-        context(program()), codes, text, symbols.get, expected=expected, element=element
-    )
 
 
 def codes(diags: Iterable[Diagnostic]) -> list[str]:

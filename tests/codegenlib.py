@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from blocks._model import (
+from blocks.model import (
     ActionNode,
     AttributeDecl,
     Body,

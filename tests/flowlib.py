@@ -17,10 +17,9 @@ from collections.abc import Iterable, Iterator
 from types import ModuleType
 from typing import Literal
 
-from blocks._check import _codes
-from blocks._check._context import Context
-from blocks._diagnostics import Diagnostic
-from blocks._model import (
+from blocks import Context, Diagnostic, Workspace
+from blocks import codes as checker_codes
+from blocks.model import (
     ActionNode,
     AttributeDecl,
     Body,
@@ -59,7 +58,6 @@ from blocks._model import (
     WaitCondition,
     WaitNode,
 )
-from blocks._workspace import Workspace
 
 Join = Literal["all", "first"]
 
@@ -353,8 +351,7 @@ def run(doc: Document, *modules: ModuleType) -> list[Diagnostic]:
     """The diagnostics of the given checker modules alone."""
     ctx = Context(Workspace(doc, no_libraries))
     out: list[Diagnostic] = []
-    for mod in modules:
-        _codes.register(mod.__name__.rsplit(".", 1)[-1], mod.CODES)
+    checker_codes()  # every rule module's codes registered, as `check` has them
     for mod in modules:
         out += list(mod.check(ctx))
     return out

@@ -13,7 +13,7 @@ import shutil
 
 import pytest
 
-from codegen.c import _build
+from codegen.c import CC, have_cc
 
 
 def required() -> bool:
@@ -29,8 +29,8 @@ def unavailable(reason: str) -> None:
 
 
 def need_cc() -> None:
-    if not _build.have_cc():
-        unavailable(f"a C compiler ({_build.CC}; apt-get install gcc)")
+    if not have_cc():
+        unavailable(f"a C compiler ({CC}; apt-get install gcc)")
 
 
 def need_make() -> None:

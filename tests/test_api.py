@@ -13,9 +13,8 @@ import httpx
 import pytest
 from serverlib import TestClient, client, error_of, make_valid_program, running_server, settings
 
-import blocks._io as bio
-from blocks._model import new_program
-from blocks._ops import parse_operations
+import blocks
+from blocks import new_program, parse_operations
 from server.app import create_app
 from server.cli_serve import main as cli_main
 from server.settings import Settings
@@ -265,7 +264,7 @@ def test_export_is_the_canonical_text_as_a_download(api: Any) -> None:
     assert r.status_code == 200
     assert r.headers["content-type"].startswith("application/json")
     assert r.headers["content-disposition"] == 'attachment; filename="P.json"'
-    assert r.text == bio.dumps(bio.loads(r.text))
+    assert r.text == blocks.dumps(blocks.loads(r.text))
     assert json.loads(r.text) == api.get("/api/programs/P").json()["document"]
     r1 = api.get("/api/programs/P/export", params={"revision": 1})
     assert r1.headers["content-disposition"] == 'attachment; filename="P.r1.json"'
@@ -317,7 +316,7 @@ def test_library_operations(api: Any) -> None:
 
 
 def test_schema_of_the_document_format(api: Any) -> None:
-    assert api.get("/api/schema").json() == bio.json_schema()
+    assert api.get("/api/schema").json() == blocks.json_schema()
 
 
 def test_openapi_has_stable_operation_ids(api: Any) -> None:
@@ -432,7 +431,7 @@ def test_a_fresh_database_is_seeded_once(tmp_path: Path, caplog: pytest.LogCaptu
 
 def test_the_project_examples_seed_cleanly(tmp_path: Path) -> None:
     examples = Path(__file__).resolve().parent.parent / "examples"
-    expected = sorted(bio.load(p).name for p in examples.glob("*.json"))
+    expected = sorted(blocks.load(p).name for p in examples.glob("*.json"))
     with TestClient(create_app(settings(tmp_path, examples_dir=str(examples)))) as api:
         names = [p["name"] for p in api.get("/api/programs").json()]
         names += [x["name"] for x in api.get("/api/libraries").json() if x["source"] == "stored"]
@@ -478,7 +477,7 @@ def test_pick_and_place_built_over_http_equals_the_example(tmp_path: Path) -> No
         running_server(tmp_path / "dualflow.db") as server,
         httpx.Client(base_url=server.url, timeout=30.0) as http,
     ):
-        r = http.post("/api/programs", json={"document": bio.document_to_json(start)})
+        r = http.post("/api/programs", json={"document": blocks.document_to_json(start)})
         assert r.status_code == 201, r.text
         revision = r.json()["revision"]
         name = r.json()["name"]

@@ -13,10 +13,7 @@ import httpx
 import pytest
 from serverlib import make_valid_program, running_server
 
-from blocks._check import check
-from blocks._diagnostics import has_errors
-from blocks._io import document_from_json
-from blocks._ops import parse_operations
+from blocks import check, document_from_json, has_errors, parse_operations
 
 pytestmark = pytest.mark.slow  # 8 writers, many edits (docs/testing.md)
 

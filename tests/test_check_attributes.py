@@ -18,9 +18,9 @@ from checkerlib import (
     variable,
 )
 
+from blocks import Diagnostic
 from blocks._check import _attributes
-from blocks._diagnostics import Diagnostic
-from blocks._model import DeviceNode, Document, Import, InstanceNode
+from blocks.model import DeviceNode, Document, Import, InstanceNode
 
 
 def check(doc: Document, *libs: Document) -> list[Diagnostic]:

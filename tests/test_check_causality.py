@@ -16,9 +16,9 @@ from flowlib import (
     standard_dataflow,
 )
 
+from blocks import Diagnostic
 from blocks._check import _causality, _flow
-from blocks._diagnostics import Diagnostic
-from blocks._model import Document
+from blocks.model import Document
 
 
 def causality(doc: Document) -> list[Diagnostic]:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from flowlib import CF, DF, Join, good_program, program, run
 
+from blocks import Diagnostic
 from blocks._check import _conflicts, _flow
-from blocks._diagnostics import Diagnostic
-from blocks._model import Document
+from blocks.model import Document
 
 
 def conflicts(doc: Document) -> list[Diagnostic]:

@@ -16,9 +16,9 @@ from checkerlib import (
     variable,
 )
 
+from blocks import Diagnostic
 from blocks._check import _connections
-from blocks._diagnostics import Diagnostic
-from blocks._model import Document
+from blocks.model import Document
 
 
 def check(doc: Document) -> list[Diagnostic]:

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from blocks import Context, Workspace
-from blocks._model import AttributeDecl, FunctionDecl, InstanceNode, PrimitiveImpl, new_program
-from blocks._workspace import parts
+from blocks import Context, Workspace, new_program, parts
+from blocks.model import AttributeDecl, FunctionDecl, InstanceNode, PrimitiveImpl
 
 
 def _attr(name: str, value: str | None, mode: str = "global") -> AttributeDecl:

@@ -22,9 +22,9 @@ from checkerlib import (
     variable,
 )
 
+from blocks import Diagnostic
 from blocks._check import _decls
-from blocks._diagnostics import Diagnostic
-from blocks._model import (
+from blocks.model import (
     AliasTypeDecl,
     ArrayTypeDecl,
     Body,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from checkerlib import (
     attribute,
-    expr_diagnostic,
+    context,
     generic_spec,
     instance,
     one,
@@ -14,14 +14,35 @@ from checkerlib import (
     variable,
 )
 
-from blocks import _types as ty
-from blocks._check import _expressions
-from blocks._diagnostics import Diagnostic
-from blocks._model import Document
+from blocks import Diagnostic
+from blocks import types as ty
+from blocks._check import _codes, _expressions
+from blocks._check._expressions import ProblemKind
+from blocks.expr import Symbol
+from blocks.model import Document
 
 
 def check(doc: Document) -> list[Diagnostic]:
     return run(_expressions, doc)
+
+
+def expr_diagnostic(
+    text: str,
+    *,
+    names: dict[str, ty.Type] | None = None,
+    expected: ty.Type | None = None,
+    codes: dict[ProblemKind, str] | None = None,
+    element: str = "e1",
+) -> Diagnostic | None:
+    """What `blocks._check._expressions.expr_diagnostic` (the helper the checker modules
+    share for every expression) says about `text`, with `names` as variables in scope.
+    By default the codes are `X-syntax`, `X-type`, `X-result` (test-only codes)."""
+    codes = codes or {"syntax": "X-syntax", "type": "X-type", "result": "X-result"}
+    _codes.register("checkerlib", {c: ("error", f"test {k}") for k, c in codes.items()})
+    symbols = {n: Symbol(kind="variable", type=t) for n, t in (names or {}).items()}
+    return _expressions.expr_diagnostic(
+        context(program()), codes, text, symbols.get, expected=expected, element=element
+    )
 
 
 def evaluator(doc: Document, *outputs: tuple[str, str, str], bidirectional: bool = False) -> None:

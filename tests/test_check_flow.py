@@ -23,16 +23,10 @@ from flowlib import (
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from blocks import parts
 from blocks._check import _causality, _conflicts, _flow, _timing, check
 from blocks._check import codes as codes_of_checker
-from blocks._model import (
-    CompositeImpl,
-    DataFlowView,
-    DeviceTypeDecl,
-    Document,
-    FunctionDecl,
-)
-from blocks._workspace import parts
+from blocks.model import CompositeImpl, DataFlowView, DeviceTypeDecl, Document, FunctionDecl
 
 
 def flow(doc: Document) -> set[tuple[str, str | None]]:

@@ -4,14 +4,9 @@ from __future__ import annotations
 
 from flowlib import CF, DF, composite_h, found, good_program, program, run, standard_dataflow
 
+from blocks import Diagnostic
 from blocks._check import _timing
-from blocks._diagnostics import Diagnostic
-from blocks._model import (
-    AttributeDecl,
-    CompositeImpl,
-    DeviceTypeDecl,
-    Document,
-)
+from blocks.model import AttributeDecl, CompositeImpl, DeviceTypeDecl, Document
 
 
 def timing(doc: Document) -> list[Diagnostic]:

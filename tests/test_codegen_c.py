@@ -18,8 +18,8 @@ from typing import Any
 import pytest
 
 import blocks
-from blocks import _expr as ex
-from blocks import _types as ty
+from blocks import expr as ex
+from blocks import types as ty
 from blocks._scenario import load_scenario
 from codegen.c import _build
 from codegen.c._emit import CTYPE, CEmitter, _Fn, c_string, comment

@@ -13,8 +13,8 @@ import pytest
 from codegenlib import Prog, simulate
 
 import blocks
-from blocks import _expr as ex
-from blocks._model import ExternalEvent
+from blocks import expr as ex
+from blocks.model import ExternalEvent
 
 NOOBJ = {"object": None, "duration": 1.0}
 
@@ -304,9 +304,9 @@ def _reference(t: str, formula: str, now: float = 0.0) -> object:
 
     def lookup(name: str) -> ex.Symbol | None:
         if name in ("a", "b"):
-            return ex.Symbol("input", blocks._types.INTEGER)
+            return ex.Symbol("input", blocks.types.INTEGER)
         if name in ("x", "y"):
-            return ex.Symbol("input", blocks._types.REAL)
+            return ex.Symbol("input", blocks.types.REAL)
         return None
 
     typed = ex.typecheck(formula, lookup)

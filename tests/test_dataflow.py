@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from blocks import execution_order, triggered_sets
 from blocks._graph import cycles
-from blocks._model import Connection, DataFlowView, Endpoint, InstanceNode, VariableNode
+from blocks.model import Connection, DataFlowView, Endpoint, InstanceNode, VariableNode
 
 
 def _view(*wires: tuple[str, str]) -> DataFlowView:

@@ -12,7 +12,7 @@ from types import ModuleType
 import pytest
 
 import blocks
-from blocks._model import CompositeImpl
+from blocks.model import CompositeImpl
 
 ROOT = Path(__file__).resolve().parent.parent
 STD = ROOT / "blocks" / "stdlib" / "std.json"
@@ -42,8 +42,7 @@ def test_pick_and_place_is_reproduced_byte_for_byte(tmp_path: Path) -> None:
 
 def test_pick_and_place_is_built_by_operations_only() -> None:
     # Replaying the wire-form gestures on an empty program gives the example.
-    from blocks._model import new_program
-    from blocks._ops import apply_ops, parse_operations
+    from blocks import apply_ops, new_program, parse_operations
 
     mod = _tool("build_pick_and_place")
     doc = new_program(mod.NAME, mod.DOC)

@@ -38,7 +38,7 @@ from blocks._expr import (
     typecheck_expected,
     uses_now,
 )
-from blocks._types import (
+from blocks.types import (
     BOOLEAN,
     CHAR,
     INT_MAX,

@@ -7,11 +7,19 @@ from typing import Any
 
 import pytest
 
-from blocks._check._views import views_consistent
+from blocks import dumps, views_consistent
 from blocks._diff import AddRecord, Diff, DiffError, RemoveRecord, ReplaceValue, apply_diff, invert
 from blocks._diff import diff as diff_of
-from blocks._io import dumps
-from blocks._model import (
+from blocks._ops import (
+    OperationError,
+    OpResult,
+    apply_ops,
+    operations_schema,
+    out_ports,
+    parse_operation,
+    parse_operations,
+)
+from blocks.model import (
     ActionNode,
     Body,
     CompositeImpl,
@@ -22,15 +30,6 @@ from blocks._model import (
     ParallelNode,
     StartNode,
     VariableNode,
-)
-from blocks._ops import (
-    OperationError,
-    OpResult,
-    apply_ops,
-    operations_schema,
-    out_ports,
-    parse_operation,
-    parse_operations,
 )
 
 REAL = {"type": "REAL"}
@@ -884,8 +883,8 @@ def test_end_node_kind() -> None:
 
 def test_undo_applies_when_a_client_wrote_numbers_back_without_their_point() -> None:
     # JavaScript reads 200.0 as 200; the inverted diff it sends back must still apply.
+    from blocks import new_program
     from blocks._diff import invert
-    from blocks._model import new_program
     from blocks._ops import ApplyDiff, Diff, SetBox, apply_ops
 
     doc = new_program("P")

@@ -13,11 +13,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
-from blocks._check._views import views_consistent
+from blocks import Part, dumps, parts, views_consistent
 from blocks._diff import Diff, apply_diff, apply_json, invert
 from blocks._diff import diff as json_diff
-from blocks._io import dumps
-from blocks._model import (
+from blocks._ops import (
+    OperationError,
+    apply_ops,
+    out_ports,
+    parse_operation,
+    parse_operations,
+)
+from blocks.model import (
     ActionNode,
     Body,
     CaseNode,
@@ -30,14 +36,6 @@ from blocks._model import (
     StartNode,
     VariableNode,
 )
-from blocks._ops import (
-    OperationError,
-    apply_ops,
-    out_ports,
-    parse_operation,
-    parse_operations,
-)
-from blocks._workspace import Part, parts
 
 
 def action_ports_without_external(doc: Document, part: Part, action: ActionNode) -> list[str]:

@@ -6,9 +6,9 @@ from collections.abc import Callable
 
 import pytest
 
+from blocks import Diagnostic, apply_ops, parse_operations
 from blocks._check._views import CODES, views_consistent
-from blocks._diagnostics import Diagnostic
-from blocks._model import (
+from blocks.model import (
     ActionNode,
     Body,
     Connection,
@@ -21,7 +21,6 @@ from blocks._model import (
     FlowPort,
     StartNode,
 )
-from blocks._ops import apply_ops, parse_operations
 
 REAL = {"type": "REAL"}
 
@@ -242,6 +241,6 @@ def test_v014_scope_names_a_missing_path() -> None:
 
 
 def test_registered_with_the_checker() -> None:
-    from blocks._check import codes
+    from blocks import codes
 
     assert set(CODES) <= set(codes())
