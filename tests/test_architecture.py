@@ -1,9 +1,22 @@
-"""The one direction of dependency (blocks ← codegen ← server) and the public front door."""
+"""The one direction of dependency (blocks ← codegen ← server) and the public front doors.
+
+A module whose name starts with `_` (in any component: `blocks._model`,
+`blocks._check._flow`, `codegen.c._emit`), and a name starting with `_` in any module
+(`codegen.sch2seq._Compiler`), is private to its top-level package: no file outside the
+package imports it. Tests of a module may import it: `TESTS_OF` below says which test files
+test which private modules; every other file, the shared test libraries (`codegenlib.py`,
+`flowlib.py`, `checkerlib.py`, `needs.py`, …) included, uses public names only.
+docs/architecture.md lists each package's public API.
+"""
 
 from __future__ import annotations
 
 import ast
+import fnmatch
+import functools
 import importlib
+import importlib.util
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -12,10 +25,42 @@ import blocks
 
 ROOT = Path(__file__).resolve().parent.parent
 FORBIDDEN = {"blocks": {"codegen", "server"}, "codegen": {"server"}}
+PACKAGES = ("blocks", "codegen", "server")  # the packages whose private modules are guarded
+SOURCES = (*PACKAGES, "tools", "bench", "tests")  # every directory of Python files
+
+# Temporary exception: the simulator is being moved out of blocks into a package of its own
+# (issue 12, item 2); until the move lands, its two modules may be imported from anywhere,
+# as they are today. Remove these two lines with the move.
+MOVING = ("blocks._machine", "blocks._scenario")
+
+# Tests of a module may import it. A test file (tests/test_*.py, matched by the pattern on
+# the left) may import the private modules and names of the modules on the right, each
+# standing for itself and everything in it (a package stands for its modules). Nothing
+# else in tests/ is a test of a private module.
+TESTS_OF: dict[str, tuple[str, ...]] = {
+    "test_types.py": ("blocks._types",),
+    "test_expr.py": ("blocks._expr",),
+    "test_io.py": ("blocks._io",),
+    "test_dataflow.py": ("blocks._graph",),  # the cycles behind the data-triggered sets
+    "test_ops.py": ("blocks._ops", "blocks._diff"),  # operations and the diffs they return
+    "test_ops_properties.py": ("blocks._ops", "blocks._diff"),
+    "test_views.py": ("blocks._check._views",),
+    "test_check_*.py": ("blocks._check",),  # one family of rules each, run alone
+    "test_codegen_c*.py": ("codegen.c",),
+    # The C emitter's expressions against the reference evaluator, compiled from the
+    # expression text by the lowering's own expression compiler.
+    "test_codegen_c.py": ("codegen.sch2seq",),
+    "test_plant_c.py": ("codegen.c._plant", "codegen.c._build"),  # the C plant, built alone
+}
+
+
+@functools.cache
+def _parse(path: Path) -> ast.Module:
+    return ast.parse(path.read_text(encoding="utf-8"))
 
 
 def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"))
+    tree = _parse(path)
     found: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -33,6 +78,107 @@ def test_no_import_against_the_arrow() -> None:
             if bad:
                 offenders.append(f"{path.relative_to(ROOT)} imports {sorted(bad)}")
     assert offenders == []
+
+
+def _private(name: str) -> bool:
+    """Whether a dotted name is private to its top-level package (dunders are not)."""
+    return any(c.startswith("_") and not c.endswith("__") for c in name.split(".")[1:])
+
+
+def _imported_names(tree: ast.Module) -> Iterator[tuple[int, str, str]]:
+    """(line, statement, dotted name) of every absolute import: `import a.b` is `a.b`,
+    `from a.b import c` is `a.b.c`; and attribute chains on an imported package up to their
+    first private component (`blocks._types` of `blocks._types.INTEGER` after
+    `import blocks`)."""
+    bound: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield node.lineno, "import", a.name
+                if a.asname is None:
+                    bound.add(a.name.split(".")[0])
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            for a in node.names:
+                yield node.lineno, f"from {node.module} import", f"{node.module}.{a.name}"
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute):
+            chain: list[str] = []
+            inner: ast.expr = node
+            while isinstance(inner, ast.Attribute):
+                chain.append(inner.attr)
+                inner = inner.value
+            if isinstance(inner, ast.Name) and inner.id in bound:
+                names = [inner.id, *reversed(chain)]
+                for k in range(2, len(names) + 1):
+                    if _private(".".join(names[:k])):
+                        yield node.lineno, "uses", ".".join(names[:k])
+                        break
+
+
+def _under(name: str, module: str) -> bool:
+    return name == module or name.startswith(module + ".")
+
+
+def _tested_by(path: Path) -> tuple[str, ...]:
+    """The private modules a file is a test of (TESTS_OF)."""
+    if path.parent != ROOT / "tests":
+        return ()
+    return tuple(
+        m for pattern, ms in TESTS_OF.items() if fnmatch.fnmatch(path.name, pattern) for m in ms
+    )
+
+
+@functools.cache
+def _private_imports() -> list[tuple[Path, int, str, str]]:
+    """(file, line, statement, dotted name) of every private module or name used from
+    outside its top-level package."""
+    found = []
+    for source in SOURCES:
+        for path in sorted((ROOT / source).rglob("*.py")):
+            top = path.relative_to(ROOT).parts[0]
+            seen: set[tuple[int, str]] = set()
+            for line, statement, name in _imported_names(_parse(path)):
+                package = name.split(".")[0]
+                private = package in PACKAGES and package != top and _private(name)
+                if private and (line, name) not in seen:
+                    seen.add((line, name))
+                    found.append((path, line, statement, name))
+    return found
+
+
+def test_no_private_import_across_packages() -> None:
+    offenders: dict[tuple[str, int, str], list[str]] = {}
+    for path, line, statement, name in _private_imports():
+        if not any(_under(name, m) for m in (*MOVING, *_tested_by(path))):
+            shown = name.rsplit(".", 1)[1] if statement.startswith("from ") else name
+            offenders.setdefault((str(path.relative_to(ROOT)), line, statement), []).append(shown)
+    if offenders:
+        lines = [f"  {f}:{n}: {st} {', '.join(ns)}" for (f, n, st), ns in sorted(offenders.items())]
+        pytest.fail(
+            "private modules or names used outside their package; use the public API "
+            "(docs/architecture.md), or, in a test of that module, list it in TESTS_OF:\n"
+            + "\n".join(lines),
+            pytrace=False,
+        )
+
+
+def test_every_test_exception_is_needed() -> None:
+    used = {
+        (path.name, m)
+        for path, _line, _statement, name in _private_imports()
+        for m in _tested_by(path)
+        if _under(name, m)
+    }
+    stale = []
+    for pattern, modules in TESTS_OF.items():
+        files = [p.name for p in (ROOT / "tests").glob(pattern)]
+        for m in modules:
+            if importlib.util.find_spec(m) is None:
+                stale.append(f"{pattern}: {m} does not exist")
+            elif not any((f, m) in used for f in files):
+                stale.append(f"{pattern}: no such test imports {m}'s private names: drop it")
+    if stale:
+        pytest.fail("TESTS_OF in tests/test_architecture.py:\n  " + "\n  ".join(stale), False)
 
 
 def test_public_names_of_blocks() -> None:
@@ -133,7 +279,7 @@ def test_no_eval_or_exec_anywhere() -> None:
     offenders = []
     for package in ("blocks", "codegen", "server"):
         for path in (ROOT / package).rglob("*.py"):
-            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            for node in ast.walk(_parse(path)):
                 if (
                     isinstance(node, ast.Call)
                     and isinstance(node.func, ast.Name)
