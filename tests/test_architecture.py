@@ -28,9 +28,9 @@ FORBIDDEN = {"blocks": {"codegen", "server"}, "codegen": {"server"}}
 PACKAGES = ("blocks", "codegen", "server")  # the packages whose private modules are guarded
 SOURCES = (*PACKAGES, "tools", "bench", "tests")  # every directory of Python files
 
-# Temporary exception: the simulator is being moved out of blocks into a package of its own
-# (issue 12, item 2); until the move lands, its two modules may be imported from anywhere,
-# as they are today. Remove these two lines with the move.
+# Temporary exception: the simulator is being moved out of blocks into a package of its own;
+# until the move lands, its two modules may be imported from anywhere, as they are today.
+# Remove MOVING (and its one use below) with the move.
 MOVING = ("blocks._machine", "blocks._scenario")
 
 # Tests of a module may import it. A test file (tests/test_*.py, matched by the pattern on
