@@ -6,17 +6,17 @@ mapping, the back ends, and runs against the simulated machine.
           → lower (sch2seq) → map_tasks (seq2map) → emit (map2<lang>)
 
 The public API is this module's `__all__` (compile, generate and run a program; the
-back-end and pass tables; the IR printers) and the modules without a leading underscore:
-the passes (`doc2res`, `res2thr`, `thr2sch`, `sch2seq`, `seq2map`), the sequential IR
-(`seq`), the pass driver (`passes`), runs (`runs`), the back-end table (`backends`) and the
-C back end (`c`, through its `__init__`). `_common.py` and the modules of `c/` with a
-leading underscore are private to this package (tests/test_architecture.py).
+back-end and pass tables; the sequential IR with its slots' `Scalar` and the printers) and
+the modules without a leading underscore: the passes, the IRs, the pass driver (`passes`),
+runs (`runs`), the back-end table (`backends`) and the C back end (`c`, through its
+`__init__`). `_common.py` and the modules of `c/` with a leading underscore are private to
+this package (tests/test_architecture.py).
 
 docs/codegen.md describes the passes and every IR; docs/runtime.md the Python runtime;
 docs/targets.md the mappings.
 """
 
-from ._common import CodegenError
+from ._common import CodegenError, Scalar
 from .backends import BACKENDS, Backend, backend
 from .passes import PASS_NAMES, PASSES, CheckFailed, Compiled, compile_program
 from .runs import RunError, RunResult, generate, run
@@ -34,6 +34,7 @@ __all__ = [
     "MappedProgram",
     "RunError",
     "RunResult",
+    "Scalar",
     "SeqProgram",
     "backend",
     "compile_program",

@@ -66,8 +66,8 @@ class Compiled:
 
 
 def stage_of(name: str) -> str:
-    """The stage a pass name stands for (its stage or its src2dst name; `map_tasks` is
-    `map`), as `--dump` and `Compiled.dumps` use it."""
+    """The stage a pass name stands for (its stage or its src2dst name), as `--dump` and
+    `Compiled.dumps` use it."""
     if name == "map_tasks":
         return "map"
     for p in PASSES:

@@ -260,8 +260,8 @@ PUBLIC_NAMES = {
         Field Index Literal Name Now Symbol TypedExpr Unary evaluate format_expr free_names
         parse_expr typecheck typecheck_expected""",
     "codegen": """BACKENDS PASSES PASS_NAMES Backend CheckFailed CodegenError Compiled
-        MappedProgram RunError RunResult SeqProgram backend compile_program generate print_map
-        print_seq run""",
+        MappedProgram RunError RunResult Scalar SeqProgram backend compile_program generate
+        print_map print_seq run""",
     "codegen.c": "CC CEmitter c_string comment emit_c emit_module have_cc output_files",
 }
 
