@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from codegen._common import Scalar
+from codegen import Scalar
 from codegen.backends.python import prims as py_prims
 from codegen.c import _build, _prims
 from codegen.c._emit import CTYPE, _Fn
