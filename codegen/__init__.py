@@ -3,7 +3,7 @@ sequential IR (threads, schedules, shared data with the commit, error propagatio
 mapping, the back ends, and runs against the simulated machine.
 
     check → resolve (doc2res) → threads (res2thr) → schedule (thr2sch)
-          → lower (sch2seq) → map_tasks (seq2map) → emit (map2<lang>)
+          → lower (sch2seq) → map (seq2map) → emit (map2<lang>)
 
 docs/codegen.md describes the passes and every IR; docs/runtime.md the Python runtime;
 docs/targets.md the mappings.
@@ -11,10 +11,10 @@ docs/targets.md the mappings.
 
 from ._common import CodegenError
 from .backends import BACKENDS, Backend, backend
+from .ir.map import MappedProgram, print_map
+from .ir.seq import SeqProgram, print_seq
 from .passes import PASS_NAMES, PASSES, CheckFailed, Compiled, compile_program
 from .runs import RunError, RunResult, generate, run
-from .seq import SeqProgram, print_seq
-from .seq2map import MappedProgram, print_map
 
 __all__ = [
     "BACKENDS",

@@ -5,7 +5,7 @@
     resolve  doc2res             elaborated, typed program (codegen/doc2res.py)
     threads  res2thr             the static threads (codegen/res2thr.py)
     schedule thr2sch             state machines per thread (codegen/thr2sch.py)
-    lower    sch2seq             the sequential IR (codegen/sch2seq.py, codegen/seq.py)
+    lower    sch2seq             the sequential IR (codegen/sch2seq.py, codegen/ir/seq.py)
     map      seq2map             tasks and processors (codegen/seq2map.py)
     emit     map2<lang>          the back end's files (codegen/backends/)
 """
@@ -22,12 +22,16 @@ from blocks import Document, LibraryLoader, package_libraries
 
 from ._common import CodegenError
 from .backends import backend
-from .doc2res import doc2res, print_res
-from .res2thr import print_thr, res2thr
+from .doc2res import doc2res
+from .ir.map import MappedProgram, print_map
+from .ir.res import print_res
+from .ir.sch import print_sch
+from .ir.seq import print_seq
+from .ir.thr import print_thr
+from .res2thr import res2thr
 from .sch2seq import sch2seq
-from .seq import print_seq
-from .seq2map import MappedProgram, print_map, seq2map
-from .thr2sch import print_sch, thr2sch
+from .seq2map import seq2map
+from .thr2sch import thr2sch
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ PASSES: list[PassInfo] = [
     PassInfo("emit", "map2lang", None),
 ]
 
-PASS_NAMES = [p.stage for p in PASSES] + [p.src2dst for p in PASSES] + ["map_tasks"]
+PASS_NAMES = [p.stage for p in PASSES] + [p.src2dst for p in PASSES]
 
 
 class CheckFailed(CodegenError):
@@ -66,8 +70,6 @@ class Compiled:
 
 
 def _stage(name: str) -> str:
-    if name == "map_tasks":
-        return "map"
     for p in PASSES:
         if name in (p.stage, p.src2dst):
             return p.stage

@@ -24,10 +24,10 @@ from blocks import _expr as ex
 from blocks import _types as ty
 
 from ._common import NEVER, CodegenError, Scalar, machine_value, scalar_of
-from .doc2res import Const as RConst
-from .doc2res import Loc, ResNode, ResPart, Src
-from .res2thr import Scope, Thread
-from .seq import (
+from .ir.res import Const as RConst
+from .ir.res import Loc, ResNode, ResPart, Src
+from .ir.sch import Activity, SchProgram
+from .ir.seq import (
     ENDED,
     ERROR,
     Assign,
@@ -71,7 +71,7 @@ from .seq import (
     Tick,
     Un,
 )
-from .thr2sch import Activity, SchProgram
+from .ir.thr import Scope, Thread
 
 INT = Scalar("INTEGER")
 BOOL = Scalar("BOOLEAN")

@@ -19,7 +19,7 @@ from typing import Any
 
 import blocks
 from codegen import BACKENDS, PASS_NAMES, CheckFailed, CodegenError, RunError, generate, run
-from codegen.seq2map import load_table, print_map, task_table
+from codegen.ir.map import load_table, print_map, task_table
 
 MAPPING_HELP = "sequential, single, multi[:N] or a mapping file (docs/targets.md)"
 

@@ -95,3 +95,41 @@ def test_no_eval_or_exec_anywhere() -> None:
                 ):
                     offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert offenders == []
+
+
+PASSES = ["doc2res", "res2thr", "thr2sch", "sch2seq", "seq2map"]
+
+
+def _codegen_imports(path: Path) -> set[str]:
+    """The codegen modules a module of codegen/ imports (relative imports resolved)."""
+    package = ["codegen", *path.relative_to(ROOT / "codegen").parent.parts]
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            if module.startswith("codegen"):
+                found.add(module)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.startswith("codegen"))
+    return found
+
+
+def test_passes_import_ir_modules_only() -> None:
+    """Each IR has its own module under codegen/ir/; a pass imports the IRs it reads and
+    writes (and the shared helpers of codegen/_common.py), never another pass; an IR
+    module imports no pass."""
+    offenders = []
+    for name in PASSES:
+        path = ROOT / "codegen" / f"{name}.py"
+        for module in sorted(_codegen_imports(path)):
+            if not (module.startswith("codegen.ir.") or module == "codegen._common"):
+                offenders.append(f"codegen/{name}.py imports {module}")
+    for path in sorted((ROOT / "codegen" / "ir").glob("*.py")):
+        for module in sorted(_codegen_imports(path)):
+            if module.split(".")[-1] in PASSES:
+                offenders.append(f"{path.relative_to(ROOT)} imports the pass {module}")
+    assert offenders == []

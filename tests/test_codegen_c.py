@@ -25,7 +25,7 @@ from codegen.c import _build
 from codegen.c._emit import CTYPE, CEmitter, _Fn, c_string, comment
 from codegen.c._plant import write_plant_params
 from codegen.c._run import compile_c, run_directory, write_files
-from codegen.seq import CallStmt, Dispatch, If, SeqProgram, Stmt
+from codegen.ir.seq import CallStmt, Dispatch, If, SeqProgram, Stmt
 
 ROOT = Path(__file__).resolve().parent.parent
 PP = ROOT / "examples" / "pick_and_place.json"
@@ -235,8 +235,8 @@ class _Low:
 
 
 def test_expressions_match_the_reference_evaluator(tmp_path: Path) -> None:
+    from codegen.ir.seq import Local
     from codegen.sch2seq import _Compiler
-    from codegen.seq import Local
 
     types = {"a": ty.INTEGER, "b": ty.INTEGER, "x": ty.REAL, "y": ty.REAL}
     lookup = {k: ex.Symbol(k, t) for k, t in types.items()} if hasattr(ex, "Symbol") else {}

@@ -19,7 +19,7 @@ from codegen._common import Scalar
 from codegen.backends.python import prims as py_prims
 from codegen.c import _build, _prims
 from codegen.c._emit import CTYPE, _Fn
-from codegen.seq import Prim
+from codegen.ir.seq import Prim
 
 ROOT = Path(__file__).resolve().parent.parent
 REAL, INT, BOOL = Scalar("REAL"), Scalar("INTEGER"), Scalar("BOOLEAN")

@@ -12,10 +12,11 @@ from codegenlib import PICK
 import blocks
 from codegen import CodegenError
 from codegen.doc2res import doc2res
+from codegen.ir.map import load_table, print_map, task_table
+from codegen.ir.seq import SeqProgram
 from codegen.res2thr import res2thr
 from codegen.sch2seq import sch2seq
-from codegen.seq import SeqProgram
-from codegen.seq2map import load_table, print_map, seq2map, task_table
+from codegen.seq2map import seq2map
 
 
 @pytest.fixture(scope="module")

@@ -46,7 +46,7 @@ def test_every_pass_is_named_timed_and_dumpable(pick: blocks.Document) -> None:
 
 
 def test_the_src2dst_names_select_the_same_dumps(pick: blocks.Document) -> None:
-    a = compile_program(pick, dump=["sch2seq", "map_tasks"])
+    a = compile_program(pick, dump=["sch2seq", "map"])
     assert set(a.dumps) == {"lower", "map"}
 
 

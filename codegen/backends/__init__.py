@@ -1,5 +1,5 @@
 """The back ends, in one table shared by the CLI and the server: each turns a mapped
-sequential program (`seq2map.MappedProgram`) into the files of a self-contained output
+sequential program (`codegen.ir.map.MappedProgram`) into the files of a self-contained output
 directory. Back ends see only the IR, never the document."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..seq2map import MappedProgram
+from ..ir.map import MappedProgram
 
 
 @dataclass(frozen=True)

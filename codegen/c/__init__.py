@@ -5,8 +5,8 @@ machine, runners, a Makefile and a README). docs/codegen_c.md describes it.
     emit_c(seq, mapping, provenance=True) -> {path: text}
     output_files(mapped, provenance=True) -> {path: text}    # the back-end table's entry
 
-Back ends see only the IR (`codegen.seq.SeqProgram` and the task table of
-`codegen.seq2map`), never the document.
+Back ends see only the IR (`codegen.ir.seq.SeqProgram` and the task table of
+`codegen.ir.map`), never the document.
 """
 
 from __future__ import annotations

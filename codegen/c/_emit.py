@@ -1,6 +1,6 @@
 """The C back end (`map2c`): a mapped sequential program → C99 sources.
 
-Reads only the IR (`codegen.seq`, the task table of `codegen.seq2map`): the program's
+Reads only the IR (`codegen.ir.seq`, the task table of `codegen.ir.map`): the program's
 state becomes typed arrays (no heap), every IR function a C function (no recursion: the
 IR's call graph is acyclic), the tables the runtime needs (threads, blocks, parts,
 commit entries, HAL bindings, error and event sites, tasks) const arrays. The runtime
@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .._common import NEVER, CodegenError, Scalar, ref_text
-from ..seq import (
+from ..ir.seq import (
     Assign,
     Attempt,
     Bin,

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .._common import ref_text
-from ..seq import SeqProgram
+from ..ir.seq import SeqProgram
 from . import _build
 from ._emit import CEmitter, emit_module
 
@@ -183,7 +183,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
     """The files of the generated directory, by relative path."""
     from blocks._scenario import Scenario
 
-    from ..seq2map import print_map
+    from ..ir.map import print_map
     from ._plant import plant_params_text
 
     em = CEmitter(seq, mapping, provenance)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._common import CodegenError
-from ..seq import Prim
+from ..ir.seq import Prim
 
 Fail = Callable[[int, list[str], str], None]
 

@@ -25,9 +25,10 @@ from blocks import Document, LibraryLoader, package_libraries
 
 from .._common import CodegenError
 from ..doc2res import doc2res
+from ..ir.map import MappedProgram
 from ..res2thr import res2thr
 from ..sch2seq import sch2seq
-from ..seq2map import MappedProgram, seq2map
+from ..seq2map import seq2map
 from ..thr2sch import thr2sch
 from ._output import emit_c
 

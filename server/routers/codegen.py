@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from blocks import Document, LibraryLoader, loads
 from codegen import BACKENDS, CheckFailed, CodegenError, Compiled, compile_program
-from codegen.seq2map import load_table, task_table
+from codegen.ir.map import load_table, task_table
 
 from ..errors import ERROR_RESPONSES, ApiError
 from ..settings import DEFAULT_EXAMPLES, Settings

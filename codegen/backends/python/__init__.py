@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ...seq2map import MappedProgram, print_map
+from ...ir.map import MappedProgram, print_map
 from .emit import emit_python
 
 RUNTIME = Path(__file__).parent / "runtime" / "dualflow_rt"

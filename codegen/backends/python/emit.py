@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..._common import NEVER, ref_text
-from ...seq import (
+from ...ir.seq import (
     Assign,
     Attempt,
     Bin,

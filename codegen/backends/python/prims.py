@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ...seq import Prim
+from ...ir.seq import Prim
 
 Body = Callable[[Prim, dict[str, list[str]], Callable[[str], str]], list[str]]
 

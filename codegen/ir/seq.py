@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 from blocks import SourceRef
 
-from ._common import Scalar, format_value, ref_text
+from .._common import Scalar, format_value, ref_text
 
 RUNNING, ENDED, ERROR = 0, -1, -2
 
