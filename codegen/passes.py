@@ -119,7 +119,7 @@ def compile_program(
     sch = run(p["schedule"], lambda: thr2sch(thr))
     seq = run(p["lower"], lambda: sch2seq(sch))
     mapped = run(p["map"], lambda: seq2map(seq, mapping, language, measured))
-    mapped.overrides = dict(overrides or {})  # type: ignore[attr-defined]
+    mapped.overrides = dict(overrides or {})
     files = run(p["emit"], lambda: be.files(mapped, provenance))
     if "emit" in wanted:
         dumps["emit"] = files[be.main]

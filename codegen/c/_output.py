@@ -224,7 +224,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
         "ntasks": len(mapping.tasks),
     }
     overrides = (
-        ", ".join(f"`{k} = {v}`" for k, v in sorted(getattr(mapping, "overrides", {}).items()))
+        ", ".join(f"`{k} = {v}`" for k, v in sorted(mapping.overrides.items()))
         or "none"
     )
     files["Makefile"] = MAKEFILE.format(**fmt)

@@ -60,7 +60,7 @@ def compile_c(
             raise CodegenError(f"the program has errors: {first.code} {first.message}", first.ref)
     seq = sch2seq(thr2sch(res2thr(doc2res(doc, loader, overrides))))
     mapped = seq2map(seq, mapping, "c")
-    mapped.overrides = dict(overrides or {})  # type: ignore[attr-defined]
+    mapped.overrides = dict(overrides or {})
     return mapped, emit_c(mapped.seq, mapped, provenance)
 
 

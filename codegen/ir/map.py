@@ -44,6 +44,9 @@ class MappedProgram:
     tasks: list[Task]
     loads: list[ProcessorLoad] = field(default_factory=list)
     language: str = "python"
+    # The run configuration's attribute overrides the program was generated with (the
+    # output's README lists them); set by the pass driver, which has them.
+    overrides: dict[str, str] = field(default_factory=dict)
 
 
 def print_map(m: MappedProgram) -> str:

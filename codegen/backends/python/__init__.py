@@ -61,7 +61,7 @@ def output_files(m: MappedProgram, provenance: bool = True) -> dict[str, str]:
         files[f"dualflow_sim/{name}"] = (BLOCKS / name).read_text(encoding="utf-8")
     files["tasks.txt"] = print_map(m)
     overrides = (
-        ", ".join(f"`{k} = {v}`" for k, v in sorted(getattr(m, "overrides", {}).items())) or "none"
+        ", ".join(f"`{k} = {v}`" for k, v in sorted(m.overrides.items())) or "none"
     )
     files["README.md"] = README.format(
         name=_md(m.seq.name), mapping=_md(m.name), overrides=_md(overrides)
