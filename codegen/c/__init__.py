@@ -6,8 +6,8 @@ machine, runners, a Makefile and a README). docs/codegen_c.md describes it.
     output_files(mapped, provenance=True) -> {path: text}    # the back-end table's entry
     have_cc() -> bool                                        # is the compiler `CC` there?
 
-Back ends see only the IR (`codegen.seq.SeqProgram` and the task table of
-`codegen.seq2map`), never the document.
+Back ends see only the IR (`codegen.ir.seq.SeqProgram` and the task table of
+`codegen.ir.map`), never the document.
 """
 
 from __future__ import annotations

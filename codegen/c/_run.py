@@ -25,9 +25,10 @@ from blocks import Document, LibraryLoader, package_libraries
 
 from .._common import CodegenError
 from ..doc2res import doc2res
+from ..ir.map import MappedProgram
 from ..res2thr import res2thr
 from ..sch2seq import sch2seq
-from ..seq2map import MappedProgram, seq2map
+from ..seq2map import seq2map
 from ..thr2sch import thr2sch
 from ._output import emit_c
 
@@ -59,7 +60,7 @@ def compile_c(
             raise CodegenError(f"the program has errors: {first.code} {first.message}", first.ref)
     seq = sch2seq(thr2sch(res2thr(doc2res(doc, loader, overrides))))
     mapped = seq2map(seq, mapping, "c")
-    mapped.overrides = dict(overrides or {})  # type: ignore[attr-defined]
+    mapped.overrides = dict(overrides or {})
     return mapped, emit_c(mapped.seq, mapped, provenance)
 
 
