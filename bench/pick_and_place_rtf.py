@@ -7,7 +7,7 @@ For each language and mapping: `codegen.run` of examples/pick_and_place.json aga
 scenario (`dualflow run --json`), best of --repeat, real-time factor = simulated time
 (ticks x tick) / `sim_s` (the simulation loop alone, in the child process, no trace).
 Reference measured in the same run: the Python machine simulator alone
-(blocks._machine.Machine, `step()` for the same number of ticks, commands held at 0): the
+(machine.Machine, `step()` for the same number of ticks, commands held at 0): the
 ceiling for a Python run, since every Python run steps it. Targets: >= 200x real time in
 Python, >= 10,000x in C. A language whose back end is not available is reported so.
 """
@@ -25,8 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from blocks._io import load  # noqa: E402
-from blocks._machine import Machine  # noqa: E402
-from blocks._scenario import load_scenario  # noqa: E402
+from machine import Machine, load_scenario  # noqa: E402
 
 PROGRAM = ROOT / "examples" / "pick_and_place.json"
 TARGETS = {"python": 200.0, "c": 10_000.0}

@@ -16,7 +16,7 @@ Measured, each the best of --repeat:
 - hand-written Python: one function, plain floats and lists, the same equations: every
   20 ms the set point LIMIT(x0 + rate·t, 0, top), the quantised position, PI
   u = Kp·e + I, I := I + Ki·T·e, force gain·sat(u); every tick the machine's exact
-  discretised axis update (blocks._machine.discretise) with the end stops;
+  discretised axis update (machine.discretise) with the end stops;
 - hand-written C: bench/servo_loop_ref.c, the same loop, compiled here with gcc -O2.
 The hand-written loops run as many ticks as the Dualflow run did. Ratios: Dualflow time /
 hand-written time of the same language; targets: Python within 5x, C within 3x.
@@ -43,8 +43,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import build_three_axis  # noqa: E402
 
 from blocks._io import load  # noqa: E402
-from blocks._machine import SERVO_KI, SERVO_KP, SERVO_T, discretise  # noqa: E402
-from blocks._scenario import load_scenario  # noqa: E402
+from machine import SERVO_KI, SERVO_KP, SERVO_T, discretise, load_scenario  # noqa: E402
 
 SCENARIO = ROOT / "examples" / "scenarios" / "three_axis_10s.json"
 PROGRAM = ROOT / "examples" / "three_axis_servo.json"

@@ -76,7 +76,7 @@ def generate(
 
 def scenario_overrides(path: Path) -> tuple[dict[str, str], float, int]:
     """The scenario's attribute overrides, tick and number of ticks."""
-    from blocks._scenario import load_scenario
+    from machine import load_scenario
 
     sc = load_scenario(path)
     return dict(sc.attributes), sc.tick, sc.ticks

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from blocks import SourceRef
 from blocks import _expr as ex
 from blocks import _types as ty
+from machine import STATUS_NAMES  # the device fault codes of the simulation target's HAL
 
 from ._common import NEVER, CodegenError, Scalar, machine_value, scalar_of
 from .doc2res import Const as RConst
@@ -77,11 +78,6 @@ INT = Scalar("INTEGER")
 BOOL = Scalar("BOOLEAN")
 REAL = Scalar("REAL")
 HAL = -1  # the target's HAL, as an accessor
-
-try:  # the device fault codes of the simulation target's HAL
-    from blocks._machine import STATUS_NAMES
-except ImportError:  # pragma: no cover - the machine is part of blocks
-    STATUS_NAMES = {}
 
 
 def C(v: int) -> Const:

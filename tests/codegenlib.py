@@ -273,8 +273,7 @@ def simulate(
     check: bool = True,
 ) -> Sim:
     """Generate, import and run in this process (the semantics tests)."""
-    from blocks._machine import Machine
-    from blocks._scenario import scenario_from_json
+    from machine import Machine, scenario_from_json
 
     sc = scenario_from_json({"name": "test", **(scenario or {})})
     ov = {**sc.attributes, **(overrides or {})}

@@ -1,4 +1,5 @@
-"""The one direction of dependency (blocks ← codegen ← server) and the public front door."""
+"""The one direction of dependency (blocks ← codegen ← server, machine ← codegen and server,
+blocks and machine apart) and the public front doors."""
 
 from __future__ import annotations
 
@@ -6,9 +7,14 @@ import ast
 from pathlib import Path
 
 import blocks
+import machine
 
 ROOT = Path(__file__).resolve().parent.parent
-FORBIDDEN = {"blocks": {"codegen", "server"}, "codegen": {"server"}}
+FORBIDDEN = {
+    "blocks": {"codegen", "machine", "server"},
+    "codegen": {"server"},
+    "machine": {"blocks", "codegen", "server"},
+}
 
 
 def _imports(path: Path) -> set[str]:
@@ -30,6 +36,70 @@ def test_no_import_against_the_arrow() -> None:
             if bad:
                 offenders.append(f"{path.relative_to(ROOT)} imports {sorted(bad)}")
     assert offenders == []
+
+
+def _modules_imported(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.add(node.module)
+            found.update(f"{node.module}.{a.name}" for a in node.names)
+    return found
+
+
+def test_the_machine_is_used_through_its_front_door() -> None:
+    # Outside machine/, only `machine` itself (its __all__) is imported, never a module
+    # behind it; the machine's own tests included, like everybody else.
+    offenders = []
+    for top in ("blocks", "codegen", "server", "tests", "tools", "bench"):
+        for path in (ROOT / top).rglob("*.py"):
+            bad = {m for m in _modules_imported(path) if m.startswith("machine._")}
+            if bad:
+                offenders.append(f"{path.relative_to(ROOT)} imports {sorted(bad)}")
+    assert offenders == []
+
+
+def test_public_names_of_machine() -> None:
+    # A change here is a change of the machine's public API (machine/__init__.py).
+    assert sorted(machine.__all__) == sorted(
+        [
+            "ACTUATOR_DEAD",
+            "ACTUATOR_SATURATED",
+            "AXIS_NAMES",
+            "CHANNEL_FAULTS",
+            "CHANNEL_NAMES",
+            "END_STOP",
+            "OBJECT_FAULTS",
+            "OK",
+            "SENSOR_DEAD",
+            "SENSOR_STUCK",
+            "SERVO_KI",
+            "SERVO_KP",
+            "SERVO_T",
+            "STATUS_NAMES",
+            "AxisParams",
+            "Expectation",
+            "Fault",
+            "Machine",
+            "MachineParams",
+            "ObjectParams",
+            "Scenario",
+            "ScenarioError",
+            "default_axes",
+            "discretise",
+            "dumps_scenario",
+            "gaussian",
+            "load_scenario",
+            "loads_scenario",
+            "python_files",
+            "scenario_from_json",
+        ]
+    )
+    for name in machine.__all__:
+        assert hasattr(machine, name), name
 
 
 def test_public_names_of_blocks() -> None:
@@ -85,7 +155,7 @@ def test_public_names_of_blocks() -> None:
 def test_no_eval_or_exec_anywhere() -> None:
     # User text is parsed by the project's own parsers, never evaluated by Python.
     offenders = []
-    for package in ("blocks", "codegen", "server"):
+    for package in ("blocks", "codegen", "machine", "server"):
         for path in (ROOT / package).rglob("*.py"):
             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
                 if (

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import blocks
-from blocks._scenario import load_scenario
 from codegen.c._run import compile_c, run_directory, write_files
 from codegen.runs import run as run_any
+from machine import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 PP = ROOT / "examples" / "pick_and_place.json"

@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from blocks._machine import (
+from machine import (
     ACTUATOR_DEAD,
     ACTUATOR_SATURATED,
     END_STOP,
@@ -17,10 +17,11 @@ from blocks._machine import (
     SENSOR_STUCK,
     STATUS_NAMES,
     Machine,
+    Scenario,
     discretise,
     gaussian,
+    scenario_from_json,
 )
-from blocks._scenario import Scenario, scenario_from_json
 
 B = 2000.0  # default friction of every axis (N·s/m)
 G = 9.81

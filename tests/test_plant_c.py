@@ -1,4 +1,4 @@
-"""The C plant (codegen/c/plant) equals the Python reference machine (blocks._machine):
+"""The C plant (codegen/c/plant) equals the Python reference machine (machine):
 same scenario, same commands, every channel at every tick, exactly (bit for bit; NaN
 where the reference has NaN)."""
 
@@ -11,10 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from blocks._machine import CHANNEL_NAMES, SERVO_KI, SERVO_KP, Machine, gaussian
-from blocks._scenario import Scenario, load_scenario
 from codegen.c import _build
 from codegen.c._plant import write_plant_params
+from machine import CHANNEL_NAMES, SERVO_KI, SERVO_KP, Machine, Scenario, gaussian, load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = sorted((ROOT / "examples" / "scenarios").glob("*.json"))
@@ -23,7 +22,7 @@ pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 class CPlant:
-    """The C plant behind the interface of blocks._machine.Machine."""
+    """The C plant behind the interface of machine.Machine."""
 
     def __init__(self, lib: ctypes.CDLL, scenario: Scenario, tmp: Path) -> None:
         self.lib = lib

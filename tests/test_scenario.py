@@ -13,11 +13,11 @@ from typing import Any
 
 import pytest
 
-from blocks._machine import Machine
-from blocks._scenario import (
+from machine import (
     AXIS_NAMES,
     CHANNEL_FAULTS,
     OBJECT_FAULTS,
+    Machine,
     Scenario,
     ScenarioError,
     dumps_scenario,

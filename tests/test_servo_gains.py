@@ -16,8 +16,17 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from blocks._machine import SERVO_KI, SERVO_KP, SERVO_T, Machine, discretise
-from blocks._scenario import AXIS_NAMES, AxisParams, default_axes, scenario_from_json
+from machine import (
+    AXIS_NAMES,
+    SERVO_KI,
+    SERVO_KP,
+    SERVO_T,
+    AxisParams,
+    Machine,
+    default_axes,
+    discretise,
+    scenario_from_json,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 TICK = 0.001

@@ -19,7 +19,7 @@ import pytest
 import zstandard
 from serverlib import TestClient, settings
 
-from blocks._scenario import load_scenario
+from machine import load_scenario
 from server.app import create_app
 from server.settings import DEFAULT_EXAMPLES
 from server.view3d.poses import CARRIAGE, FINGER_L, FINGER_R, OBJECT, STATE_CHANNELS, TABLE

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from serverlib import TestClient, error_of, settings
 
-from blocks._scenario import load_scenario, scenario_from_json
+from machine import load_scenario, scenario_from_json
 from server.app import create_app
 from server.settings import DEFAULT_EXAMPLES
 from server.view3d import geometry_from_scenario, interference, targets_from_document

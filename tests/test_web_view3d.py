@@ -16,7 +16,7 @@ import weblib
 from playwright.sync_api import expect
 from weblib import ROOT, open_program
 
-from blocks._scenario import load_scenario
+from machine import load_scenario
 
 live_server = weblib.live_server
 browser_type_launch_args = weblib.browser_type_launch_args

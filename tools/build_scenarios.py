@@ -2,7 +2,7 @@
 
     python tools/build_scenarios.py [OUT_DIR]    (default: examples/scenarios/)
 
-Each file states only what differs from the nominal machine (blocks/_scenario.py has the
+Each file states only what differs from the nominal machine (machine/_scenario.py has the
 defaults; docs/machine.md describes every field). The output is deterministic: a test
 rebuilds it and compares byte for byte.
 """
@@ -17,7 +17,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from blocks._scenario import scenario_from_json  # noqa: E402
+from machine import scenario_from_json  # noqa: E402
 
 P1 = (0.10, 0.20)  # pick point of PickAndPlace (m)
 

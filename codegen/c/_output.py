@@ -13,7 +13,6 @@ from . import _build
 from ._emit import CEmitter, emit_module
 
 HERE = Path(__file__).resolve().parent
-BLOCKS = HERE.parents[1] / "blocks"
 RUNTIME_FILES = (
     "dualflow_rt.h",
     "dualflow_rt.c",
@@ -145,7 +144,7 @@ def _md(text: str) -> str:
 def program_meta(seq: SeqProgram, mapping: Any) -> dict[str, Any]:
     """What the Python runner needs beside the library: the tables of the trace and the
     outcome (error and event sites, thread paths, state labels), as data."""
-    from blocks._machine import CHANNEL_NAMES
+    from machine import CHANNEL_NAMES
 
     owner: dict[int, int] = {}
     from ._emit import _event_threads
@@ -181,7 +180,7 @@ def program_meta(seq: SeqProgram, mapping: Any) -> dict[str, Any]:
 
 def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, str]:
     """The files of the generated directory, by relative path."""
-    from blocks._scenario import Scenario
+    from machine import Scenario, python_files
 
     from ..seq2map import print_map
     from ._plant import plant_params_text
@@ -197,16 +196,8 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
     files["dualflow_c/runner.py"] = (HERE / "_runner.py").read_text(encoding="utf-8")
     files["dualflow_c/build.py"] = (HERE / "_build.py").read_text(encoding="utf-8")
     files["dualflow_c/plant_params.py"] = (HERE / "_plant.py").read_text(encoding="utf-8")
-    files["dualflow_sim/__init__.py"] = (
-        '"""The simulated machine: a copy of Dualflow\'s blocks/_machine.py and '
-        '_scenario.py."""\n\n'
-        "from ._machine import CHANNEL_NAMES, STATUS_NAMES, Machine\n"
-        "from ._scenario import Scenario, ScenarioError, load_scenario\n\n"
-        '__all__ = ["CHANNEL_NAMES", "STATUS_NAMES", "Machine", "Scenario", "ScenarioError", '
-        '"load_scenario"]\n'
-    )
-    for name in ("_machine.py", "_scenario.py"):
-        files[f"dualflow_sim/{name}"] = (BLOCKS / name).read_text(encoding="utf-8")
+    for name, text in python_files().items():
+        files[f"dualflow_sim/{name}"] = text
     files["program.json"] = json.dumps(program_meta(seq, mapping), indent=1) + "\n"
     files["nominal.params"] = plant_params_text(Scenario(name="nominal"))
     try:

@@ -3,7 +3,7 @@
 The C machine does no linear algebra and no Python-style rounding of its own: the
 matrix exponentials of the axis models (scipy), the sensor's counts per metre, the tick
 of each fault and the trip time are taken from the reference engine itself (a
-`blocks._machine.Machine` built for the scenario) and written to a small text file
+`machine.Machine` built for the scenario) and written to a small text file
 (`name value` per line, floats in `repr`, which C's strtod reads back to the same
 bits). Both engines then run on the very same constants.
 """
@@ -15,8 +15,7 @@ from pathlib import Path
 try:  # in a generated directory, beside its copy of the simulator
     from dualflow_sim import Machine, Scenario  # type: ignore[import-not-found]
 except ImportError:
-    from blocks._machine import Machine
-    from blocks._scenario import Scenario
+    from machine import Machine, Scenario
 
 MAGIC = "dualflow-plant-1"
 FAULT_KINDS = (
@@ -112,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from dualflow_sim import load_scenario  # type: ignore[import-not-found]
     except ImportError:
-        from blocks._scenario import load_scenario
+        from machine import load_scenario
 
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2:

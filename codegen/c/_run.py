@@ -150,7 +150,7 @@ def run_c(
 ) -> CRun:
     """`dualflow run --lang c`: generate for the scenario (its attribute overrides
     folded in), build and run in a child process; the outcome with `wall_s`."""
-    from blocks._scenario import load_scenario
+    from machine import load_scenario
 
     t0 = time.perf_counter()
     sc = load_scenario(scenario)

@@ -42,7 +42,7 @@ def _load_scenario(path: Path) -> Any:
     try:
         from dualflow_sim import load_scenario  # type: ignore[import-not-found]
     except ImportError:
-        from blocks._scenario import load_scenario
+        from machine import load_scenario
     return load_scenario(path)
 
 

@@ -30,9 +30,9 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 from pydantic import BaseModel, ConfigDict, Field
 
 from blocks import LibraryLoader
-from blocks._scenario import ScenarioError, load_scenario
 from codegen import BACKENDS
 from codegen.runs import write_files
+from machine import ScenarioError, load_scenario
 
 from ..errors import ERROR_RESPONSES, ApiError
 from ..jobs import TERMINAL, Job, JobManager, QueueFull

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from blocks._scenario import Scenario
+from machine import Scenario
 
 # Heights (m) of the drawn parts: the machine has no z axis, these are only for the picture.
 GANTRY_Z = 0.12  # the carriage beam's centre

@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from blocks._scenario import load_scenario
+from machine import load_scenario
 
 from ..jobs import Job
 from .geometry import Geometry, geometry_from_scenario
@@ -254,6 +254,6 @@ class View3D:
 
 
 def _default_scenario() -> Any:
-    from blocks._scenario import Scenario
+    from machine import Scenario
 
     return Scenario(name="default")

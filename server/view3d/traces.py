@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blocks._scenario import Scenario, load_scenario
+from machine import Scenario, load_scenario
 
 from .geometry import Geometry, geometry_from_scenario
 from .interference import Interval, interference

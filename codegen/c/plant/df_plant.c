@@ -1,4 +1,4 @@
-/* df_plant.c - the simulated machine in C99, equal to blocks/_machine.py (see df_plant.h).
+/* df_plant.c - the simulated machine in C99, equal to machine/_machine.py (see df_plant.h).
  * Every function below mirrors the method of the same name in the Python engine; keep
  * them in step (tests/test_plant_c.py holds them equal, channel by channel, tick by
  * tick). */

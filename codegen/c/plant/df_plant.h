@@ -1,5 +1,5 @@
 /* df_plant.h - the simulated X-Y table with gripper in C99: the same machine as the
- * Python reference engine blocks/_machine.py, operation for operation (same state, same
+ * Python reference engine machine/_machine.py, operation for operation (same state, same
  * order of floating-point operations), so that both give the same numbers.
  *
  * What needs scipy (the matrix exponentials of the axis models) or Python's rounding
@@ -27,7 +27,7 @@
 #define DFP_MAX_MASSES (DFP_MAX_FAULTS + 1)
 #define DFP_NCHANNELS 33
 
-/* statuses (blocks/_machine.py STATUS_NAMES) */
+/* statuses (machine/_machine.py STATUS_NAMES) */
 #define DFP_OK 0
 #define DFP_SENSOR_DEAD 1
 #define DFP_SENSOR_STUCK 2
@@ -40,7 +40,7 @@
 #define DFP_ERR_TOUCH_CHANNEL (-11)
 #define DFP_ERR_CHANNEL (-12)
 
-/* fault kinds, in the order of blocks/_scenario.py FaultKind */
+/* fault kinds, in the order of machine/_scenario.py FaultKind */
 #define DFP_F_SENSOR_DEAD 0
 #define DFP_F_SENSOR_STUCK 1
 #define DFP_F_ACTUATOR_DEAD 2

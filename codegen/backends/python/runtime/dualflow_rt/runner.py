@@ -4,8 +4,8 @@
                                  [--trace OUT.npz] [--outcome OUT.json] [--ticks N]
 
 The simulator is the package `dualflow_sim` next to the program (a copy of Dualflow's
-`blocks/_machine.py` and `_scenario.py`), else Dualflow's own `blocks`. The last line
-printed is the outcome as one JSON object.
+package `machine`), else Dualflow's own `machine`. The last line printed is the outcome
+as one JSON object.
 """
 
 from __future__ import annotations
@@ -25,8 +25,7 @@ def _simulator() -> tuple[Any, Any]:
     try:
         from dualflow_sim import Machine, load_scenario  # type: ignore[import-not-found]
     except ImportError:
-        from blocks._machine import Machine  # type: ignore[no-redef]
-        from blocks._scenario import load_scenario  # type: ignore[no-redef]
+        from machine import Machine, load_scenario  # type: ignore[no-redef]
     return Machine, load_scenario
 
 
@@ -94,7 +93,7 @@ def run(
         result["native_thread_ids"] = prog.native_ids
     result["simulator"] = Machine.__module__
     result["dualflow_imported"] = sorted(
-        m for m in sys.modules if m.split(".")[0] in ("blocks", "codegen", "server")
+        m for m in sys.modules if m.split(".")[0] in ("blocks", "codegen", "machine", "server")
     )
     if measure:
         result["measured"] = {
