@@ -19,6 +19,9 @@ Public API:
   `default_axes`, the fault kinds `CHANNEL_FAULTS` and `OBJECT_FAULTS`; reading and
   writing: `load_scenario`, `loads_scenario`, `scenario_from_json`, `dumps_scenario`,
   `ScenarioError`;
+- the C plant (`c/df_plant.c`, `c/df_plant.h`: the same machine in C99, bit for bit):
+  `c_files()`, its sources; `plant_params_text`, `write_plant_params`, the parameter
+  file it reads for a scenario, and `plant_params_main`, the command that writes one;
 - for a generated directory: `python_files()`, the modules of this package to copy.
 """
 
@@ -40,6 +43,7 @@ from ._machine import (
     discretise,
     gaussian,
 )
+from ._plant import plant_params_main, plant_params_text, write_plant_params
 from ._scenario import (
     AXIS_NAMES,
     CHANNEL_FAULTS,
@@ -67,6 +71,11 @@ def python_files() -> dict[str, str]:
     return {p.name: p.read_text(encoding="utf-8") for p in sorted(_HERE.glob("*.py"))}
 
 
+def c_files() -> dict[str, str]:
+    """The C plant's sources by file name, to be compiled together in one directory."""
+    return {p.name: p.read_text(encoding="utf-8") for p in sorted((_HERE / "c").glob("*.[ch]"))}
+
+
 __all__ = [
     "ACTUATOR_DEAD",
     "ACTUATOR_SATURATED",
@@ -90,12 +99,16 @@ __all__ = [
     "ObjectParams",
     "Scenario",
     "ScenarioError",
+    "c_files",
     "default_axes",
     "discretise",
     "dumps_scenario",
     "gaussian",
     "load_scenario",
     "loads_scenario",
+    "plant_params_main",
+    "plant_params_text",
     "python_files",
     "scenario_from_json",
+    "write_plant_params",
 ]

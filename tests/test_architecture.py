@@ -88,14 +88,18 @@ def test_public_names_of_machine() -> None:
             "ObjectParams",
             "Scenario",
             "ScenarioError",
+            "c_files",
             "default_axes",
             "discretise",
             "dumps_scenario",
             "gaussian",
             "load_scenario",
             "loads_scenario",
+            "plant_params_main",
+            "plant_params_text",
             "python_files",
             "scenario_from_json",
+            "write_plant_params",
         ]
     )
     for name in machine.__all__:

@@ -22,10 +22,9 @@ from blocks import _expr as ex
 from blocks import _types as ty
 from codegen.c import _build
 from codegen.c._emit import CTYPE, CEmitter, _Fn, c_string, comment
-from codegen.c._plant import write_plant_params
 from codegen.c._run import compile_c, run_directory, write_files
 from codegen.seq import CallStmt, Dispatch, If, SeqProgram, Stmt
-from machine import load_scenario
+from machine import load_scenario, write_plant_params
 
 ROOT = Path(__file__).resolve().parent.parent
 PP = ROOT / "examples" / "pick_and_place.json"

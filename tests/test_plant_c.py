@@ -1,4 +1,4 @@
-"""The C plant (codegen/c/plant) equals the Python reference machine (machine):
+"""The C plant (machine/c) equals the Python reference machine (machine/_machine.py):
 same scenario, same commands, every channel at every tick, exactly (bit for bit; NaN
 where the reference has NaN)."""
 
@@ -12,8 +12,17 @@ import numpy as np
 import pytest
 
 from codegen.c import _build
-from codegen.c._plant import write_plant_params
-from machine import CHANNEL_NAMES, SERVO_KI, SERVO_KP, Machine, Scenario, gaussian, load_scenario
+from machine import (
+    CHANNEL_NAMES,
+    SERVO_KI,
+    SERVO_KP,
+    Machine,
+    Scenario,
+    c_files,
+    gaussian,
+    load_scenario,
+    write_plant_params,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = sorted((ROOT / "examples" / "scenarios").glob("*.json"))
@@ -71,13 +80,11 @@ class CPlant:
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     out = tmp_path_factory.mktemp("plant")
-    b = _build.compile_c(
-        [_build.PLANT_DIR / "df_plant.c"],
-        out,
-        stem="plant",
-        shared=True,
-        include=[_build.PLANT_DIR],
-    )
+    src = out / "src"
+    src.mkdir()
+    for name, text in c_files().items():
+        (src / name).write_text(text, encoding="utf-8")
+    b = _build.compile_c([src / "df_plant.c"], out, stem="plant", shared=True, include=[src])
     lib = ctypes.CDLL(str(b.path))
     for name in ("dfp_read_position", "dfp_gaussian", "dfp_hypot", "dfp_max_push"):
         getattr(lib, name).restype = ctypes.c_double

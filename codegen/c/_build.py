@@ -44,7 +44,6 @@ POSIX = ("-D_POSIX_C_SOURCE=200809L",)  # pthread barriers, clock_nanosleep
 LIBS = ("-lm", "-pthread")
 
 RUNTIME_DIR = Path(__file__).resolve().parent / "runtime"
-PLANT_DIR = Path(__file__).resolve().parent / "plant"
 
 
 class BuildError(RuntimeError):

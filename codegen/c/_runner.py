@@ -30,7 +30,7 @@ try:  # in the generated directory
     from dualflow_c.plant_params import write_plant_params  # type: ignore[import-not-found]
 except ImportError:  # in Dualflow
     from codegen.c._build import compile_c
-    from codegen.c._plant import write_plant_params
+    from machine import write_plant_params
 
 SOURCES = ("df_sim_all.c",)  # one translation unit: program, runtime, HAL, plant, runner
 DEPENDS = ("program.c", "dualflow_rt.c", "df_sim.c", "df_hal_sim.c", "df_plant.c")

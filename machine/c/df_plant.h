@@ -4,10 +4,10 @@
  *
  * What needs scipy (the matrix exponentials of the axis models) or Python's rounding
  * rules (tick of each fault, trip time) is computed in Python by the reference
- * (codegen/c/_plant.py) and passed in through a parameter file (df_plant_load): both
+ * (machine/_plant.py) and passed in through a parameter file (dfp_load): both
  * engines then use the very same constants.
  *
- * One tick, as a generated program drives it (DESIGN section 2.3):
+ * One tick, as a generated program drives it (docs/language.md, section 9.3):
  *     dfp_read_position / dfp_read_touch / dfp_*_status   sensors at t_k
  *     ... the program reacts and commits ...
  *     dfp_write_actuator                                  held until rewritten
@@ -123,7 +123,7 @@ typedef struct {
     int64_t next_fault, next_event;
 } dfp_plant;
 
-/* Parameters from a text file of `name value` lines (codegen/c/_plant.py writes it).
+/* Parameters from a text file of `name value` lines (machine/_plant.py writes it).
  * Returns 0, or -1 with a message in err (at least 160 bytes). */
 int dfp_load(dfp_params *p, const char *path, char *err, int errlen);
 void dfp_init(dfp_plant *m, const dfp_params *p);

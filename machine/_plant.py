@@ -1,21 +1,19 @@
-"""Parameters of the C plant (codegen/c/plant/df_plant.c) from a scenario.
+"""Parameters of the C plant (machine/c/df_plant.c) from a scenario.
 
 The C machine does no linear algebra and no Python-style rounding of its own: the
 matrix exponentials of the axis models (scipy), the sensor's counts per metre, the tick
 of each fault and the trip time are taken from the reference engine itself (a
-`machine.Machine` built for the scenario) and written to a small text file
-(`name value` per line, floats in `repr`, which C's strtod reads back to the same
-bits). Both engines then run on the very same constants.
+`Machine` built for the scenario) and written to a small text file (`name value` per
+line, floats in `repr`, which C's strtod reads back to the same bits; `dfp_load` in
+machine/c/df_plant.c reads it). Both engines then run on the very same constants.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-try:  # in a generated directory, beside its copy of the simulator
-    from dualflow_sim import Machine, Scenario  # type: ignore[import-not-found]
-except ImportError:
-    from machine import Machine, Scenario
+from ._machine import Machine
+from ._scenario import Scenario, load_scenario
 
 MAGIC = "dualflow-plant-1"
 FAULT_KINDS = (
@@ -103,23 +101,16 @@ def write_plant_params(scenario: Scenario, path: str | Path) -> Path:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    """`python -m codegen.c._plant SCENARIO.json OUT.params`: write the parameter file
-    the generated C simulation runner reads (see the generated README)."""
+def plant_params_main(argv: list[str] | None = None) -> int:
+    """`python -m dualflow_c.plant_params SCENARIO.json OUT.params` in a generated C
+    directory: write the parameter file its simulation runner reads (see its README)."""
     import sys
-
-    try:
-        from dualflow_sim import load_scenario  # type: ignore[import-not-found]
-    except ImportError:
-        from machine import load_scenario
 
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2:
-        print("usage: python -m codegen.c._plant SCENARIO.json OUT.params", file=sys.stderr)
+        print(
+            "usage: python -m dualflow_c.plant_params SCENARIO.json OUT.params", file=sys.stderr
+        )
         return 2
     write_plant_params(load_scenario(args[0]), args[1])
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
