@@ -16,38 +16,37 @@ Public API:
   and `gaussian`;
 - the scenario format: `Scenario` and its parts `MachineParams`, `AxisParams`,
   `ObjectParams`, `Fault`, `Expectation`; `AXIS_NAMES` (axis channels in order),
-  `default_axes`, the fault kinds `CHANNEL_FAULTS` and `OBJECT_FAULTS`; reading and
-  writing: `load_scenario`, `loads_scenario`, `scenario_from_json`, `dumps_scenario`,
-  `ScenarioError`;
+  `default_axes`, the fault kinds `FAULT_KINDS` (in the C plant's numbering),
+  `CHANNEL_FAULTS` and `OBJECT_FAULTS`; reading and writing: `load_scenario`,
+  `loads_scenario`, `scenario_from_json`, `dumps_scenario`, `ScenarioError`;
 - the C plant (`c/df_plant.c`, `c/df_plant.h`: the same machine in C99, bit for bit):
-  `c_files()`, its sources; `plant_params_text`, `write_plant_params`, the parameter
-  file it reads for a scenario, and `plant_params_main`, the command that writes one;
+  `c_files()`, its sources with the generated header `df_plant_kinds.h`, in which the
+  channels, statuses and fault kinds above reach C (one list, `_kinds.py`);
+  `plant_params_text`, `write_plant_params`, the parameter file it reads for a
+  scenario, and `plant_params_main`, the command that writes one;
 - for a generated directory: `python_files()`, the modules of this package to copy.
 """
 
 from pathlib import Path
 
-from ._machine import (
+from ._kinds import (
     ACTUATOR_DEAD,
     ACTUATOR_SATURATED,
+    AXIS_NAMES,
+    CHANNEL_FAULTS,
     CHANNEL_NAMES,
     END_STOP,
+    FAULT_KINDS,
+    OBJECT_FAULTS,
     OK,
     SENSOR_DEAD,
     SENSOR_STUCK,
-    SERVO_KI,
-    SERVO_KP,
-    SERVO_T,
     STATUS_NAMES,
-    Machine,
-    discretise,
-    gaussian,
+    c_header,
 )
+from ._machine import SERVO_KI, SERVO_KP, SERVO_T, Machine, discretise, gaussian
 from ._plant import plant_params_main, plant_params_text, write_plant_params
 from ._scenario import (
-    AXIS_NAMES,
-    CHANNEL_FAULTS,
-    OBJECT_FAULTS,
     AxisParams,
     Expectation,
     Fault,
@@ -72,8 +71,11 @@ def python_files() -> dict[str, str]:
 
 
 def c_files() -> dict[str, str]:
-    """The C plant's sources by file name, to be compiled together in one directory."""
-    return {p.name: p.read_text(encoding="utf-8") for p in sorted((_HERE / "c").glob("*.[ch]"))}
+    """The C plant's sources by file name, to be compiled together in one directory:
+    those of `c/` and the generated header `df_plant_kinds.h` (the lists of `_kinds.py`)."""
+    files = {p.name: p.read_text(encoding="utf-8") for p in sorted((_HERE / "c").glob("*.[ch]"))}
+    files["df_plant_kinds.h"] = c_header()
+    return files
 
 
 __all__ = [
@@ -83,6 +85,7 @@ __all__ = [
     "CHANNEL_FAULTS",
     "CHANNEL_NAMES",
     "END_STOP",
+    "FAULT_KINDS",
     "OBJECT_FAULTS",
     "OK",
     "SENSOR_DEAD",

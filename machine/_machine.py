@@ -26,24 +26,17 @@ from __future__ import annotations
 
 import math
 
-from ._scenario import AXIS_NAMES, OBJECT_FAULTS, Fault, Scenario
-
-# Statuses of position sensors (`position_status`) and drives (`actuator_status`).
-# 0 is fine; every other code is a device fault, raised by the generated code as the
-# program error named STATUS_NAMES[code] on the device element (docs/language.md §9.5).
-OK = 0
-SENSOR_DEAD = 1
-SENSOR_STUCK = 2
-ACTUATOR_DEAD = 3
-ACTUATOR_SATURATED = 4
-END_STOP = 5
-STATUS_NAMES: dict[int, str] = {
-    SENSOR_DEAD: "sensor_dead",
-    SENSOR_STUCK: "sensor_stuck",
-    ACTUATOR_DEAD: "actuator_dead",
-    ACTUATOR_SATURATED: "actuator_saturated",
-    END_STOP: "end_stop",
-}
+from ._kinds import (
+    ACTUATOR_DEAD,
+    ACTUATOR_SATURATED,
+    CHANNEL_NAMES,
+    END_STOP,
+    OBJECT_FAULTS,
+    OK,
+    SENSOR_DEAD,
+    SENSOR_STUCK,
+)
+from ._scenario import Fault, Scenario
 
 # Servo gains that give a stable, well-damped sampled loop on every axis of the default
 # machine (tests/test_servo_gains.py; docs/machine.md, "Gains"): u = Kp·e + I,
@@ -103,20 +96,6 @@ def discretise(mass: float, friction: float, dt: float) -> Discrete:
         float(e[0, 2]),
         float(e[1, 2]),
     )
-
-
-def _channel_names() -> list[str]:
-    names: list[str] = []
-    for a in AXIS_NAMES:
-        names += [f"{a}.{q}" for q in ("pos", "vel", "u", "force", "meas")]
-        names += [f"{a}.sensor_status", f"{a}.drive_status"]
-    names += [f"stop.{a}" for a in AXIS_NAMES]
-    names += ["object.present", "object.x", "object.y", "object.gripped"]
-    names += ["touch.left", "touch.right", "contact.left", "contact.right", "collision"]
-    return names
-
-
-CHANNEL_NAMES: tuple[str, ...] = tuple(_channel_names())
 
 
 class Machine:

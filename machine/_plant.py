@@ -12,20 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ._kinds import FAULT_KINDS, MAX_FAULTS
 from ._machine import Machine
 from ._scenario import Scenario, load_scenario
 
 MAGIC = "dualflow-plant-1"
-FAULT_KINDS = (
-    "sensor_dead",
-    "sensor_stuck",
-    "actuator_dead",
-    "actuator_saturated",
-    "object_missing",
-    "object_displaced",
-    "heavier_load",
-)
-MAX_FAULTS = 32
 
 
 def _f(v: float) -> str:

@@ -31,8 +31,7 @@ from pydantic import (
     model_validator,
 )
 
-AXIS_NAMES: tuple[str, str, str] = ("x", "y", "fingers")
-"""Axis names in channel order: channel k is the sensor and actuator of AXIS_NAMES[k]."""
+from ._kinds import AXIS_NAMES, CHANNEL_FAULTS, FAULT_KINDS, OBJECT_FAULTS
 
 # Per-axis defaults (SI units). All three drives are the same strongly damped drive
 # (friction = viscous + electrical damping, 2000 N·s/m), so that each axis behaves
@@ -51,18 +50,9 @@ AXIS_DEFAULTS: dict[str, dict[str, Any]] = {
     },
 }
 
-FaultKind = Literal[
-    "sensor_dead",
-    "sensor_stuck",
-    "actuator_dead",
-    "actuator_saturated",
-    "object_missing",
-    "object_displaced",
-    "heavier_load",
-]
-# Faults that act on one axis channel (sensor or actuator) and those that act on the object.
-CHANNEL_FAULTS = frozenset({"sensor_dead", "sensor_stuck", "actuator_dead", "actuator_saturated"})
-OBJECT_FAULTS = frozenset({"object_missing", "object_displaced", "heavier_load"})
+# The fault kinds (machine/_kinds.py): CHANNEL_FAULTS act on one axis channel (sensor or
+# actuator), OBJECT_FAULTS on the object.
+FaultKind = Literal[FAULT_KINDS]
 
 
 class _Model(BaseModel):
@@ -72,7 +62,7 @@ class _Model(BaseModel):
 class AxisParams(_Model):
     """One axis: m·ẍ = gain·sat(u) - friction·ẋ (+ contact forces), between end stops."""
 
-    name: Literal["x", "y", "fingers"]
+    name: Literal[AXIS_NAMES]
     mass: float = Field(gt=0, description="moving mass (kg)")
     friction: float = Field(2000.0, ge=0, description="viscous friction (N·s/m)")
     gain: float = Field(1.0, gt=0, description="actuator gain (N per unit of command)")

@@ -72,6 +72,7 @@ def test_public_names_of_machine() -> None:
             "CHANNEL_FAULTS",
             "CHANNEL_NAMES",
             "END_STOP",
+            "FAULT_KINDS",
             "OBJECT_FAULTS",
             "OK",
             "SENSOR_DEAD",

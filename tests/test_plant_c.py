@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +15,10 @@ import pytest
 from codegen.c import _build
 from machine import (
     CHANNEL_NAMES,
+    FAULT_KINDS,
     SERVO_KI,
     SERVO_KP,
+    STATUS_NAMES,
     Machine,
     Scenario,
     c_files,
@@ -227,3 +230,29 @@ def test_noise_and_hypot_match_python(lib: ctypes.CDLL) -> None:
         assert lib.dfp_hypot(a, b) == math.hypot(a, b)
     assert lib.dfp_hypot(0.0, 0.0) == 0.0
     assert lib.dfp_hypot(3.0, 4.0) == 5.0
+
+
+# A definition in machine/c of a constant that df_plant_kinds.h provides.
+OWN_LIST = re.compile(
+    r"#define (DFP_(?:F_\w+|N_FAULT_KINDS|OK|AXES|NCHANNELS|CHANNEL_NAMES|MAX_FAULTS)"
+    r"|DFP_(?:SENSOR|ACTUATOR|END)_\w+)\b"
+)
+
+
+def test_the_c_plant_takes_its_lists_from_the_python_one(lib: ctypes.CDLL) -> None:
+    """Channels, statuses and fault kinds have one list (machine/_kinds.py): the C
+    sources define none of their own, they include the header generated from it."""
+    lib.dfp_channel_name.restype = ctypes.c_char_p
+    lib.dfp_channel_name.argtypes = [ctypes.c_int]
+    names = [lib.dfp_channel_name(i).decode() for i in range(len(CHANNEL_NAMES) + 1)]
+    assert names == [*CHANNEL_NAMES, ""]
+    header = c_files()["df_plant_kinds.h"]
+    for code, name in STATUS_NAMES.items():
+        assert f"#define DFP_{name.upper()} {code}\n" in header
+    for i, kind in enumerate(FAULT_KINDS):
+        assert f"#define DFP_F_{kind.upper()} {i}\n" in header
+    for path in sorted((ROOT / "machine" / "c").iterdir()):
+        text = path.read_text(encoding="utf-8")
+        own = OWN_LIST.findall(text)
+        assert own == [], f"{path.name} defines {own}"
+        assert '"x.pos"' not in text, f"{path.name} lists channel names"

@@ -98,8 +98,9 @@ schedulability estimate). Nothing here needs the Dualflow server, nor Dualflow.
 - `dualflow_hal.h`: the hardware-abstraction layer: sensors, touch sensors, actuators by
   channel; `df_hal_sim.c` implements it over the simulated machine, `df_hal_stub.c` is a
   template for real hardware;
-- `df_plant.c`, `df_plant.h`: the simulated X-Y table with gripper in C (equal to
-  Dualflow's Python machine);
+- `df_plant.c`, `df_plant.h`, `df_plant_kinds.h`: the simulated X-Y table with gripper
+  in C (equal to Dualflow's Python machine; the last one lists its channels, statuses
+  and fault kinds, generated from the Python machine's list);
 - `df_sim.c`, `df_sim_main.c` (`df_sim_all.c`: the same as one translation unit): the
   simulation runner, the whole loop in C; `df_rt_main.c`: the real-time runner;
 - `dualflow_c/`, `dualflow_sim/`: a Python runner writing the trace as .npz, and a copy of

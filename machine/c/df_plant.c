@@ -230,7 +230,7 @@ int dfp_load(dfp_params *p, const char *path, char *err, int errlen)
             || read_item(f, "value", P_D, &ft->value, err, errlen)) {
             goto bad;
         }
-        if (ft->kind < 0 || ft->kind > DFP_F_HEAVIER_LOAD || ft->channel < -1 || ft->channel >= DFP_AXES) {
+        if (ft->kind < 0 || ft->kind >= DFP_N_FAULT_KINDS || ft->channel < -1 || ft->channel >= DFP_AXES) {
             (void)snprintf(err, (size_t)errlen, "plant parameters: bad fault %d", i);
             goto done;
         }
@@ -782,7 +782,7 @@ static void apply_faults(dfp_plant *m)
     while (m->fi < m->prm.n_faults && m->prm.faults[m->fi].tick <= m->k) {
         const dfp_fault *ft = &m->prm.faults[m->fi];
         apply(m, ft);
-        touched_object = touched_object || ft->kind >= DFP_F_OBJECT_MISSING;
+        touched_object = touched_object || DFP_F_IS_OBJECT(ft->kind);
         m->fi += 1;
     }
     m->next_fault = m->fi < m->prm.n_faults ? m->prm.faults[m->fi].tick : DFP_NEVER;
@@ -794,15 +794,7 @@ static void apply_faults(dfp_plant *m)
 
 /* ------------------------------------------------------------------ trace */
 
-static const char *const CHANNEL_NAMES[DFP_NCHANNELS] = {
-    "x.pos", "x.vel", "x.u", "x.force", "x.meas", "x.sensor_status", "x.drive_status",
-    "y.pos", "y.vel", "y.u", "y.force", "y.meas", "y.sensor_status", "y.drive_status",
-    "fingers.pos", "fingers.vel", "fingers.u", "fingers.force", "fingers.meas",
-    "fingers.sensor_status", "fingers.drive_status",
-    "stop.x", "stop.y", "stop.fingers",
-    "object.present", "object.x", "object.y", "object.gripped",
-    "touch.left", "touch.right", "contact.left", "contact.right", "collision",
-};
+static const char *const CHANNEL_NAMES[DFP_NCHANNELS] = {DFP_CHANNEL_NAMES};
 
 const char *dfp_channel_name(int i)
 {

@@ -22,32 +22,17 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#define DFP_AXES 3
-#define DFP_MAX_FAULTS 32
-#define DFP_MAX_MASSES (DFP_MAX_FAULTS + 1)
-#define DFP_NCHANNELS 33
+/* DFP_AXES, the statuses DFP_OK ... DFP_END_STOP, the fault kinds DFP_F_*,
+ * DFP_MAX_FAULTS, DFP_NCHANNELS and DFP_CHANNEL_NAMES: generated from the one list of
+ * machine/_kinds.py, which the Python engine uses too (machine.c_files() writes it). */
+#include "df_plant_kinds.h"
 
-/* statuses (machine/_machine.py STATUS_NAMES) */
-#define DFP_OK 0
-#define DFP_SENSOR_DEAD 1
-#define DFP_SENSOR_STUCK 2
-#define DFP_ACTUATOR_DEAD 3
-#define DFP_ACTUATOR_SATURATED 4
-#define DFP_END_STOP 5
+#define DFP_MAX_MASSES (DFP_MAX_FAULTS + 1)
 
 /* errors of the plant interface (the Python engine raises ValueError) */
 #define DFP_ERR_NAN_COMMAND (-10)
 #define DFP_ERR_TOUCH_CHANNEL (-11)
 #define DFP_ERR_CHANNEL (-12)
-
-/* fault kinds, in the order of machine/_scenario.py FaultKind */
-#define DFP_F_SENSOR_DEAD 0
-#define DFP_F_SENSOR_STUCK 1
-#define DFP_F_ACTUATOR_DEAD 2
-#define DFP_F_ACTUATOR_SATURATED 3
-#define DFP_F_OBJECT_MISSING 4
-#define DFP_F_OBJECT_DISPLACED 5
-#define DFP_F_HEAVIER_LOAD 6
 
 #define DFP_NEVER ((int64_t)1 << 62)
 
