@@ -1,4 +1,5 @@
-"""The one direction of dependency (blocks ← codegen ← server) and the public front doors.
+"""The one direction of dependency (blocks ← codegen ← server, machine ← codegen and server,
+blocks and machine apart) and the public front doors.
 
 A module whose name starts with `_` (in any component: `blocks._model`,
 `blocks._check._flow`, `codegen.c._emit`), and a name starting with `_` in any module
@@ -22,16 +23,17 @@ from pathlib import Path
 import pytest
 
 import blocks
+import machine
 
 ROOT = Path(__file__).resolve().parent.parent
-FORBIDDEN = {"blocks": {"codegen", "server"}, "codegen": {"server"}}
-PACKAGES = ("blocks", "codegen", "server")  # the packages whose private modules are guarded
+FORBIDDEN = {
+    "blocks": {"codegen", "machine", "server"},
+    "codegen": {"server"},
+    "machine": {"blocks", "codegen", "server"},
+}
+# the packages whose private modules are guarded
+PACKAGES = ("blocks", "codegen", "server", "machine")
 SOURCES = (*PACKAGES, "tools", "bench", "tests")  # every directory of Python files
-
-# Temporary exception: the simulator is being moved out of blocks into a package of its own;
-# until the move lands, its two modules may be imported from anywhere, as they are today.
-# Remove MOVING (and its one use below) with the move.
-MOVING = ("blocks._machine", "blocks._scenario")
 
 # Tests of a module may import it. A test file (tests/test_*.py, matched by the pattern on
 # the left) may import the private modules and names of the modules on the right, each
@@ -50,7 +52,7 @@ TESTS_OF: dict[str, tuple[str, ...]] = {
     # The C emitter's expressions against the reference evaluator, compiled from the
     # expression text by the lowering's own expression compiler.
     "test_codegen_c.py": ("codegen.sch2seq",),
-    "test_plant_c.py": ("codegen.c._plant", "codegen.c._build"),  # the C plant, built alone
+    "test_plant_c.py": ("codegen.c._build",),  # the C plant, built alone
 }
 
 
@@ -149,7 +151,7 @@ def _private_imports() -> list[tuple[Path, int, str, str]]:
 def test_no_private_import_across_packages() -> None:
     offenders: dict[tuple[str, int, str], list[str]] = {}
     for path, line, statement, name in _private_imports():
-        if not any(_under(name, m) for m in (*MOVING, *_tested_by(path))):
+        if not any(_under(name, m) for m in _tested_by(path)):
             shown = name.rsplit(".", 1)[1] if statement.startswith("from ") else name
             offenders.setdefault((str(path.relative_to(ROOT)), line, statement), []).append(shown)
     if offenders:
@@ -179,6 +181,75 @@ def test_every_test_exception_is_needed() -> None:
                 stale.append(f"{pattern}: no such test imports {m}'s private names: drop it")
     if stale:
         pytest.fail("TESTS_OF in tests/test_architecture.py:\n  " + "\n  ".join(stale), False)
+
+
+def _modules_imported(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.add(node.module)
+            found.update(f"{node.module}.{a.name}" for a in node.names)
+    return found
+
+
+def test_the_machine_is_used_through_its_front_door() -> None:
+    # Outside machine/, only `machine` itself (its __all__) is imported, never a module
+    # behind it; the machine's own tests included, like everybody else.
+    offenders = []
+    for top in ("blocks", "codegen", "server", "tests", "tools", "bench"):
+        for path in (ROOT / top).rglob("*.py"):
+            bad = {m for m in _modules_imported(path) if m.startswith("machine._")}
+            if bad:
+                offenders.append(f"{path.relative_to(ROOT)} imports {sorted(bad)}")
+    assert offenders == []
+
+
+def test_public_names_of_machine() -> None:
+    # A change here is a change of the machine's public API (machine/__init__.py).
+    assert sorted(machine.__all__) == sorted(
+        [
+            "ACTUATOR_DEAD",
+            "ACTUATOR_SATURATED",
+            "AXIS_NAMES",
+            "CHANNEL_FAULTS",
+            "CHANNEL_NAMES",
+            "END_STOP",
+            "FAULT_KINDS",
+            "OBJECT_FAULTS",
+            "OK",
+            "SENSOR_DEAD",
+            "SENSOR_STUCK",
+            "SERVO_KI",
+            "SERVO_KP",
+            "SERVO_T",
+            "STATUS_NAMES",
+            "AxisParams",
+            "Expectation",
+            "Fault",
+            "Machine",
+            "MachineParams",
+            "ObjectParams",
+            "Scenario",
+            "ScenarioError",
+            "c_files",
+            "default_axes",
+            "discretise",
+            "dumps_scenario",
+            "gaussian",
+            "load_scenario",
+            "loads_scenario",
+            "plant_params_main",
+            "plant_params_text",
+            "python_files",
+            "scenario_from_json",
+            "write_plant_params",
+        ]
+    )
+    for name in machine.__all__:
+        assert hasattr(machine, name), name
 
 
 def test_public_names_of_blocks() -> None:
@@ -277,7 +348,7 @@ def test_public_names(module: str) -> None:
 def test_no_eval_or_exec_anywhere() -> None:
     # User text is parsed by the project's own parsers, never evaluated by Python.
     offenders = []
-    for package in ("blocks", "codegen", "server"):
+    for package in ("blocks", "codegen", "machine", "server"):
         for path in (ROOT / package).rglob("*.py"):
             for node in ast.walk(_parse(path)):
                 if (

@@ -1,4 +1,4 @@
-"""The C plant (codegen/c/plant) equals the Python reference machine (blocks._machine):
+"""The C plant (machine/c) equals the Python reference machine (machine/_machine.py):
 same scenario, same commands, every channel at every tick, exactly (bit for bit; NaN
 where the reference has NaN)."""
 
@@ -6,15 +6,26 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from blocks._machine import CHANNEL_NAMES, SERVO_KI, SERVO_KP, Machine, gaussian
-from blocks._scenario import Scenario, load_scenario
 from codegen.c import _build
-from codegen.c._plant import write_plant_params
+from machine import (
+    CHANNEL_NAMES,
+    FAULT_KINDS,
+    SERVO_KI,
+    SERVO_KP,
+    STATUS_NAMES,
+    Machine,
+    Scenario,
+    c_files,
+    gaussian,
+    load_scenario,
+    write_plant_params,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = sorted((ROOT / "examples" / "scenarios").glob("*.json"))
@@ -23,7 +34,7 @@ pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 class CPlant:
-    """The C plant behind the interface of blocks._machine.Machine."""
+    """The C plant behind the interface of machine.Machine."""
 
     def __init__(self, lib: ctypes.CDLL, scenario: Scenario, tmp: Path) -> None:
         self.lib = lib
@@ -72,13 +83,11 @@ class CPlant:
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     out = tmp_path_factory.mktemp("plant")
-    b = _build.compile_c(
-        [_build.PLANT_DIR / "df_plant.c"],
-        out,
-        stem="plant",
-        shared=True,
-        include=[_build.PLANT_DIR],
-    )
+    src = out / "src"
+    src.mkdir()
+    for name, text in c_files().items():
+        (src / name).write_text(text, encoding="utf-8")
+    b = _build.compile_c([src / "df_plant.c"], out, stem="plant", shared=True, include=[src])
     lib = ctypes.CDLL(str(b.path))
     for name in ("dfp_read_position", "dfp_gaussian", "dfp_hypot", "dfp_max_push"):
         getattr(lib, name).restype = ctypes.c_double
@@ -221,3 +230,29 @@ def test_noise_and_hypot_match_python(lib: ctypes.CDLL) -> None:
         assert lib.dfp_hypot(a, b) == math.hypot(a, b)
     assert lib.dfp_hypot(0.0, 0.0) == 0.0
     assert lib.dfp_hypot(3.0, 4.0) == 5.0
+
+
+# A definition in machine/c of a constant that df_plant_kinds.h provides.
+OWN_LIST = re.compile(
+    r"#define (DFP_(?:F_\w+|N_FAULT_KINDS|OK|AXES|NCHANNELS|CHANNEL_NAMES|MAX_FAULTS)"
+    r"|DFP_(?:SENSOR|ACTUATOR|END)_\w+)\b"
+)
+
+
+def test_the_c_plant_takes_its_lists_from_the_python_one(lib: ctypes.CDLL) -> None:
+    """Channels, statuses and fault kinds have one list (machine/_kinds.py): the C
+    sources define none of their own, they include the header generated from it."""
+    lib.dfp_channel_name.restype = ctypes.c_char_p
+    lib.dfp_channel_name.argtypes = [ctypes.c_int]
+    names = [lib.dfp_channel_name(i).decode() for i in range(len(CHANNEL_NAMES) + 1)]
+    assert names == [*CHANNEL_NAMES, ""]
+    header = c_files()["df_plant_kinds.h"]
+    for code, name in STATUS_NAMES.items():
+        assert f"#define DFP_{name.upper()} {code}\n" in header
+    for i, kind in enumerate(FAULT_KINDS):
+        assert f"#define DFP_F_{kind.upper()} {i}\n" in header
+    for path in sorted((ROOT / "machine" / "c").iterdir()):
+        text = path.read_text(encoding="utf-8")
+        own = OWN_LIST.findall(text)
+        assert own == [], f"{path.name} defines {own}"
+        assert '"x.pos"' not in text, f"{path.name} lists channel names"

@@ -30,7 +30,7 @@ try:  # in the generated directory
     from dualflow_c.plant_params import write_plant_params  # type: ignore[import-not-found]
 except ImportError:  # in Dualflow
     from codegen.c._build import compile_c
-    from codegen.c._plant import write_plant_params
+    from machine import write_plant_params
 
 SOURCES = ("df_sim_all.c",)  # one translation unit: program, runtime, HAL, plant, runner
 DEPENDS = ("program.c", "dualflow_rt.c", "df_sim.c", "df_hal_sim.c", "df_plant.c")
@@ -42,7 +42,7 @@ def _load_scenario(path: Path) -> Any:
     try:
         from dualflow_sim import load_scenario  # type: ignore[import-not-found]
     except ImportError:
-        from blocks._scenario import load_scenario
+        from machine import load_scenario
     return load_scenario(path)
 
 

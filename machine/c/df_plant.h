@@ -1,13 +1,13 @@
 /* df_plant.h - the simulated X-Y table with gripper in C99: the same machine as the
- * Python reference engine blocks/_machine.py, operation for operation (same state, same
+ * Python reference engine machine/_machine.py, operation for operation (same state, same
  * order of floating-point operations), so that both give the same numbers.
  *
  * What needs scipy (the matrix exponentials of the axis models) or Python's rounding
  * rules (tick of each fault, trip time) is computed in Python by the reference
- * (codegen/c/_plant.py) and passed in through a parameter file (df_plant_load): both
+ * (machine/_plant.py) and passed in through a parameter file (dfp_load): both
  * engines then use the very same constants.
  *
- * One tick, as a generated program drives it (DESIGN section 2.3):
+ * One tick, as a generated program drives it (docs/language.md, section 9.3):
  *     dfp_read_position / dfp_read_touch / dfp_*_status   sensors at t_k
  *     ... the program reacts and commits ...
  *     dfp_write_actuator                                  held until rewritten
@@ -22,32 +22,17 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#define DFP_AXES 3
-#define DFP_MAX_FAULTS 32
-#define DFP_MAX_MASSES (DFP_MAX_FAULTS + 1)
-#define DFP_NCHANNELS 33
+/* DFP_AXES, the statuses DFP_OK ... DFP_END_STOP, the fault kinds DFP_F_*,
+ * DFP_MAX_FAULTS, DFP_NCHANNELS and DFP_CHANNEL_NAMES: generated from the one list of
+ * machine/_kinds.py, which the Python engine uses too (machine.c_files() writes it). */
+#include "df_plant_kinds.h"
 
-/* statuses (blocks/_machine.py STATUS_NAMES) */
-#define DFP_OK 0
-#define DFP_SENSOR_DEAD 1
-#define DFP_SENSOR_STUCK 2
-#define DFP_ACTUATOR_DEAD 3
-#define DFP_ACTUATOR_SATURATED 4
-#define DFP_END_STOP 5
+#define DFP_MAX_MASSES (DFP_MAX_FAULTS + 1)
 
 /* errors of the plant interface (the Python engine raises ValueError) */
 #define DFP_ERR_NAN_COMMAND (-10)
 #define DFP_ERR_TOUCH_CHANNEL (-11)
 #define DFP_ERR_CHANNEL (-12)
-
-/* fault kinds, in the order of blocks/_scenario.py FaultKind */
-#define DFP_F_SENSOR_DEAD 0
-#define DFP_F_SENSOR_STUCK 1
-#define DFP_F_ACTUATOR_DEAD 2
-#define DFP_F_ACTUATOR_SATURATED 3
-#define DFP_F_OBJECT_MISSING 4
-#define DFP_F_OBJECT_DISPLACED 5
-#define DFP_F_HEAVIER_LOAD 6
 
 #define DFP_NEVER ((int64_t)1 << 62)
 
@@ -123,7 +108,7 @@ typedef struct {
     int64_t next_fault, next_event;
 } dfp_plant;
 
-/* Parameters from a text file of `name value` lines (codegen/c/_plant.py writes it).
+/* Parameters from a text file of `name value` lines (machine/_plant.py writes it).
  * Returns 0, or -1 with a message in err (at least 160 bytes). */
 int dfp_load(dfp_params *p, const char *path, char *err, int errlen);
 void dfp_init(dfp_plant *m, const dfp_params *p);
