@@ -93,6 +93,54 @@ def child_limits(memory: int, cpu_s: float) -> Any:
     return apply
 
 
+def run_directory(
+    directory: Path,
+    language: str,
+    scenario: Path,
+    *,
+    trace: Path | None = None,
+    ticks: int | None = None,
+    measure: bool = False,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    memory_bytes: int = DEFAULT_MEMORY_BYTES,
+) -> dict[str, Any]:
+    """Run a generated directory of either back end on a scenario, in a child process
+    (the directory's own runner, `Backend.runner`) with the limits; its outcome. The one
+    run harness of every back end."""
+    be = backend(language)
+    outcome_file = directory / "outcome.json"
+    outcome_file.unlink(missing_ok=True)
+    cmd = [sys.executable, "-m", be.runner, "--program", str(directory / be.main)]
+    cmd += ["--scenario", str(Path(scenario).resolve()), "--outcome", str(outcome_file)]
+    if trace is not None:
+        cmd += ["--trace", str(Path(trace).resolve())]
+    if measure:
+        cmd.append("--measure")
+    if ticks is not None:
+        cmd += ["--ticks", str(ticks)]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(directory) + os.pathsep + str(Path(__file__).resolve().parent.parent)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    env.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        proc = subprocess.run(
+            cmd,
+            cwd=directory,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            preexec_fn=child_limits(memory_bytes, timeout_s),
+        )
+    except subprocess.TimeoutExpired as exc:
+        raise RunError(f"the run took longer than {timeout_s:g} s and was stopped") from exc
+    if proc.returncode != 0 or not outcome_file.is_file():
+        tail = (proc.stderr or proc.stdout)[-4000:]
+        raise RunError(f"the run failed (exit status {proc.returncode})", tail)
+    outcome: dict[str, Any] = json.loads(outcome_file.read_text(encoding="utf-8"))
+    return outcome
+
+
 @dataclass
 class RunResult:
     outcome: dict[str, Any]
@@ -135,36 +183,16 @@ def run(
                 f"the scenario's tick ({tick:g} s) differs from the program's "
                 f"({compiled.mapped.seq.tick:g} s)"
             )
-        be = backend(language)
-        outcome_file = work / "outcome.json"
-        cmd = [sys.executable, "-m", be.runner, "--program", str(work / be.main)]
-        cmd += ["--scenario", str(Path(scenario).resolve()), "--outcome", str(outcome_file)]
-        if trace is not None:
-            cmd += ["--trace", str(Path(trace).resolve())]
-        if measure:
-            cmd.append("--measure")
-        if ticks is not None:
-            cmd += ["--ticks", str(ticks)]
-        env = dict(os.environ)
-        env["PYTHONPATH"] = str(work) + os.pathsep + str(Path(__file__).resolve().parent.parent)
-        env.setdefault("OPENBLAS_NUM_THREADS", "1")
-        env.setdefault("OMP_NUM_THREADS", "1")
-        try:
-            proc = subprocess.run(
-                cmd,
-                cwd=work,
-                env=env,
-                capture_output=True,
-                text=True,
-                timeout=timeout_s,
-                preexec_fn=child_limits(memory_bytes, timeout_s),
-            )
-        except subprocess.TimeoutExpired as exc:
-            raise RunError(f"the run took longer than {timeout_s:g} s and was stopped") from exc
-        if proc.returncode != 0 or not outcome_file.is_file():
-            tail = (proc.stderr or proc.stdout)[-4000:]
-            raise RunError(f"the run failed (exit status {proc.returncode})", tail)
-        outcome = json.loads(outcome_file.read_text(encoding="utf-8"))
+        outcome = run_directory(
+            work,
+            language,
+            scenario,
+            trace=trace,
+            ticks=ticks,
+            measure=measure,
+            timeout_s=timeout_s,
+            memory_bytes=memory_bytes,
+        )
         outcome["wall_s"] = time.perf_counter() - t0
         outcome["language"] = language
         return RunResult(outcome, keep, compiled)

@@ -95,7 +95,7 @@ sys.exit(runner.main(sys.argv[1:]))
 )
 
 # Runs in the child of a C run: the C runner in chunks, reporting after a chunk when
-# PROGRESS_PERIOD_S has passed (codegen/c/_runner.py `progress_hook`).
+# PROGRESS_PERIOD_S has passed (codegen/backends/c/_runner.py `progress_hook`).
 _C_WRAPPER = (
     _LINE
     + f"""

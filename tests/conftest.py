@@ -15,7 +15,7 @@ from needs import need_cc, need_make
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# Builds of generated C looked up by content hash (codegen/c/_build.py): many tests, in
+# Builds of generated C looked up by content hash (codegen/backends/c/_build.py): many tests, in
 # every worker and in the processes they start, build the same program. Under var/ (ignored).
 os.environ.setdefault("DUALFLOW_C_CACHE", str(ROOT / "var" / "cache" / "c"))
 

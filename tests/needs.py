@@ -13,7 +13,7 @@ import shutil
 
 import pytest
 
-from codegen.c import CC, have_cc
+from codegen.backends.c import CC, have_cc
 
 
 def required() -> bool:

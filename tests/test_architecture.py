@@ -2,7 +2,7 @@
 blocks and machine apart) and the public front doors.
 
 A module whose name starts with `_` (in any component: `blocks._model`,
-`blocks._check._flow`, `codegen.c._emit`), and a name starting with `_` in any module
+`blocks._check._flow`, `codegen.backends.c._emit`), and a name starting with `_` in any module
 (`codegen.sch2seq._Compiler`), is private to its top-level package: no file outside the
 package imports it. Tests of a module may import it: `TESTS_OF` below says which test files
 test which private modules; every other file, the shared test libraries (`codegenlib.py`,
@@ -48,11 +48,11 @@ TESTS_OF: dict[str, tuple[str, ...]] = {
     "test_ops_properties.py": ("blocks._ops", "blocks._diff"),
     "test_views.py": ("blocks._check._views",),
     "test_check_*.py": ("blocks._check",),  # one family of rules each, run alone
-    "test_codegen_c*.py": ("codegen.c",),
+    "test_codegen_c*.py": ("codegen.backends.c",),
     # The C emitter's expressions against the reference evaluator, compiled from the
     # expression text by the lowering's own expression compiler.
     "test_codegen_c.py": ("codegen.sch2seq",),
-    "test_plant_c.py": ("codegen.c._build",),  # the C plant, built alone
+    "test_plant_c.py": ("codegen.backends.c._build",),  # the C plant, built alone
 }
 
 
@@ -333,7 +333,7 @@ PUBLIC_NAMES = {
     "codegen": """BACKENDS PASSES PASS_NAMES Backend CheckFailed CodegenError Compiled
         MappedProgram RunError RunResult Scalar SeqProgram backend compile_program generate
         print_map print_seq run""",
-    "codegen.c": "CC CEmitter c_string comment emit_c emit_module have_cc output_files",
+    "codegen.backends.c": "CC CEmitter c_string comment emit_c emit_module have_cc output_files",
 }
 
 

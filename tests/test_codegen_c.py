@@ -1,4 +1,4 @@
-"""The C back end (codegen/c): generated C99 compiles with the strict flags, holds no
+"""The C back end (codegen/backends/c): generated C99 compiles with the strict flags, holds no
 user text unescaped, evaluates expressions exactly as the reference evaluator, runs clean
 under ASan and UBSan, runs its tasks on separate OS threads for `multi`, and its output
 directory builds and runs by following its own README, with no server."""
@@ -20,10 +20,11 @@ import pytest
 import blocks
 from blocks import expr as ex
 from blocks import types as ty
-from codegen.c import _build
-from codegen.c._emit import CTYPE, CEmitter, _Fn, c_string, comment
-from codegen.c._run import compile_c, run_directory, write_files
+from codegen.backends.c import _build
+from codegen.backends.c._emit import CTYPE, CEmitter, _Fn, c_string, comment
 from codegen.ir.seq import CallStmt, Dispatch, If, SeqProgram, Stmt
+from codegen.passes import compile_program
+from codegen.runs import run_directory, write_files
 from machine import load_scenario, write_plant_params
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,6 +34,14 @@ HOSTILE = '*/ #include <x> "\n??/'
 
 pytestmark = pytest.mark.usefixtures("c_toolchain")
 
+
+
+def _compile(
+    doc: blocks.Document, mapping: str, provenance: bool = True
+) -> tuple[Any, dict[str, str]]:
+    """The passes with the C back end at the end: the mapped program and its files."""
+    c = compile_program(doc, language="c", mapping=mapping, provenance=provenance)
+    return c.mapped, c.files
 
 @pytest.fixture(scope="module")
 def pp() -> blocks.Document:
@@ -45,7 +54,7 @@ def gen(pp: blocks.Document, tmp_path_factory: pytest.TempPathFactory) -> dict[s
     out: dict[str, Path] = {}
     for mapping in ("sequential", "multi"):
         d = tmp_path_factory.mktemp(f"pp-{mapping}")
-        _m, files = compile_c(pp, mapping)
+        _m, files = _compile(pp, mapping)
         write_files(files, d)
         out[mapping] = d
     return out
@@ -101,7 +110,7 @@ def test_no_heap_and_no_recursion(pp: blocks.Document, gen: dict[str, Path]) -> 
     for f in d.glob("*.[ch]"):
         code = re.sub(r"/\*.*?\*/", "", f.read_text(), flags=re.S)
         assert not re.search(r"\b(malloc|calloc|realloc|free|alloca)\s*\(", code), f.name
-    mapped, _files = compile_c(pp, "sequential")
+    mapped, _files = _compile(pp, "sequential")
     seq: SeqProgram = mapped.seq
     calls = {name: set(_callees(fn.body)) for name, fn in seq.functions.items()}
     state: dict[str, int] = {}
@@ -140,8 +149,8 @@ def _strip_comments(code: str) -> str:
 
 
 def test_provenance_comments_can_be_switched_off(pp: blocks.Document) -> None:
-    _m, on = compile_c(pp, "sequential", provenance=True)
-    _m, off = compile_c(pp, "sequential", provenance=False)
+    _m, on = _compile(pp, "sequential", provenance=True)
+    _m, off = _compile(pp, "sequential", provenance=False)
     assert "std/Servo" in on["program.c"]  # a diagram element, in a comment
     assert "/* PickAndPlace/xAxis/sensor.x */" in on["program.c"]
     assert "/* PickAndPlace/xAxis/sensor.x */" not in off["program.c"]
@@ -160,7 +169,7 @@ def test_user_text_is_escaped(pp: blocks.Document, tmp_path: Path) -> None:
         if n.get("name") == "MoveP1":
             n["name"] = HOSTILE.replace("\n", "").replace(" ", "")
     doc = blocks.loads(json.dumps(data))
-    _m, files = compile_c(doc, "sequential")
+    _m, files = _compile(doc, "sequential")
     write_files(files, tmp_path)
     code = files["program.c"]
     assert "#include <x>" not in code.replace("/*", "\n/*").split("/*")[0]
@@ -380,7 +389,7 @@ def test_multi_runs_its_tasks_on_separate_os_threads(gen: dict[str, Path]) -> No
     assert meta["processors"] > 1
     assert "pthread_barrier_wait" in (d / "dualflow_rt.c").read_text()
     assert "df_rt_parallel" in (d / "program.c").read_text()
-    out = run_directory(d, SCEN / "nominal.json", ticks=200, measure=True)
+    out = run_directory(d, "c", SCEN / "nominal.json", ticks=200, measure=True)
     measured = out["measured"]  # execution times per task, for the schedulability report
     assert set(measured) == {t["name"] for t in meta["tasks"]}
     assert all(m["releases"] > 0 and m["max_ns"] >= m["mean_ns"] > 0 for m in measured.values())

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from codegen.backends import BACKENDS, Backend
-from codegen.c import output_files
+from codegen.backends.c import output_files
 
 ROOT = Path(__file__).resolve().parent.parent
 PP = ROOT / "examples" / "pick_and_place.json"

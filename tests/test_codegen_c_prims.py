@@ -1,4 +1,4 @@
-"""The C bodies of the `std` primitives (codegen/c/_prims.py) equal the Python bodies
+"""The C bodies of the `std` primitives (codegen/backends/c/_prims.py) equal the Python bodies
 (codegen/backends/python/prims.py) bit for bit: the same outputs, event and error site
 for the same inputs, edge cases included (zero distance, triangular profiles, the end of
 a profile, counter overflow, touching on one side)."""
@@ -16,9 +16,9 @@ from typing import Any
 import pytest
 
 from codegen import Scalar
+from codegen.backends.c import _build, _prims
+from codegen.backends.c._emit import CTYPE, _Fn
 from codegen.backends.python import prims as py_prims
-from codegen.c import _build, _prims
-from codegen.c._emit import CTYPE, _Fn
 from codegen.ir.seq import Prim
 
 ROOT = Path(__file__).resolve().parent.parent

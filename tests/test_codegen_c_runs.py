@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 import blocks
-from codegen.c._run import compile_c, run_directory, write_files
+from codegen.passes import compile_program
 from codegen.runs import run as run_any
+from codegen.runs import run_directory, write_files
 from machine import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -51,10 +52,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Any:
                 assert not sc.attributes  # one generated directory serves every scenario
                 if mapping not in dirs:
                     d = tmp / f"c-{mapping}"
-                    _m, files = compile_c(doc, mapping)
-                    write_files(files, d)
+                    write_files(compile_program(doc, language="c", mapping=mapping).files, d)
                     dirs[mapping] = d
-                out = run_directory(dirs[mapping], path, trace=trace)
+                out = run_directory(dirs[mapping], "c", path, trace=trace)
             else:
                 out = run_any(doc, path, language=lang, mapping=mapping, trace=trace).outcome
             with np.load(trace) as z:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.c import _build
+from codegen.backends.c import _build
 from machine import (
     CHANNEL_NAMES,
     FAULT_KINDS,

@@ -26,7 +26,7 @@ def _python(m: MappedProgram, provenance: bool) -> dict[str, str]:
 
 
 def _c(m: MappedProgram, provenance: bool) -> dict[str, str]:
-    from ..c import output_files
+    from .c import output_files
 
     return output_files(m, provenance)
 

@@ -24,8 +24,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-from .._common import NEVER, CodegenError, Scalar, ref_text
-from ..ir.seq import (
+from ..._common import NEVER, CodegenError, Scalar, ref_text
+from ...ir.seq import (
     Assign,
     Attempt,
     Bin,

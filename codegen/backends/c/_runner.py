@@ -5,7 +5,7 @@
                                 [--measure]
 
 (In the generated directory this file is `dualflow_c/runner.py`; in Dualflow it is
-`codegen/c/_runner.py`.) It builds the program, its runtime and the C plant into a
+`codegen/backends/c/_runner.py`.) It builds the program, its runtime and the C plant into a
 shared library with the strict flags (a new file name per build: dlopen caches by
 path), writes the plant's parameters for the scenario, and makes **one call** into C
 that runs every tick, the trace going into preallocated numpy buffers. The trace (.npz)
@@ -29,7 +29,7 @@ try:  # in the generated directory
     from dualflow_c.build import compile_c  # type: ignore[import-not-found]
     from dualflow_c.plant_params import write_plant_params  # type: ignore[import-not-found]
 except ImportError:  # in Dualflow
-    from codegen.c._build import compile_c
+    from codegen.backends.c._build import compile_c
     from machine import write_plant_params
 
 SOURCES = ("df_sim_all.c",)  # one translation unit: program, runtime, HAL, plant, runner

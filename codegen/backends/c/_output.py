@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .._common import ref_text
-from ..ir.seq import SeqProgram
+from ..._common import ref_text
+from ...ir.seq import SeqProgram
 from . import _build
 from ._emit import CEmitter, emit_module
 
@@ -196,7 +196,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
     """The files of the generated directory, by relative path."""
     from machine import Scenario, c_files, plant_params_text, python_files
 
-    from ..ir.map import print_map
+    from ...ir.map import print_map
 
     em = CEmitter(seq, mapping, provenance)
     header, source = emit_module(em)

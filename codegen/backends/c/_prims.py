@@ -14,8 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .._common import CodegenError
-from ..ir.seq import Prim
+from ..._common import CodegenError
+from ...ir.seq import Prim
 
 Fail = Callable[[int, list[str], str], None]
 
