@@ -206,6 +206,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
     files.update(c_files())
     files["dualflow_c/__init__.py"] = '"""Python helpers of a generated Dualflow C program."""\n'
     files["dualflow_c/runner.py"] = (HERE / "_runner.py").read_text(encoding="utf-8")
+    files["dualflow_c/runner_cli.py"] = (HERE.parent / "runner_cli.py").read_text(encoding="utf-8")
     files["dualflow_c/build.py"] = (HERE / "_build.py").read_text(encoding="utf-8")
     files["dualflow_c/plant_params.py"] = PLANT_PARAMS
     for name, text in python_files().items():
@@ -226,10 +227,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
         "processors": mapping.processors,
         "ntasks": len(mapping.tasks),
     }
-    overrides = (
-        ", ".join(f"`{k} = {v}`" for k, v in sorted(mapping.overrides.items()))
-        or "none"
-    )
+    overrides = ", ".join(f"`{k} = {v}`" for k, v in sorted(mapping.overrides.items())) or "none"
     files["Makefile"] = MAKEFILE.format(**fmt)
     files["README.md"] = README.format(**fmt, overrides=_md(overrides))
     return files

@@ -15,10 +15,8 @@ one JSON object (`sim_s` is the C loop alone).
 
 from __future__ import annotations
 
-import argparse
 import ctypes
 import json
-import math
 import sys
 import time
 from collections.abc import Callable
@@ -28,8 +26,10 @@ from typing import Any
 try:  # in the generated directory
     from dualflow_c.build import compile_c  # type: ignore[import-not-found]
     from dualflow_c.plant_params import write_plant_params  # type: ignore[import-not-found]
+    from dualflow_c.runner_cli import clean, runner_main  # type: ignore[import-not-found]
 except ImportError:  # in Dualflow
     from codegen.backends.c._build import compile_c
+    from codegen.backends.runner_cli import clean, runner_main
     from machine import write_plant_params
 
 SOURCES = ("df_sim_all.c",)  # one translation unit: program, runtime, HAL, plant, runner
@@ -278,7 +278,7 @@ def run(
             result,
         )
     result["run_s"] = time.perf_counter() - t_start
-    return _clean(result)
+    return clean(result)
 
 
 DTYPES = {"REAL": "float64", "INTEGER": "int64", "BOOLEAN": "bool", "CHAR": "int64"}
@@ -320,49 +320,19 @@ def save_trace(
         "errors": outcome["errors"],
         "outcome": outcome,
     }
-    arrays["meta"] = np.array(json.dumps(_clean(m)))
+    arrays["meta"] = np.array(json.dumps(clean(m)))
     np.savez_compressed(path, **arrays)
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    return v
-
-
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m dualflow_c.runner", description=__doc__.split("\n")[0]
+    return runner_main(
+        argv,
+        prog="python -m dualflow_c.runner",
+        description=__doc__.split("\n")[0],
+        program="program.c",
+        default=Path(__file__).resolve().parent.parent / "program.c",
+        run=lambda program, *rest: run(program.resolve().parent, *rest),
     )
-    ap.add_argument(
-        "--program", default=None, help="the generated program.c (default: beside this package)"
-    )
-    ap.add_argument("--scenario", required=True)
-    ap.add_argument("--trace", default=None, help="write the trace here (.npz)")
-    ap.add_argument("--outcome", default=None, help="write the outcome here (.json)")
-    ap.add_argument("--ticks", type=int, default=None, help="run at most this many ticks")
-    ap.add_argument("--measure", action="store_true", help="measure the tasks' execution times")
-    args = ap.parse_args(argv)
-    if args.program:
-        directory = Path(args.program).resolve().parent
-    else:
-        directory = Path(__file__).resolve().parent.parent
-    result = run(
-        directory,
-        Path(args.scenario),
-        Path(args.trace) if args.trace else None,
-        args.ticks,
-        args.measure,
-    )
-    text = json.dumps(result)
-    if args.outcome:
-        Path(args.outcome).write_text(text + "\n", encoding="utf-8")
-    print(text)
-    return 0
 
 
 if __name__ == "__main__":

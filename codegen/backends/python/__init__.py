@@ -11,6 +11,7 @@ from ...ir.map import MappedProgram, print_map
 from .emit import emit_python
 
 RUNTIME = Path(__file__).parent / "runtime" / "dualflow_rt"
+RUNNER_CLI = Path(__file__).parent.parent / "runner_cli.py"
 
 README = """# {name}: generated Python ({mapping})
 
@@ -50,12 +51,12 @@ def output_files(m: MappedProgram, provenance: bool = True) -> dict[str, str]:
     files: dict[str, str] = {"program.py": emit_python(m.seq, m, provenance)}
     for f in sorted(RUNTIME.glob("*.py")):
         files[f"dualflow_rt/{f.name}"] = f.read_text(encoding="utf-8")
+    # the runner's command line, the same file in every back end's output
+    files["dualflow_rt/runner_cli.py"] = RUNNER_CLI.read_text(encoding="utf-8")
     for name, text in machine.python_files().items():
         files[f"dualflow_sim/{name}"] = text
     files["tasks.txt"] = print_map(m)
-    overrides = (
-        ", ".join(f"`{k} = {v}`" for k, v in sorted(m.overrides.items())) or "none"
-    )
+    overrides = ", ".join(f"`{k} = {v}`" for k, v in sorted(m.overrides.items())) or "none"
     files["README.md"] = README.format(
         name=_md(m.seq.name), mapping=_md(m.name), overrides=_md(overrides)
     )

@@ -10,15 +10,14 @@ as one JSON object.
 
 from __future__ import annotations
 
-import argparse
 import gc
 import importlib.util
-import json
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from .runner_cli import clean, runner_main
 
 
 def _simulator() -> tuple[Any, Any]:
@@ -107,51 +106,18 @@ def run(
     if rec is not None and trace is not None:
         rec.save(str(trace), result)
     result["run_s"] = time.perf_counter() - t_start
-    return _clean(result)
-
-
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    return v
+    return clean(result)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m dualflow_rt.runner", description=__doc__.split("\n")[0]
+    return runner_main(
+        argv,
+        prog="python -m dualflow_rt.runner",
+        description=__doc__.split("\n")[0],
+        program="module",
+        default=Path(__file__).resolve().parent.parent / "program.py",
+        run=run,
     )
-    ap.add_argument(
-        "--program",
-        default=None,
-        help="the generated module (default: program.py beside this package)",
-    )
-    ap.add_argument("--scenario", required=True)
-    ap.add_argument("--trace", default=None, help="write the trace here (.npz)")
-    ap.add_argument("--outcome", default=None, help="write the outcome here (.json)")
-    ap.add_argument("--ticks", type=int, default=None, help="run at most this many ticks")
-    ap.add_argument("--measure", action="store_true", help="measure the tasks' execution times")
-    args = ap.parse_args(argv)
-    program = (
-        Path(args.program)
-        if args.program
-        else Path(__file__).resolve().parent.parent / "program.py"
-    )
-    result = run(
-        program,
-        Path(args.scenario),
-        Path(args.trace) if args.trace else None,
-        args.ticks,
-        args.measure,
-    )
-    text = json.dumps(result)
-    if args.outcome:
-        Path(args.outcome).write_text(text + "\n", encoding="utf-8")
-    print(text)
-    return 0
 
 
 if __name__ == "__main__":
