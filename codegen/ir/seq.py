@@ -228,6 +228,8 @@ class Log:
 
 
 RequestKind = Literal["fork", "start", "abort", "end", "forward"]
+# Their codes in the generated tables and queues of every back end (and its runtime).
+REQUEST_CODES: dict[str, int] = {"fork": 0, "start": 1, "abort": 2, "end": 3, "forward": 4}
 
 
 @dataclass

@@ -80,7 +80,6 @@ CONTROL_ROLES = {
     "result",
     "count",
 }
-REQUEST_CODES = {"fork": 0, "start": 1, "abort": 2, "end": 3, "forward": 4}
 REQUEST_NAMES = {
     "fork": "DF_REQ_FORK",
     "start": "DF_REQ_START",

@@ -20,6 +20,7 @@ from typing import Any
 
 from ..._common import NEVER, ref_text
 from ...ir.seq import (
+    REQUEST_CODES,
     Assign,
     Attempt,
     Bin,
@@ -55,8 +56,6 @@ from ...ir.seq import (
     Un,
 )
 from .prims import BODIES
-
-REQUEST_CODES = {"fork": 0, "start": 1, "abort": 2, "end": 3, "forward": 4}
 
 
 def comment(text: str) -> str:
