@@ -396,3 +396,23 @@ def test_passes_import_ir_modules_only() -> None:
             if module.split(".")[-1] in PASSES:
                 offenders.append(f"{path.relative_to(ROOT)} imports the pass {module}")
     assert offenders == []
+
+
+def test_both_back_ends_have_one_shape() -> None:
+    """Each back end is a package under codegen/backends/ and an entry of the one table;
+    its output holds its main file, its runner and the shared runner command line, and
+    runs through the one harness (codegen.runs.run_directory reads only the table)."""
+    from codegen import BACKENDS
+    from codegen.passes import compile_program
+
+    doc = blocks.load(ROOT / "examples" / "pick_and_place.json")
+    assert set(BACKENDS) == {"python", "c"}
+    for name, be in BACKENDS.items():
+        assert (ROOT / "codegen" / "backends" / name / "__init__.py").is_file(), name
+        files = compile_program(doc, language=name).files
+        runner = be.runner.replace(".", "/") + ".py"
+        cli = be.runner.rsplit(".", 1)[0].replace(".", "/") + "/runner_cli.py"
+        assert {be.main, runner, cli} <= set(files), (name, sorted(files)[:20])
+        shared = (ROOT / "codegen" / "backends" / "runner_cli.py").read_text(encoding="utf-8")
+        assert files[cli] == shared, name
+    assert not list((ROOT / "codegen" / "c").glob("**/*.py"))  # the old second layout
