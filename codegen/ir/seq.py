@@ -18,6 +18,7 @@ Conventions (the same in every back end):
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -488,6 +489,24 @@ class SeqProgram:
     channels: dict[str, int]  # trace channel name → slot (program data, by path)
     conflicts: dict[int, int] = field(default_factory=dict)  # shared slot → write-conflict site
     notes: list[str] = field(default_factory=list)
+
+
+def walk(body: list[Stmt]) -> Iterator[Stmt]:
+    """Every statement of a body, nested ones included, in order: a statement before the
+    bodies it holds (an If's then and else, an Attempt's body and handler, a Dispatch's
+    cases). The one walk over the statement tree; a back end that needs more than the
+    statements (the branch a statement is on) writes its own recursion."""
+    for s in body:
+        yield s
+        if isinstance(s, If):
+            yield from walk(s.then)
+            yield from walk(s.orelse)
+        elif isinstance(s, Attempt):
+            yield from walk(s.body)
+            yield from walk(s.handler)
+        elif isinstance(s, Dispatch):
+            for _pc, _label, case in s.cases:
+                yield from walk(case)
 
 
 # ---------------------------------------------------------------------------- printer

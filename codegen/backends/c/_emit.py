@@ -60,6 +60,7 @@ from ...ir.seq import (
     Table,
     Tick,
     Un,
+    walk,
 )
 from . import _prims
 
@@ -218,25 +219,12 @@ class CEmitter:
         return f" /* {comment(self.seq.slots[index].name)} */" if self.provenance else ""
 
     def _queue_capacity(self) -> int:
-        n = 0
-
-        def count(body: list[Stmt]) -> None:
-            nonlocal n
-            for s in body:
-                if isinstance(s, Log | Request | EventMark):
-                    n += 1
-                elif isinstance(s, If):
-                    count(s.then)
-                    count(s.orelse)
-                elif isinstance(s, Attempt):
-                    count(s.body)
-                    count(s.handler)
-                elif isinstance(s, Dispatch):
-                    for _pc, _l, b in s.cases:
-                        count(b)
-
-        for f in self.seq.functions.values():
-            count(f.body)
+        n = sum(
+            1
+            for f in self.seq.functions.values()
+            for s in walk(f.body)
+            if isinstance(s, Log | Request | EventMark)
+        )
         return 4 * n + 64
 
     # ---- types of expressions ----------------------------------------------------------
@@ -292,30 +280,20 @@ class CEmitter:
             out[name] = "l" if sc.kind == "INTEGER" else scalar_type(sc)
         pending: list[tuple[str, Expr]] = []
 
-        def walk(body: list[Stmt]) -> None:
-            for s in body:
-                if isinstance(s, Assign) and isinstance(s.dst, LLocal):
-                    pending.append((s.dst.name, s.value))
-                elif isinstance(s, Prim):
-                    for port, names in s.outputs.items():
-                        for i, n in enumerate(names):
-                            out.setdefault(n, scalar_type(s.scalars[port][i]))
-                    out.setdefault(s.event, "l")
-                elif isinstance(s, If):
-                    walk(s.then)
-                    walk(s.orelse)
-                elif isinstance(s, Attempt):
-                    out.setdefault(s.error, "l")
-                    walk(s.body)
-                    walk(s.handler)
-                elif isinstance(s, Dispatch):
-                    out.setdefault(s.result, "l")
-                    for _pc, _l, b in s.cases:
-                        walk(b)
-                elif isinstance(s, CallStmt) and s.dst:
-                    out.setdefault(s.dst, "l")
-
-        walk(f.body)
+        for s in walk(f.body):
+            if isinstance(s, Assign) and isinstance(s.dst, LLocal):
+                pending.append((s.dst.name, s.value))
+            elif isinstance(s, Prim):
+                for port, names in s.outputs.items():
+                    for i, n in enumerate(names):
+                        out.setdefault(n, scalar_type(s.scalars[port][i]))
+                out.setdefault(s.event, "l")
+            elif isinstance(s, Attempt):
+                out.setdefault(s.error, "l")
+            elif isinstance(s, Dispatch):
+                out.setdefault(s.result, "l")
+            elif isinstance(s, CallStmt) and s.dst:
+                out.setdefault(s.dst, "l")
         probe = _Fn(f.name, -1, 0, out, {})
         for _ in range(len(pending) + 1):
             changed = False
@@ -1371,23 +1349,10 @@ def hal_functions(em: CEmitter) -> list[str]:
 
 def _event_threads(seq: SeqProgram) -> dict[int, int]:
     out: dict[int, int] = {}
-
-    def walk(body: list[Stmt], thread: int) -> None:
-        for s in body:
-            if isinstance(s, EventMark):
-                out.setdefault(s.event, thread)
-            elif isinstance(s, If):
-                walk(s.then, thread)
-                walk(s.orelse, thread)
-            elif isinstance(s, Attempt):
-                walk(s.body, thread)
-                walk(s.handler, thread)
-            elif isinstance(s, Dispatch):
-                for _pc, _l, b in s.cases:
-                    walk(b, thread)
-
     for f in seq.functions.values():
-        walk(f.body, f.thread)
+        for s in walk(f.body):
+            if isinstance(s, EventMark):
+                out.setdefault(s.event, f.thread)
     return out
 
 

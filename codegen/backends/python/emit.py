@@ -54,6 +54,7 @@ from ...ir.seq import (
     Table,
     Tick,
     Un,
+    walk,
 )
 from .prims import BODIES
 
@@ -688,18 +689,7 @@ def _prepare(self: PythonEmitter) -> None:
 
 
 def _events(body: list[Stmt]) -> list[int]:
-    out: list[int] = []
-    for s in body:
-        if isinstance(s, EventMark):
-            out.append(s.event)
-        elif isinstance(s, If):
-            out += _events(s.then) + _events(s.orelse)
-        elif isinstance(s, Attempt):
-            out += _events(s.body) + _events(s.handler)
-        elif isinstance(s, Dispatch):
-            for _pc, _l, b in s.cases:
-                out += _events(b)
-    return out
+    return [s.event for s in walk(body) if isinstance(s, EventMark)]
 
 
 PythonEmitter.prepare = _prepare  # type: ignore[attr-defined]
