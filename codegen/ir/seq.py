@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from blocks import SourceRef
 
@@ -337,6 +337,15 @@ SlotRole = Literal[
     "result",
     "count",
 ]
+# The roles of control state (ticks, pcs, sites, counts): a back end may hold their
+# INTEGER slots wider than INTEGER data (the C back end: int64_t).
+CONTROL_ROLES: frozenset[str] = frozenset(get_args(SlotRole)) - {
+    "data",
+    "shadow",
+    "const",
+    "fired",
+    "prev",
+}
 
 
 @dataclass

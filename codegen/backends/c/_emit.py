@@ -26,6 +26,7 @@ from typing import Any
 
 from ..._common import NEVER, CodegenError, Scalar, ref_text
 from ...ir.seq import (
+    CONTROL_ROLES,
     Assign,
     Attempt,
     Bin,
@@ -69,18 +70,6 @@ from . import _prims
 CTYPE = {"d": "double", "i": "int32_t", "l": "int64_t", "b": "bool", "c": "uint8_t"}
 ARRAY = {"d": "r", "i": "i", "l": "l", "b": "b", "c": "c", "s": "s"}
 KIND_CODE = {"d": 0, "i": 1, "l": 2, "b": 3, "c": 4, "s": 5}
-CONTROL_ROLES = {
-    "pc",
-    "due",
-    "wake",
-    "nextwake",
-    "status",
-    "error",
-    "mail",
-    "block",
-    "result",
-    "count",
-}
 REQUEST_NAMES = {
     "fork": "DF_REQ_FORK",
     "start": "DF_REQ_START",
