@@ -352,75 +352,21 @@ class PythonEmitter:
             out.append(f"    {literal(v)},")
         out.append("]")
         out.append(f"TABLES = {[list(t) for t in prog.tables]!r}")
-        out.append("THREADS = [")
-        for t in prog.threads:
-            d = {
-                "id": t.id,
-                "path": t.path,
-                "kind": t.kind,
-                "rate": list(t.rate),
-                "status": t.status,
-                "wake": t.wake,
-                "nextwake": t.nextwake,
-                "err": list(t.err),
-                "mail": list(t.mail),
-                "block": t.block,
-                "part": t.part,
-                "starter": t.starter,
-                "user": t.user,
-                "flow_part": t.flow_part,
-                "descendants": t.descendants,
-                "pcs": t.pcs,
-                "task": self.thread_task[t.id],
-            }
-            note = f"  # {comment(ref_text(t.ref))}" if self.provenance else ""
-            out.append(f"    {d!r},{note}")
-        out.append("]")
-        out.append("BLOCKS = [")
-        for b in prog.blocks:
-            d = {
-                "id": b.id,
-                "name": b.name,
-                "join": b.join,
-                "paths": b.paths,
-                "owner": b.owner,
-                "status": b.status,
-                "count": b.count,
-                "err": list(b.err),
-            }
-            out.append(f"    {d!r},")
-        out.append("]")
-        out.append("PARTS = [")
-        for p in prog.parts:
-            d = {
-                "id": p.id,
-                "path": p.path,
-                "result": p.result,
-                "err": list(p.err),
-                "threads": p.threads,
-                "waiter": p.waiter,
-            }
-            out.append(f"    {d!r},")
-        out.append("]")
+        out += _records(
+            "THREADS",
+            [
+                _fields(t, THREAD_FIELDS, task=self.thread_task[t.id])
+                for t in prog.threads
+            ],
+            [f"  # {comment(ref_text(t.ref))}" if self.provenance else "" for t in prog.threads],
+        )
+        out += _records("BLOCKS", [_fields(b, BLOCK_FIELDS) for b in prog.blocks])
+        out += _records("PARTS", [_fields(p, PART_FIELDS) for p in prog.parts])
         out.append("COMMIT = [  # (thread, shadow, committed, other shadows)")
         for c in prog.commit:
             out.append(f"    ({c.thread}, {c.shadow}, {c.committed}, {tuple(c.others)!r}),")
         out.append("]")
-        out.append("HAL = [")
-        for h in prog.hal:
-            d = {
-                "symbol": h.symbol,
-                "channel": h.channel,
-                "field": h.field,
-                "slot": h.slot,
-                "device": h.device,
-                "site": h.site,
-                "user": h.user,
-                "readers": h.readers,
-                "sites": h.sites,
-            }
-            out.append(f"    {d!r},")
-        out.append("]")
+        out += _records("HAL", [_fields(h, HAL_FIELDS) for h in prog.hal])
         out.append("ERRORS = [  # (code, element, source reference)")
         for e in prog.errors:
             out.append(f"    ({e.code!r}, {e.element!r}, {ref_text(e.ref)!r}),")
@@ -435,20 +381,10 @@ class PythonEmitter:
         for name, slot in prog.channels.items():
             out.append(f"    {name!r}: {slot},")
         out.append("}")
-        out.append("TASKS = [")
-        for task in mapping.tasks:
-            d = {
-                "id": task.id,
-                "name": task.name,
-                "period": task.period,
-                "phase": task.phase,
-                "priority": task.priority,
-                "processor": task.processor,
-                "threads": task.threads,
-                "wake": self.task_wake[task.id],
-            }
-            out.append(f"    {d!r},")
-        out.append("]")
+        out += _records(
+            "TASKS",
+            [_fields(t, TASK_FIELDS, wake=self.task_wake[t.id]) for t in mapping.tasks],
+        )
         out.append(f"MAPPING = {mapping.name!r}")
         out.append(f"PROCESSORS = {mapping.processors}")
         return out
@@ -686,6 +622,34 @@ def _prepare(self: PythonEmitter) -> None:
         for ev in _events(f.body):
             self.event_thread.setdefault(ev, owner[name])
     self.task_wake = {task.id: task.wake for task in self.mapping.tasks}
+
+
+# The declaration tables as the runtime reads them: each record a dict of these fields of
+# the IR's declaration, in this order (tuples as lists).
+THREAD_FIELDS = (
+    "id", "path", "kind", "rate", "status", "wake", "nextwake", "err", "mail", "block",
+    "part", "starter", "user", "flow_part", "descendants", "pcs",
+)  # fmt: skip
+BLOCK_FIELDS = ("id", "name", "join", "paths", "owner", "status", "count", "err")
+PART_FIELDS = ("id", "path", "result", "err", "threads", "waiter")
+HAL_FIELDS = ("symbol", "channel", "field", "slot", "device", "site", "user", "readers", "sites")
+TASK_FIELDS = ("id", "name", "period", "phase", "priority", "processor", "threads")
+
+
+def _fields(record: Any, names: tuple[str, ...], **extra: Any) -> dict[str, Any]:
+    out = {}
+    for n in names:
+        v = getattr(record, n)
+        out[n] = list(v) if isinstance(v, tuple) else v
+    return {**out, **extra}
+
+
+def _records(name: str, rows: list[dict[str, Any]], notes: list[str] | None = None) -> list[str]:
+    out = [f"{name} = ["]
+    for k, d in enumerate(rows):
+        out.append(f"    {d!r},{notes[k] if notes else ''}")
+    out.append("]")
+    return out
 
 
 def _events(body: list[Stmt]) -> list[int]:
