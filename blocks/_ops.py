@@ -67,6 +67,8 @@ from ._model import (
     WaitCondition,
     WaitNode,
 )
+from ._rules import Member, OutPort, action_out_ports, function_events
+from ._rules import out_ports as node_out_ports
 from ._workspace import LibraryLoader, Part, Workspace, package_libraries, part_of_view, parts
 
 
@@ -755,7 +757,9 @@ def apply_ops(
 
 
 # --------------------------------------------------------------------------------------
-# Out-ports of actions (§1.6; docs/operations.md "Out-ports of an action")
+# Out-ports of actions (§1.6; docs/operations.md "Out-ports of an action"): the rule is
+# blocks/_rules.py; here what it depends on, and what each port stands for, so that a
+# connection follows its event when actions merge or split.
 
 
 @dataclass(frozen=True)
@@ -773,79 +777,72 @@ class _Sig:
 _Logical = tuple[str, ...]
 
 
+def _members(sig: _Sig) -> list[Member]:
+    """The instances of the action that are function instances (an id that is not is left
+    out: the checker reports it), with their events; a function that does not resolve
+    counts as ending with `done`, so that an edit in progress keeps its connections."""
+    return [
+        Member(i, sig.names[i], function_events(sig.events[i]))
+        for i in sig.instances
+        if i in sig.events
+    ]
+
+
+def _ports(sig: _Sig) -> list[OutPort]:
+    return action_out_ports(_members(sig), sig.external)
+
+
 def action_ports(sig: _Sig) -> list[str]:
-    ports: list[str] = []
-    real = [i for i in sig.instances if i in sig.events]
-    if len(real) == 1:
-        ports.extend(e for e in sig.events[real[0]] if e != "error")
-        ports.append("error")
-    elif len(real) > 1:
-        ports += ["done", "error"]
-        for i in real:
-            ports.extend(f"{sig.names[i]}.{e}" for e in sig.events[i][1:] if e != "error")
-    ports.extend(name for _, name in sig.external)
-    return list(dict.fromkeys(ports))
+    return list(dict.fromkeys(p.name for p in _ports(sig)))
 
 
 def _decode(sig: _Sig, port: str) -> _Logical:
-    for ext_id, name in sig.external:
-        if name == port:
-            return ("ext", ext_id)
-    real = [i for i in sig.instances if i in sig.events]
-    if port == "error" and real:
-        return ("error",)
-    if len(real) == 1:
-        if port in sig.events[real[0]]:
-            return ("ev", real[0], port)
-        return ("unknown", port)
-    if port == "done" and real:
-        return ("done",)
-    name, dot, event = port.partition(".")
-    if dot:
-        for i in real:
-            if sig.names[i] == name and event in sig.events[i][1:]:
-                return ("ev", i, event)
+    """What an out-port of the action stands for (the inverse of `_encode`)."""
+    ports = _ports(sig)
+    for p in ports:
+        if p.external is not None and p.name == port:  # an external event's name wins
+            return ("ext", p.external)
+    for p in ports:
+        if p.name == port:
+            if p.role == "error":
+                return ("error",)
+            if p.instance is None or p.event is None:
+                return ("done",)  # a data-triggered set's `done`
+            return ("ev", p.instance, p.event)
     return ("unknown", port)
 
 
 def _encode(sig: _Sig, logical: _Logical) -> str | None:
-    real = [i for i in sig.instances if i in sig.events]
+    """The out-port of the action that stands for `logical`, None when it has none."""
+    ports = _ports(sig)
     kind = logical[0]
-    if kind == "ext":
-        return next((name for ext_id, name in sig.external if ext_id == logical[1]), None)
     if kind == "unknown":
         return logical[1]
+    if kind == "ext":
+        return next((p.name for p in ports if p.external == logical[1]), None)
     if kind == "error":
-        return "error" if real else None
+        return next((p.name for p in ports if p.role == "error"), None)
+    # The normal end is the first out-port (a set's `done`, one instance's first event).
+    normal = ports[0].name if ports and ports[0].role == "event" else None
     if kind == "done":
-        if len(real) == 1:
-            events = sig.events[real[0]]
-            return events[0] if events else None
-        return "done" if real else None
+        return normal
     inst, event = logical[1], logical[2]
-    if inst not in real or event not in sig.events[inst]:
-        return None
-    if len(real) == 1:
-        return event
-    if event == sig.events[inst][0]:
-        return "done"
-    return f"{sig.names[inst]}.{event}"
+    named = next((p.name for p in ports if p.instance == inst and p.event == event), None)
+    if named is not None:
+        return named
+    members = _members(sig)
+    # A member of a set ending normally (its first event; `error` never is) is the set
+    # ending normally.
+    set_end = len(members) > 1 and event != "error"
+    if set_end and any(m.id == inst and m.events[0] == event for m in members):
+        return normal
+    return None
 
 
 def _flow_node_ports(node: Any, sig: _Sig | None) -> list[str]:
-    if isinstance(node, (StartNode, BodyNode)):
-        return ["out"]
     if isinstance(node, ActionNode):
         return action_ports(sig) if sig is not None else []
-    if isinstance(node, CaseNode):
-        return [b.id for b in node.branches] + ["else"]
-    if isinstance(node, WaitNode):
-        return [c.id for c in node.conditions]
-    if isinstance(node, ParallelNode):
-        return ["done", "error"]
-    if isinstance(node, SourceNode):
-        return ["event"]
-    return []
+    return [p.name for p in node_out_ports(node) or []]
 
 
 _PREFIX = {

@@ -710,7 +710,9 @@ class _Elaborator:
         impl = fn.implementation
         if impl is None:
             raise CodegenError(f"function {fn.name} has no implementation", where)
-        length = n.array_length or self._infer_length(dp, n, fn, owner, node_types)
+        # The checker's rule, with the types this elaboration knows better (a composite's
+        # interface ports as its instance fixed them).
+        length = self.ctx.open_length(dp, n, node_types)
         generic = fn.generic and n.generic is not None
         kind: ImplKind = (
             "generic"
@@ -790,46 +792,6 @@ class _Elaborator:
             sub = DefPart("function", fn.name, owner, fn, impl.dataflow, impl.controlflow)
             self._defs[path] = (sub, cenv, length)
         return child
-
-    def _infer_length(
-        self,
-        dp: DefPart,
-        n: InstanceNode,
-        fn: FunctionDecl,
-        owner: Document,
-        node_types: dict[str, ty.Type],
-    ) -> int | None:
-        tenv = self.ctx.types(owner)
-        open_ports = set()
-        for p in (*fn.inputs, *fn.outputs):
-            t = tenv.resolve(p.type)
-            if isinstance(t, ty.ArrayType) and t.length is None:
-                open_ports.add(p.name)
-        if not open_ports:
-            return None
-        best: int | None = None
-        highest = -1
-        for conn in dp.dataflow.connections:
-            ends = [conn.source, *conn.sinks]
-            mine = [e for e in ends if e.node == n.id and e.path and e.path[0] in open_ports]
-            for e in mine:
-                if len(e.path) >= 2 and isinstance(e.path[1], int):
-                    highest = max(highest, e.path[1])
-                elif len(e.path) == 1:
-                    for o in ends:
-                        if o.node == n.id or best is not None:
-                            continue
-                        t = node_types.get(o.node)
-                        if t is None:
-                            t = self.ctx._declared_type(dp, o)
-                        else:
-                            t = ty.subpath_type(t, tuple(o.path))
-                        b = ty.base_of(t) if t is not None else None
-                        if isinstance(b, ty.ArrayType) and b.length is not None:
-                            best = b.length
-        if best is not None:
-            return best
-        return highest + 1 if highest >= 0 else None
 
     def _bind_ports(self, child: ResPart) -> dict[str, list[list[Src]]]:
         """A composite function instance's ports as seen from inside: continuous ports

@@ -8,7 +8,7 @@ the rule reports it once, with its own code. Everything is cached per context.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -19,6 +19,7 @@ from .._model import (
     AliasTypeDecl,
     ArrayTypeDecl,
     AttributeDecl,
+    Connection,
     ConstantNode,
     DataFlowNode,
     DeviceNode,
@@ -35,6 +36,7 @@ from .._model import (
     TypeDecl,
     VariableNode,
 )
+from .._rules import function_events
 from .._workspace import Part, Workspace, parts
 from ._codes import severity_of
 
@@ -115,6 +117,7 @@ class Context:
         self._attrs: dict[str, dict[str, AttrInfo]] = {}
         self._parts: list[Part] | None = None
         self._nodes: dict[str, dict[str, DataFlowNode]] = {}
+        self._connections: dict[int, dict[str, list[Connection]]] = {}
         self._scopes: dict[str, dict[str, ex.Symbol]] = {}
 
     # ---- diagnostics -----------------------------------------------------------------
@@ -234,7 +237,7 @@ class Context:
         self, part: Part, node: InstanceNode, fn: FunctionDecl, owner: Document
     ) -> Interface:
         tenv = self.types(owner)
-        length = node.array_length or self._infer_length(part, node, fn, owner)
+        length = self._open_length(part, node, fn, owner, {})
         ins: dict[str, PortInfo] = {}
         outs: dict[str, PortInfo] = {}
         bad: list[tuple[str, str]] = []
@@ -256,14 +259,34 @@ class Context:
                 target[p.name] = PortInfo(
                     p.name, t, p.flow, direction, p.bidirectional and direction == "output", p
                 )
-        events = [*fn.events, "error"] if "error" not in fn.events else list(fn.events)
-        return Interface(fn, owner, ins, outs, events, length, bad)
+        return Interface(fn, owner, ins, outs, function_events(fn.events), length, bad)
 
-    def _infer_length(
-        self, part: Part, node: InstanceNode, fn: FunctionDecl, owner: Document
+    def open_length(
+        self, part: Part, node: InstanceNode, known: Mapping[str, ty.Type] | None = None
     ) -> int | None:
-        """An open array's length from the connections: the other end's fixed length
-        when a whole port is connected, else one more than the highest index used."""
+        """The length an instance's open arrays take (docs/language.md §7.4), None when it
+        is not known or the function has none: its `array_length`, else the fixed length
+        of a whole array connected to one of its open-array ports, else one more than the
+        highest index used on them.
+
+        The other ends' types are their declared ones; `known` gives better ones by node
+        id (code generation: an elaborated composite's variables, constants and interface
+        ports, whose open arrays the composite's instance has fixed)."""
+        found = self.function(node.function, part.document)
+        if found is None:
+            return None  # no function, no ports (the reference rules report it)
+        return self._open_length(part, node, *found, known or {})
+
+    def _open_length(
+        self,
+        part: Part,
+        node: InstanceNode,
+        fn: FunctionDecl,
+        owner: Document,
+        known: Mapping[str, ty.Type],
+    ) -> int | None:
+        if node.array_length:
+            return node.array_length
         tenv = self.types(owner)
         open_ports = set()
         for p in (*fn.inputs, *fn.outputs):
@@ -274,24 +297,43 @@ class Context:
             return None
         best: int | None = None
         highest = -1
-        for conn in part.dataflow.connections:
+        for conn in self.connections_of(part, node.id):
             ends = [conn.source, *conn.sinks]
-            mine = [e for e in ends if e.node == node.id and e.path and e.path[0] in open_ports]
-            if not mine:
-                continue
-            for e in mine:
+            for e in ends:
+                if e.node != node.id or not e.path or e.path[0] not in open_ports:
+                    continue
                 if len(e.path) >= 2 and isinstance(e.path[1], int):
                     highest = max(highest, e.path[1])
                 elif len(e.path) == 1:
                     for o in ends:
                         if o.node == node.id or best is not None:
                             continue
-                        t = self._declared_type(part, o)
-                        if isinstance(t, ty.ArrayType) and t.length is not None:
-                            best = t.length
+                        t = known.get(o.node)
+                        if t is None:
+                            t = self._declared_type(part, o)
+                        else:
+                            t = ty.subpath_type(t, tuple(o.path))
+                        # A named array type (a re-definition) has its base's length.
+                        b = ty.base_of(t) if t is not None else None
+                        if isinstance(b, ty.ArrayType) and b.length is not None:
+                            best = b.length
         if best is not None:
             return best
         return highest + 1 if highest >= 0 else None
+
+    def connections_of(self, part: Part, node: str) -> list[Connection]:
+        """The data-flow connections with an end at `node`, in view order (indexed once
+        per view, so that inferring every instance's length is linear in the view)."""
+        # By the view itself: a library's view ids are its own and may equal the
+        # program's (the view objects live as long as the workspace).
+        index = self._connections.get(id(part.dataflow))
+        if index is None:
+            index = {}
+            for conn in part.dataflow.connections:
+                for n in dict.fromkeys(e.node for e in (conn.source, *conn.sinks)):
+                    index.setdefault(n, []).append(conn)
+            self._connections[id(part.dataflow)] = index
+        return index.get(node, [])
 
     def _declared_type(self, part: Part, ep: Endpoint) -> ty.Type | None:
         """An end's type without inferring open arrays (used while inferring them, so

@@ -3,15 +3,8 @@ terminals and bodies, event sources, reachability, out-ports that lead nowhere, 
 conditions of cases, waits, interrupts and external events (docs/language.md §8,
 §9.5).
 
-The out-ports of a node (docs/language.md §8, and our rule for data-triggered sets):
-- `start`: `out`; `body`: `out` (control goes on after the user's control flow ended);
-- an action holding one instance: its function's events (the first is the normal one,
-  `error` implicit) and the names of its external events;
-- an action holding a data-triggered set of several instances: `done` (all ended
-  normally), `error`, `<instance>.<event>` for every other event of each instance, and
-  the names of its external events;
-- `case`: one per branch id, and `else`; `wait`: one per condition id;
-- `parallel`: `done` and `error`; `source`: `event`; `terminal`, `end`: none.
+The out-ports of a node (docs/language.md §8, and our rule for data-triggered sets) are
+defined once, in blocks/_rules.py; `out_ports` here resolves an action's instances for it.
 
 The helpers here (`out_ports`, `Flow`, `describe`) are shared by the causality and
 conflict checkers.
@@ -22,9 +15,9 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Literal
 
 from .. import _expr as ex
+from .. import _rules as rules
 from .. import _types as ty
 from .._diagnostics import Diagnostic, Severity
 from .._model import (
@@ -44,6 +37,7 @@ from .._model import (
     TimerTrigger,
     WaitNode,
 )
+from .._rules import OutPort
 from .._workspace import Part
 from ._context import Context
 
@@ -74,15 +68,6 @@ CODES: dict[str, tuple[Severity, str]] = {
     "F024": ("error", "external event named like another out-port"),
 }
 
-PortRole = Literal["out", "event", "error", "external", "branch", "else", "condition", "done"]
-
-
-@dataclass(frozen=True)
-class OutPort:
-    name: str
-    role: PortRole
-
-
 # ---- shared helpers ------------------------------------------------------------------
 
 
@@ -100,41 +85,21 @@ def action_instances(ctx: Context, part: Part, node: ActionNode) -> list[Instanc
 
 
 def out_ports(ctx: Context, part: Part, node: ControlFlowNode) -> list[OutPort] | None:
-    """The out-ports of a node in order, or None when they cannot be known (an action
-    whose instance or function does not resolve: other checkers report why)."""
-    if isinstance(node, StartNode | BodyNode):
-        return [OutPort("out", "out")]
-    if isinstance(node, TerminalNode | EndNode):
-        return []
-    if isinstance(node, SourceNode):
-        return [OutPort("event", "event")]
-    if isinstance(node, ParallelNode):
-        return [OutPort("done", "done"), OutPort("error", "error")]
-    if isinstance(node, CaseNode):
-        return [*(OutPort(b.id, "branch") for b in node.branches), OutPort("else", "else")]
-    if isinstance(node, WaitNode):
-        return [OutPort(c.id, "condition") for c in node.conditions]
+    """The out-ports of a node in order (the rule is blocks/_rules.py `out_ports`), or None
+    when they cannot be known (an action whose instance or function does not resolve:
+    other checkers report why)."""
+    if not isinstance(node, ActionNode):
+        return rules.out_ports(node)
     insts = action_instances(ctx, part, node)
     if insts is None:
         return None
-    ports: list[OutPort] = []
-    if len(insts) == 1:
-        iface = ctx.interface(part, insts[0])
+    members: list[rules.Member] = []
+    for inst in insts:
+        iface = ctx.interface(part, inst)
         if iface is None:
             return None
-        for ev in iface.events:
-            ports.append(OutPort(ev, "error" if ev == "error" else "event"))
-    else:
-        ports += [OutPort("done", "event"), OutPort("error", "error")]
-        for inst in insts:
-            iface = ctx.interface(part, inst)
-            if iface is None:
-                return None
-            for ev in iface.events[1:]:
-                if ev != "error":
-                    ports.append(OutPort(f"{inst.name}.{ev}", "event"))
-    ports += [OutPort(e.name, "external") for e in node.external]
-    return ports
+        members.append(rules.Member(inst.id, inst.name, iface.events))
+    return rules.out_ports(node, members)
 
 
 @dataclass
