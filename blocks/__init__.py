@@ -3,6 +3,7 @@ logical editing operations and the standard library. This is the front door; the
 modules behind it are private."""
 
 from ._check import Context, check, codes
+from ._check._ports import DocumentPorts, FlowOutPort, document_ports
 from ._dataflow import execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
 from ._diff import Diff, DiffError, apply_diff, diff, invert
@@ -48,6 +49,8 @@ __all__ = [
     "DiffError",
     "Document",
     "DocumentError",
+    "DocumentPorts",
+    "FlowOutPort",
     "LibraryLoader",
     "OpResult",
     "Operation",
@@ -61,6 +64,7 @@ __all__ = [
     "codes",
     "diff",
     "document_from_json",
+    "document_ports",
     "document_to_json",
     "dump",
     "dumps",

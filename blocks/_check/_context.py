@@ -264,7 +264,7 @@ class Context:
     def open_length(
         self, part: Part, node: InstanceNode, known: Mapping[str, ty.Type] | None = None
     ) -> int | None:
-        """The length an instance's open arrays take (docs/language.md §7.4), None when it
+        """The length an instance's open arrays take (docs/language.md §2.3), None when it
         is not known or the function has none: its `array_length`, else the fixed length
         of a whole array connected to one of its open-array ports, else one more than the
         highest index used on them.
