@@ -21,6 +21,7 @@ from . import errors
 from .apidocs import mount_api_docs
 from .events import EventStreams
 from .jobs import Job, JobManager
+from .ports import PortsCache
 from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
 from .seed import seed
 from .settings import Settings
@@ -81,6 +82,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.jobs = jobs
     app.state.event_streams = streams
     app.state.view3d = view
+    app.state.ports = PortsCache()
     errors.install(app)
     app.include_router(programs.router)
     app.include_router(libraries.router)

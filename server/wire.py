@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from pydantic.json_schema import SkipJsonSchema
 
-from blocks import Diagnostic, Diff, Operation
+from blocks import Diagnostic, Diff, DocumentPorts, Operation
 
 # A stored document's name, as it appears in URLs: an identifier (libraries are referred
 # to as `lib.Name`, so no dots).
@@ -23,6 +23,15 @@ Comment = Annotated[str, Field(max_length=2000)]
 DocumentJSON = Annotated[
     dict[str, Any],
     Field(description="A Dualflow document in its JSON form (GET /api/schema)."),
+]
+# Sent with every document answered, so that the editor draws it from the checker's
+# rules (docs/api.md, "Ports").
+PortsField = Annotated[
+    DocumentPorts,
+    Field(
+        description="The out-ports of the document's control-flow nodes and the lengths"
+        " of its instances' open arrays, as the checker resolves them (docs/api.md)."
+    ),
 ]
 
 
@@ -91,6 +100,7 @@ class RevisionDocument(_Wire):
         description="The operations that made this revision (null: import, restore, create)."
     )
     document: DocumentJSON
+    ports: PortsField
 
 
 class HistoryEntry(_Wire):
@@ -116,6 +126,7 @@ class WriteResult(_Wire):
     revision: int
     info: RevisionInfo
     document: DocumentJSON
+    ports: PortsField
     diagnostics: list[Diagnostic]
 
 

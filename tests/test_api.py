@@ -276,6 +276,62 @@ def test_export_is_the_canonical_text_as_a_download(api: Any) -> None:
 # Libraries
 
 
+def test_every_document_answered_carries_its_ports(api: Any) -> None:
+    # The editor draws the handles from this table (docs/api.md, "Ports"): the out-ports
+    # of each control-flow node, the lengths of the instances' open arrays.
+    api.post("/api/programs", json={"name": "P"})
+    ops = [
+        {"op": "add_import", "library": "std"},
+        {"op": "add_instance", "view": "df1", "function": "std.Move", "name": "M"},
+        {"op": "add_constant", "view": "df1", "type": "ARRAY 3 OF REAL", "value": [0, 0, 0]},
+    ]
+    r = api.post(OPS_URL, json={"base_revision": 1, "operations": ops}).json()
+    inst, action, konst = r["created"]
+    assert r["ports"]["out_ports"]["cf2"] == {
+        "s3": [{"name": "out", "role": "out"}],
+        action: [{"name": "done", "role": "event"}, {"name": "error", "role": "error"}],
+    }
+    assert r["ports"]["open_lengths"] == {}  # nothing gives M's arrays a length yet
+    wire = {"op": "connect", "view": "df1", "source": {"node": konst, "path": []}}
+    wire["sinks"] = [{"node": inst, "path": ["goal"]}]
+    r = api.post(OPS_URL, json={"base_revision": 2, "operations": [wire]}).json()
+    assert r["ports"]["open_lengths"] == {"df1": {inst: 3}}
+    for url in ("/api/programs/P", "/api/programs/P?revision=3"):
+        assert api.get(url).json()["ports"] == r["ports"]
+    assert api.get("/api/programs/P?revision=2").json()["ports"]["open_lengths"] == {}
+    std = api.get("/api/libraries/std").json()
+    move = next(f for f in std["document"]["functions"] if f["name"] == "Move")
+    assert move["implementation"]["controlflow"]["id"] in std["ports"]["out_ports"]
+
+
+def test_a_library_changed_elsewhere_changes_the_ports_of_its_importers(tmp_path: Path) -> None:
+    # The table of a revision is kept (server/ports.py) only while the libraries it was
+    # computed from are still the latest, whichever process changed them.
+    with client(tmp_path) as one, client(tmp_path) as other:
+        url = "/api/libraries/mylib/operations"
+        one.post("/api/libraries", json={"name": "mylib"})
+        add = [{"op": "add_function", "name": "F", "events": ["done", "missed"]}]
+        r = one.post(url, json={"base_revision": 1, "operations": add})
+        fn = next(f["id"] for f in r.json()["document"]["functions"] if f["name"] == "F")
+        one.post("/api/programs", json={"name": "P"})
+        ops = [
+            {"op": "add_import", "library": "mylib"},
+            {"op": "add_instance", "view": "df1", "function": "mylib.F", "name": "f"},
+        ]
+        r = one.post(OPS_URL, json={"base_revision": 1, "operations": ops})
+        action = r.json()["created"][1]
+
+        def names(http: Any) -> list[str]:
+            got = http.get("/api/programs/P").json()["ports"]["out_ports"]["cf2"][action]
+            return [p["name"] for p in got]
+
+        assert names(one) == ["done", "missed", "error"]
+        events = [{"op": "update_function", "function": fn, "events": ["done", "late"]}]
+        r = other.post(url, json={"base_revision": 2, "operations": events})
+        assert r.status_code == 200, r.text
+        assert names(one) == ["done", "late", "error"]
+
+
 def test_libraries_list_shipped_and_stored(api: Any) -> None:
     listed = {lib["name"]: lib for lib in api.get("/api/libraries").json()}
     assert listed["std"]["source"] == "shipped" and listed["std"]["latest_revision"] == 0

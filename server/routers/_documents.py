@@ -36,6 +36,7 @@ from blocks import (
 from .. import history
 from ..errors import ERROR_RESPONSES, ApiError
 from ..events import EventStreams, StreamStart, TooManyStreams, document_events, stream_start
+from ..ports import PortsCache
 from ..storage import (
     ChangeKind,
     DocumentKind,
@@ -63,7 +64,7 @@ from ..wire import (
     RevisionInfo,
     WriteResult,
 )
-from .deps import LoaderDep, SettingsDep, StorageDep
+from .deps import LoaderDep, PortsDep, SettingsDep, StorageDep, library_loader
 
 NamePath = Annotated[str, Path(pattern=NAME_PATTERN, max_length=64)]
 RevisionQuery = Annotated[
@@ -150,7 +151,13 @@ def _diagnostics(doc: Document, loader: LibraryLoader) -> list[Diagnostic]:
 
 
 def _write_result(
-    kind: DocumentKind, meta: RevisionMeta, doc: Document, text: str, loader: LibraryLoader
+    kind: DocumentKind,
+    meta: RevisionMeta,
+    doc: Document,
+    text: str,
+    loader: LibraryLoader,
+    storage: Storage,
+    ports: PortsCache,
 ) -> WriteResult:
     return WriteResult(
         name=meta.name,
@@ -158,6 +165,7 @@ def _write_result(
         revision=meta.revision,
         info=_info(meta),
         document=json.loads(text),
+        ports=ports.table((kind, meta.name, meta.revision), lambda: doc, storage, library_loader),
         diagnostics=_diagnostics(doc, loader),
     )
 
@@ -269,7 +277,9 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         status_code=201,
         summary=f"Create a {kind} (empty, from a name, or imported from a document)",
     )
-    def create_document(body: CreateRequest, storage: StorageDep, loader: LoaderDep) -> WriteResult:
+    def create_document(
+        body: CreateRequest, storage: StorageDep, loader: LoaderDep, ports: PortsDep
+    ) -> WriteResult:
         if body.document is not None:
             doc = _validated(kind, body.document, None)
             change: ChangeKind = "import"
@@ -283,15 +293,16 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             doc.name,
             NewRevision(text, change, author=body.author, comment=body.comment),
         )
-        return _write_result(kind, meta, doc, text, loader)
+        return _write_result(kind, meta, doc, text, loader, storage, ports)
 
     @router.get("/{name}", operation_id=route_id("get"), summary=f"Read a {kind} revision")
     def get_document(
-        name: NamePath, storage: StorageDep, revision: RevisionQuery = None
+        name: NamePath, storage: StorageDep, ports: PortsDep, revision: RevisionQuery = None
     ) -> RevisionDocument:
         try:
             rev = _read(storage, kind, name, revision)
         except _ShippedLibrary as shipped:
+            doc = shipped.doc
             return RevisionDocument(
                 name=name,
                 kind=kind,
@@ -300,9 +311,11 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
                 latest_revision=0,
                 info=None,
                 operations=None,
-                document=shipped.doc.model_dump(mode="json"),
+                document=doc.model_dump(mode="json"),
+                ports=ports.table((kind, name, 0), lambda: doc, storage, library_loader),
             )
         latest = rev.meta.revision if revision is None else storage.latest_revision(kind, name)
+        data = json.loads(rev.document)
         return RevisionDocument(
             name=name,
             kind=kind,
@@ -311,7 +324,13 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             latest_revision=latest,
             info=_info(rev.meta),
             operations=rev.operations,
-            document=json.loads(rev.document),
+            document=data,
+            ports=ports.table(
+                (kind, name, rev.meta.revision),
+                lambda: document_from_json(data),  # parsed once, for the answer too
+                storage,
+                library_loader,
+            ),
         )
 
     @router.get(
@@ -361,7 +380,11 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         summary=f"Apply editing operations to the latest revision of a {kind}",
     )
     def apply_operations(
-        name: NamePath, body: OperationsRequest, storage: StorageDep, loader: LoaderDep
+        name: NamePath,
+        body: OperationsRequest,
+        storage: StorageDep,
+        loader: LoaderDep,
+        ports: PortsDep,
     ) -> OperationsResult:
         base = _stored_base(storage, kind, name, body.base_revision)
         before = loads(storage.get_revision(kind, name, base).document)
@@ -385,7 +408,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             ),
         )
         return OperationsResult(
-            **_write_result(kind, meta, result.document, text, loader).model_dump(),
+            **_write_result(kind, meta, result.document, text, loader, storage, ports).model_dump(),
             diff=result.diff,
             created=list(result.created),
         )
@@ -396,7 +419,11 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         summary=f"Import a whole document as the next revision of a {kind}",
     )
     def import_document(
-        name: NamePath, body: ImportRequest, storage: StorageDep, loader: LoaderDep
+        name: NamePath,
+        body: ImportRequest,
+        storage: StorageDep,
+        loader: LoaderDep,
+        ports: PortsDep,
     ) -> WriteResult:
         base = _stored_base(storage, kind, name, body.base_revision)
         doc = _validated(kind, body.document, name)
@@ -404,7 +431,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         meta = storage.commit(
             kind, name, base, NewRevision(text, "import", author=body.author, comment=body.comment)
         )
-        return _write_result(kind, meta, doc, text, loader)
+        return _write_result(kind, meta, doc, text, loader, storage, ports)
 
     @router.post(
         "/{name}/revisions/{revision}/restore",
@@ -417,6 +444,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         body: RestoreRequest,
         storage: StorageDep,
         loader: LoaderDep,
+        ports: PortsDep,
     ) -> WriteResult:
         base = _stored_base(storage, kind, name, body.base_revision)
         old = storage.get_revision(kind, name, revision)
@@ -432,7 +460,9 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
                 restored_from=revision,
             ),
         )
-        return _write_result(kind, meta, loads(old.document), old.document, loader)
+        return _write_result(
+            kind, meta, loads(old.document), old.document, loader, storage, ports
+        )
 
     @router.get(
         "/{name}/check",

@@ -1,6 +1,6 @@
-"""Dependencies shared by the routers: the storage and settings of the running app, and
-the library loader that resolves imports from stored libraries first, then the shipped
-ones."""
+"""Dependencies shared by the routers: the storage and settings of the running app, the
+library loader that resolves imports from stored libraries first, then the shipped
+ones, and the ports tables of the revisions answered last (server/ports.py)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from fastapi import Depends, Request
 
 from blocks import Document, LibraryLoader, loads, package_libraries
 
+from ..ports import PortsCache
 from ..settings import Settings
 from ..storage import NotFound, Storage
 
@@ -22,6 +23,11 @@ def get_storage(request: Request) -> Storage:
 def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
+
+
+def get_ports(request: Request) -> PortsCache:
+    ports: PortsCache = request.app.state.ports
+    return ports
 
 
 def library_loader(storage: Storage) -> LibraryLoader:
@@ -53,3 +59,4 @@ def get_loader(storage: Annotated[Storage, Depends(get_storage)]) -> LibraryLoad
 StorageDep = Annotated[Storage, Depends(get_storage)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 LoaderDep = Annotated[LibraryLoader, Depends(get_loader)]
+PortsDep = Annotated[PortsCache, Depends(get_ports)]

@@ -14,6 +14,7 @@ import type { Document } from "../src/engine/model";
 import { STANDARD_FLOW } from "../src/engine/palette";
 import type { ConnectionRecord } from "../src/engine/records";
 import { selectTool } from "../src/engine/tools";
+import { answer, portsOf } from "./server";
 
 const root = resolve(__dirname, "../..");
 const load = (p: string) => JSON.parse(readFileSync(resolve(root, p), "utf-8")) as Document;
@@ -26,7 +27,8 @@ interface Sent {
 }
 
 /** A fake server: stores one program, answers each write with the next revision, a diff
- * the test chooses (or a placeholder) and the document the test chooses. */
+ * the test chooses (or a placeholder) and the document the test chooses, each document
+ * with the ports table the real server answered for it (./server.ts). */
 class FakeApi implements Api {
   doc: Document;
   revision = 1;
@@ -46,7 +48,7 @@ class FakeApi implements Api {
   async getDocument(kind: "program" | "library", name: string) {
     const document = kind === "library" && name === "std" ? STD : this.doc;
     const revision = kind === "library" ? 0 : this.revision;
-    return { name, kind, source: "stored" as const, revision, latest_revision: revision, info: null, operations: null, document: document as never };
+    return { name, kind, source: "stored" as const, revision, latest_revision: revision, info: null, operations: null, document: document as never, ports: portsOf(document) };
   }
   async listRevisions() {
     return [];
@@ -68,7 +70,7 @@ class FakeApi implements Api {
     this.revision += 1;
     const diff = step.diff ?? { changes: [{ kind: "replace", path: ["doc"], old: "", new: `r${this.revision}` }] };
     return {
-      name, kind: "program", revision: this.revision, document: this.doc as never, diagnostics: [], diff,
+      name, kind: "program", revision: this.revision, document: this.doc as never, ports: portsOf(this.doc), diagnostics: [], diff,
       created: step.created ?? [], info: { revision: this.revision, created_at: "", change: "operations", author: null, comment: null, operation_count: 1, restored_from: null },
     };
   }
@@ -125,6 +127,35 @@ describe("records", () => {
     const ports = editor.store.view(cf).ports.get(id(cf, grasp.id))!;
     expect(ports.filter((p) => p.dir === "out").map((p) => p.name)).toEqual(["grasped", "missed", "error"]);
     expect(ports.find((p) => p.dir === "in")?.role).toBe("entry");
+  });
+
+  it("draws each control-flow node's out-ports from the server's table, in its order and roles", () => {
+    const table = answer("PickAndPlace").ports.out_ports[cf]!;
+    const drawn = (node: string) =>
+      editor.store.view(cf).ports.get(id(cf, node))!.filter((p) => p.dir === "out").map((p) => [p.name, p.eventKind]);
+    for (const n of PNP.body!.controlflow.nodes) {
+      expect(drawn(n.id)).toEqual(table[n.id]!.map((p) => [p.name, p.role]));
+    }
+    // a library's part too: std.Grasp's, from the table that came with std
+    const grasp = editor.implementationTab(editor.store.node(id(df, byName("Grasp")))!)!;
+    editor.openTab(grasp);
+    const part = editor.store.activePart()!;
+    const std = answer("std").ports.out_ports[part.controlflow.id]!;
+    const v = editor.store.view(part.controlflow.id);
+    expect(v.nodes.length).toBeGreaterThan(2);
+    for (const n of v.nodes.filter((r) => r.kind !== "path")) {
+      const got = v.ports.get(n.id)!.filter((p) => p.dir === "out").map((p) => p.name);
+      expect(got).toEqual(std[n.element]!.map((p) => p.name));
+    }
+  });
+
+  it("a node whose out-ports the server does not know shows the ports its connections use", async () => {
+    const grasp = PNP.body!.controlflow.nodes.find((n) => n.kind === "action" && n.instances.includes(byName("Grasp")))!;
+    const used = PNP.body!.controlflow.connections.filter((c) => c.source.node === grasp.id).map((c) => c.source.port);
+    api.doc = { ...structuredClone(PNP), doc: "not answered" }; // no table for it
+    await editor.open("PickAndPlace");
+    const ports = editor.store.view(cf).ports.get(id(cf, grasp.id))!;
+    expect(ports.filter((p) => p.dir === "out").map((p) => p.name)).toEqual([...new Set(used)]);
   });
 
   it("keeps unchanged records identical after an answer", async () => {

@@ -1,31 +1,32 @@
 // Structured connections by gestures (docs/language.md §7.4): a Move's `pos` (an open
 // array, two long once its goal is fed) dropped on a Servo's `pos` (REAL) offers pos[0]
 // and pos[1]; picking one sends the element connection. A REAL dropped on an array input
-// offers its free elements (compression).
-import { readFileSync } from "node:fs";
-import { resolve } from "node:path";
+// offers its free elements (compression). The lengths of the open arrays are the server's
+// (the ports table it answers with each document, ./server.ts): the documents whose
+// lengths matter are the ones it answered, built by tests/test_web_fixtures.py.
 import { describe, expect, it } from "vitest";
 import type { Api, Operation } from "../src/api/client";
 import { Editor } from "../src/engine/editor";
 import type { Document } from "../src/engine/model";
+import { answer, portsOf } from "./server";
 
-const root = resolve(__dirname, "../..");
-const load = (p: string) => JSON.parse(readFileSync(resolve(root, p), "utf-8")) as Document;
-const STD = load("blocks/stdlib/std.json");
-const PNP = load("examples/pick_and_place.json");
+const STD = answer("std").document;
+const PNP = answer("PickAndPlace").document;
 
 function api(doc: Document, sent: Operation[][]): Api {
   let revision = 1;
   return {
     listPrograms: async () => [],
     createProgram: async () => { throw new Error("no"); },
-    getDocument: async (kind, name) =>
-      ({ kind, name, revision, latest_revision: revision, document: kind === "library" ? STD : doc }) as never,
+    getDocument: async (kind, name) => {
+      const document = kind === "library" ? STD : doc;
+      return { kind, name, revision, latest_revision: revision, document, ports: portsOf(document) } as never;
+    },
     listRevisions: async () => [],
     applyOperations: async (_k, _n, body) => {
       sent.push(body.operations as Operation[]);
       revision++;
-      return { name: "P", kind: "program", revision, document: doc, diagnostics: [], diff: { changes: [] }, created: [] } as never;
+      return { name: "P", kind: "program", revision, document: doc, ports: portsOf(doc), diagnostics: [], diff: { changes: [] }, created: [] } as never;
     },
     restoreRevision: async () => { throw new Error("no"); },
     importDocument: async () => { throw new Error("no"); },
@@ -37,10 +38,11 @@ const byName = (doc: Document, name: string) => doc.body!.dataflow.nodes.find((n
 
 describe("sub-port picker", () => {
   it("expansion: Move.pos onto Servo.pos asks for pos[0] or pos[1]", async () => {
-    const doc = structuredClone(PNP);
+    // PickAndPlace without the connections into xAxis
+    const { document: doc, ports } = answer("SubportExpansion");
     const mp1 = byName(doc, "MoveP1");
     const x = byName(doc, "xAxis");
-    doc.body!.dataflow.connections = doc.body!.dataflow.connections.filter((c) => !c.sinks.some((k) => k.node === x));
+    expect(ports.open_lengths.df1?.[mp1]).toBe(2); // as the server infers it from the goal
     const sent: Operation[][] = [];
     const editor = new Editor(api(doc, sent));
     await editor.open("P");
@@ -55,15 +57,11 @@ describe("sub-port picker", () => {
   });
 
   it("compression: a REAL output onto an array input offers its free elements", async () => {
-    const doc = structuredClone(PNP);
-    const mp2 = byName(doc, "MoveP2");
-    const mp1 = byName(doc, "MoveP1");
     // MoveP2's goal loses its constant and has a length of 2 set in the inspector; a REAL
     // element of MoveP1.pos fills goal[0]: goal[1] is what is left to offer.
-    const inst = doc.body!.dataflow.nodes.find((n) => n.id === mp2)! as { array_length?: number | null };
-    inst.array_length = 2;
-    doc.body!.dataflow.connections = doc.body!.dataflow.connections.filter((c) => !c.sinks.some((k) => k.node === mp2 && k.path?.[0] === "goal"));
-    doc.body!.dataflow.connections.push({ id: "cx", source: { node: mp1, path: ["pos", 0] }, sinks: [{ node: mp2, path: ["goal", 0] }] });
+    const { document: doc } = answer("SubportCompression");
+    const mp2 = byName(doc, "MoveP2");
+    const mp1 = byName(doc, "MoveP1");
     const sent: Operation[][] = [];
     const editor = new Editor(api(doc, sent));
     await editor.open("P");
@@ -71,10 +69,10 @@ describe("sub-port picker", () => {
     // the whole pos fits the whole goal type (no offer), but goal is already fed element
     // by element; a REAL source (a constant made REAL) is offered the free element
     expect(editor.validate(attempt).choices).toBeUndefined();
-    const k = doc.body!.dataflow.nodes.find((n) => n.kind === "constant")!;
-    (k as { type: string; value: unknown }).type = "REAL";
-    (k as { type: string; value: unknown }).value = 0.5;
-    const e2 = new Editor(api(doc, sent));
+    const real = answer("SubportCompressionReal").document; // the first constant made REAL
+    const k = real.body!.dataflow.nodes.find((n) => n.kind === "constant")!;
+    expect(k).toMatchObject({ type: "REAL", value: 0.5 });
+    const e2 = new Editor(api(real, sent));
     await e2.open("P");
     const v = e2.validate({ source: `df1/${k.id}`, sourceHandle: "out:", target: `df1/${mp2}`, targetHandle: "in:goal" });
     expect(v.choices?.map((c) => c.label)).toEqual(["goal[1]"]);

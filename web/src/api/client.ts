@@ -17,6 +17,10 @@ export type Change = NonNullable<Diff["changes"]>[number];
 export type ErrorInfo = Schemas["ErrorInfo"];
 export type CheckResult = Schemas["CheckResult"];
 export type HistoryResult = Schemas["HistoryResult"];
+/** What the checker's rules make of a document's ports, sent with every document
+ * (docs/api.md, "Ports"): the editor draws from it instead of deriving the rules again. */
+export type DocumentPorts = Schemas["DocumentPorts"];
+export type FlowOutPort = Schemas["FlowOutPort"];
 
 export type Kind = "program" | "library";
 const plural = (kind: Kind) => (kind === "program" ? "programs" : "libraries");

@@ -36,7 +36,7 @@ export interface OutPort {
   kind: NonNullable<PortRecord["eventKind"]>;
 }
 
-/** The interface of an instance: its ports (generic ones from the instance) and events. */
+/** The interface of an instance: its ports (generic ones from the instance). */
 export function instanceInterface(ws: Workspace, home: Document, node: DataFlowNode) {
   if (node.kind !== "instance") return null;
   const fn = ws.func(home, node.function);
@@ -44,52 +44,16 @@ export function instanceInterface(ws: Workspace, home: Document, node: DataFlowN
   const generic = fn.decl.generic && node.generic;
   const inputs: PortDecl[] = generic ? node.generic!.inputs : fn.decl.inputs;
   const outputs: PortDecl[] = generic ? node.generic!.outputs.map((o) => o.port) : fn.decl.outputs;
-  const events = [...(fn.decl.events.length ? fn.decl.events : ["done"])];
-  if (!events.includes("error")) events.push("error");
-  return { fn, inputs, outputs, events };
+  return { fn, inputs, outputs };
 }
 
-/** The out-ports of a control-flow node in order (blocks/_check/_flow.py `out_ports`);
- * null when they cannot be known (an instance or function that does not resolve). */
+/** The out-ports of a control-flow node in order, as the server's checker gives them in
+ * the ports table of the answer that brought the part's document (docs/api.md, "Ports";
+ * the rule is blocks/_rules.py): the editor does not derive them again. Null when they
+ * are not known (an instance or function that does not resolve, or no table). */
 export function outPorts(ws: Workspace, home: Document, part: Part, node: ControlFlowNode): OutPort[] | null {
-  switch (node.kind) {
-    case "start":
-    case "body":
-      return [{ name: "out", kind: "out" }];
-    case "terminal":
-    case "end":
-      return [];
-    case "source":
-      return [{ name: "event", kind: "event" }];
-    case "parallel":
-      return [
-        { name: "done", kind: "event" },
-        { name: "error", kind: "error" },
-      ];
-    case "case":
-      return [...node.branches.map((b) => ({ name: b.id, kind: "branch" as const })), { name: "else", kind: "else" }];
-    case "wait":
-      return node.conditions.map((c) => ({ name: c.id, kind: "condition" as const }));
-    case "action": {
-      const insts = node.instances.map((id) => dfNode(part, id));
-      const ports: OutPort[] = [];
-      if (insts.some((i) => !i || i.kind !== "instance")) return null;
-      const ifaces = insts.map((i) => instanceInterface(ws, home, i!));
-      if (ifaces.some((i) => !i)) return null;
-      if (ifaces.length === 1) {
-        for (const ev of ifaces[0]!.events) ports.push({ name: ev, kind: ev === "error" ? "error" : "event" });
-      } else {
-        ports.push({ name: "done", kind: "event" }, { name: "error", kind: "error" });
-        insts.forEach((inst, k) => {
-          for (const ev of ifaces[k]!.events.slice(1)) {
-            if (ev !== "error") ports.push({ name: `${(inst as { name: string }).name}.${ev}`, kind: "event" });
-          }
-        });
-      }
-      for (const e of node.external ?? []) ports.push({ name: e.name, kind: "external" });
-      return ports;
-    }
-  }
+  const got = ws.ports(home)?.out_ports[part.controlflow.id]?.[node.id];
+  return got ? got.map((p) => ({ name: p.name, kind: p.role })) : null;
 }
 
 const fmtPath = (path: readonly (string | number)[]) =>

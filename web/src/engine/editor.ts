@@ -3,7 +3,7 @@
 // diff, diagnostics) to the store. Undo/redo go through the inverted diffs; a stale write
 // (409) becomes a conflict that is resolved by re-sending the same operations on the new
 // revision. No React here.
-import { ApiError, type Api, type Diagnostic, type LiveEvent, type Operation, type OperationsResult } from "../api/client";
+import { ApiError, type Api, type Diagnostic, type DocumentPorts, type LiveEvent, type Operation, type OperationsResult } from "../api/client";
 import { concat, invert, isEmpty } from "./diff";
 import { fieldClashes } from "./rebase";
 import { History } from "./history";
@@ -91,7 +91,7 @@ export class Editor {
     s.name = name;
     s.viewingRevision = revision !== undefined && revision !== rev.latest_revision ? rev.revision : null;
     s.setDiagnostics([]);
-    s.setDocument(doc, rev.revision, null);
+    s.setDocument(doc, rev.revision, null, rev.ports);
     mark("dualflow:records");
     s.session = { ...s.session, status: { text: "checking…", tone: "info" } };
     s.emit();
@@ -130,7 +130,7 @@ export class Editor {
       try {
         const rev = await this.api.getDocument("library", lib);
         const libDoc = rev.document as unknown as Document;
-        this.store.libraries.set(lib, libDoc);
+        this.store.addLibrary(lib, libDoc, rev.ports);
         want.push(...libDoc.imports.map((i) => i.library));
       } catch {
         // An unknown library: the checker reports the import.
@@ -220,7 +220,7 @@ export class Editor {
           s.emit();
           return null;
         }
-        s.setDocument(latest.document as unknown as Document, latest.revision, null);
+        s.setDocument(latest.document as unknown as Document, latest.revision, null, latest.ports);
         this.history.dropRedo();
         rebasedOn = latest.revision;
         const again = build();
@@ -235,11 +235,11 @@ export class Editor {
     }
   }
 
-  private accept(result: { document: unknown; revision: number; diagnostics: Diagnostic[] }) {
+  private accept(result: { document: unknown; revision: number; diagnostics: Diagnostic[]; ports: DocumentPorts }) {
     const doc = result.document as Document;
     const s = this.store;
     const libsBefore = s.libraries.size;
-    s.setDocument(doc, result.revision, result.diagnostics);
+    s.setDocument(doc, result.revision, result.diagnostics, result.ports);
     if (doc.imports.some((i) => !s.libraries.has(i.library))) {
       void this.loadLibraries(doc).then(() => {
         if (s.libraries.size !== libsBefore) {
@@ -262,7 +262,7 @@ export class Editor {
     if (s.name !== name || e.revision <= s.revision || s.session.busy || s.session.conflict) return;
     const rev = await this.api.getDocument("program", name);
     if (s.name !== name || rev.revision <= s.revision || s.session.busy || s.session.conflict) return;
-    s.setDocument(rev.document as unknown as Document, rev.revision, null);
+    s.setDocument(rev.document as unknown as Document, rev.revision, null, rev.ports);
     this.history.dropRedo();
     const who = e.event === "revision" && e.author ? e.author : "another editor";
     const at = e.event === "revision" ? new Date(e.created_at).toLocaleTimeString() : "";
@@ -284,7 +284,7 @@ export class Editor {
     if (!conflict) return;
     const rev = await this.api.getDocument("program", s.name);
     s.session = { ...s.session, conflict: null };
-    s.setDocument(rev.document as unknown as Document, rev.revision, null);
+    s.setDocument(rev.document as unknown as Document, rev.revision, null, rev.ports);
     this.history.dropRedo();
     const check = await this.api.check("program", s.name, rev.revision);
     s.setDiagnostics(check.diagnostics);
@@ -356,7 +356,7 @@ export class Editor {
     const result = await this.api.restoreRevision("program", s.name, revision, { base_revision: latest.revision });
     this.history.clear();
     s.viewingRevision = null;
-    s.setDocument(result.document as unknown as Document, result.revision, result.diagnostics);
+    s.setDocument(result.document as unknown as Document, result.revision, result.diagnostics, result.ports);
     s.say(`revision ${revision} restored as revision ${result.revision}`);
   }
 
@@ -490,7 +490,7 @@ export class Editor {
     const port = s.port(rec.source.node, rec.source.handle);
     const srcNode = s.node(rec.source.node)!;
     const type = port?.type ? typeAtPath(ws, home, port.type, port.name ? rec.source.path.slice(1) : rec.source.path) : null;
-    const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(s, ws, home, srcNode) : null) : [];
+    const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(ws, home, srcNode) : null) : [];
     if (!elements.length) return s.say("only a connection of a record or array type (of known length) expands", "error");
     const el = (e: string) => e.slice(e.indexOf("/") + 1);
     const ops: Operation[] = [{ op: "disconnect", view: rec.view, connection: rec.element }];
@@ -526,7 +526,7 @@ export class Editor {
     const port = s.port(rec.source.node, rec.source.handle);
     const srcNode = s.node(rec.source.node)!;
     const type = port?.type ? typeAtPath(ws, home, port.type, port.name ? parent.slice(1) : parent) : null;
-    const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(s, ws, home, srcNode) : null) : [];
+    const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(ws, home, srcNode) : null) : [];
     const covered = new Set(siblings.map((c) => JSON.stringify(c.source.path.at(-1))));
     if (!elements.length || !elements.every((e) => covered.has(JSON.stringify(e.step)))) {
       return s.say("compress joins element connections that cover every element of the same source into the same sinks", "error");

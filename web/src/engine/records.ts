@@ -2,6 +2,7 @@
 // Nodes, ports, connections and per-view layout are separate records, derived from the
 // stored document; relations are by id. Session state (selection, viewport, open tabs)
 // lives apart in the store and is never saved.
+import type { FlowOutPort } from "../api/client";
 import type { Flow } from "./model";
 
 export type ViewKind = "dataflow" | "controlflow";
@@ -39,7 +40,7 @@ export interface PortRecord {
   structured: boolean;
   bidirectional: boolean;
   index: number; // order on its side
-  eventKind?: "event" | "error" | "external" | "out" | "branch" | "else" | "condition";
+  eventKind?: FlowOutPort["role"]; // as the server's table names it (docs/api.md, "Ports")
 }
 
 export interface ConnectionEnd {

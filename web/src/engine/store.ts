@@ -1,7 +1,7 @@
 // The store: the open document (what the server answered last), the records derived from
 // it, the diagnostics, and the session state (selection, tabs, tool state, messages) that
 // is never saved. No React here: views subscribe and read snapshots.
-import type { Diagnostic, Kind, Operation } from "../api/client";
+import type { Diagnostic, DocumentPorts, Kind, Operation } from "../api/client";
 import { counterpartsOf } from "./counterparts";
 import type { Clash } from "./rebase";
 import type { Attempt, SubPort } from "./validate";
@@ -63,6 +63,9 @@ export class Store {
   /** Set while an old revision is shown: nothing can be edited. */
   viewingRevision: number | null = null;
   libraries = new Map<string, Document>();
+  /** The ports table each document came with (docs/api.md, "Ports"), by the document
+   * object of that answer: the program's and every library's. */
+  private ports = new WeakMap<Document, DocumentPorts>();
   ws: Workspace | null = null;
   records = new Map<string, AnyRecord>();
   diagnostics: Diagnostic[] = [];
@@ -100,10 +103,13 @@ export class Store {
 
   // ---- the document ---------------------------------------------------------------
 
-  setDocument(doc: Document, revision: number, diagnostics: Diagnostic[] | null) {
+  /** `ports`: the table of the answer that brought `doc` (kept when the same document is
+   * set again, e.g. after its libraries arrived). */
+  setDocument(doc: Document, revision: number, diagnostics: Diagnostic[] | null, ports?: DocumentPorts) {
+    if (ports) this.ports.set(doc, ports);
     this.doc = doc;
     this.revision = revision;
-    this.ws = new Workspace(doc, this.libraries);
+    this.ws = new Workspace(doc, this.libraries, (d) => this.ports.get(d));
     if (diagnostics) this.setDiagnostics(diagnostics);
     const parts = new Set(this.ws.parts().map(partId));
     const tabs = this.session.tabs.filter((t) => parts.has(t) || (t.startsWith("lib:") && this.ws!.part(t)));
@@ -111,6 +117,12 @@ export class Store {
     const activeTab = tabs.includes(this.session.activeTab) ? this.session.activeTab : (tabs[0] ?? "program");
     this.session = { ...this.session, tabs, activeTab };
     this.rederive();
+  }
+
+  /** A library document as the server answered it, with its ports table. */
+  addLibrary(name: string, doc: Document, ports: DocumentPorts | undefined) {
+    if (ports) this.ports.set(doc, ports);
+    this.libraries.set(name, doc);
   }
 
   setDiagnostics(diagnostics: Diagnostic[]) {

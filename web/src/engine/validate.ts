@@ -98,32 +98,19 @@ export function parts(ws: Workspace, home: Document, type: string, open: number 
   return [];
 }
 
-/** The length of an instance's open arrays: its `array_length`, else the length of a
- * fixed-length array feeding one of its open-array inputs (as the checker infers it). */
-export function openLength(store: Store, ws: Workspace, home: Document, inst: NodeRecord): number | null {
-  const part = store.part(inst.part);
-  const node = part?.dataflow.nodes.find((n) => n.id === inst.element);
-  if (node?.kind === "instance" && node.array_length) return node.array_length;
-  for (const c of store.view(inst.view).connections) {
-    for (const k of c.sinks) {
-      if (k.node !== inst.id) continue;
-      const sinkPort = store.port(k.node, k.handle);
-      const srcPort = store.port(c.source.node, c.source.handle);
-      const sinkShape = sinkPort?.type ? shapeOf(ws, home, sinkPort.type) : null;
-      const srcShape = srcPort?.type ? shapeOf(ws, home, srcPort.type) : null;
-      if (sinkShape?.kind === "array" && sinkShape.length === null && srcShape?.kind === "array" && srcShape.length !== null) {
-        return srcShape.length;
-      }
-    }
-  }
-  return null;
+/** The length an instance's open arrays take, as the server's checker infers it (its
+ * `array_length`, else from what is connected to them; docs/language.md §2.3), from the
+ * ports table of the answer that brought the document (docs/api.md, "Ports"); null when
+ * it is not known. */
+export function openLength(ws: Workspace, home: Document, inst: NodeRecord): number | null {
+  return ws.ports(home)?.open_lengths[inst.view]?.[inst.element] ?? null;
 }
 
 function subPorts(store: Store, ws: Workspace, home: Document, a: NodeRecord, pa: PortRecord, b: NodeRecord, pb: PortRecord): SubPort[] {
   const out: SubPort[] = [];
   const view = store.view(a.view);
   // Expansion: elements of the source that fit the sink.
-  for (const e of parts(ws, home, pa.type!, a.kind === "instance" ? openLength(store, ws, home, a) : null)) {
+  for (const e of parts(ws, home, pa.type!, a.kind === "instance" ? openLength(ws, home, a) : null)) {
     if (typesMatch(ws, home, e.type, pb.type!)) out.push({ side: "source", path: [e.step], label: fmt(pa.name, [e.step]) });
   }
   if (out.length) return out;
@@ -134,7 +121,7 @@ function subPorts(store: Store, ws: Workspace, home: Document, a: NodeRecord, pa
     ),
   );
   if (fed.has("[]")) return [];
-  for (const e of parts(ws, home, pb.type!, b.kind === "instance" ? openLength(store, ws, home, b) : null)) {
+  for (const e of parts(ws, home, pb.type!, b.kind === "instance" ? openLength(ws, home, b) : null)) {
     if (typesMatch(ws, home, pa.type!, e.type) && !fed.has(JSON.stringify([e.step]))) {
       out.push({ side: "sink", path: [e.step], label: fmt(pb.name, [e.step]) });
     }

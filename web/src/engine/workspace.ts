@@ -1,5 +1,6 @@
 // A document with its imported libraries: the parts (program body, composite functions and
 // device types), and resolution of `Name` / `lib.Name` references (blocks/_workspace.py).
+import type { DocumentPorts } from "../api/client";
 import type {
   ControlFlowView,
   DataFlowView,
@@ -65,10 +66,19 @@ export function partsOf(doc: Document, library = ""): Part[] {
 }
 
 export class Workspace {
+  /** `portsOf`: the ports table the server sent with each document (docs/api.md,
+   * "Ports"); none for a document it did not come with. */
   constructor(
     readonly document: Document,
     readonly libraries: ReadonlyMap<string, Document>,
+    private readonly portsOf: (doc: Document) => DocumentPorts | undefined = () => undefined,
   ) {}
+
+  /** What the server's checker makes of the ports of a part's home document: its
+   * control-flow nodes' out-ports, its instances' open-array lengths. */
+  ports(home: Document): DocumentPorts | null {
+    return this.portsOf(home) ?? null;
+  }
 
   /** The document a part's references resolve in. */
   home(part: Part): Document {

@@ -5,7 +5,7 @@
 import { useEffect, useRef, useState } from "react";
 import type { Operation } from "../api/client";
 import { counterparts } from "../engine/counterparts";
-import { instanceInterface } from "../engine/derive";
+import { instanceInterface, outPorts } from "../engine/derive";
 import { IdPredictor } from "../engine/ids";
 import type { AttributeDecl, ControlFlowNode, DataFlowNode, GenericSpec, PortDecl } from "../engine/model";
 import { useEditor, useVersion } from "./context";
@@ -137,6 +137,10 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
   const commit = <T,>(f: (v: string) => T) => (ro ? undefined : f);
   if (node.kind === "instance") {
     const iface = instanceInterface(s.ws!, home, node);
+    // The events it ends with, as out-ports of the action that runs it (the server's
+    // table: an action holding several instances names them `<instance>.<event>`).
+    const action = part.controlflow.nodes.find((n) => n.kind === "action" && n.instances.includes(node.id));
+    const outs = action ? outPorts(s.ws!, home, part, action) : null;
     const attrs: AttributeDecl[] = iface?.fn.decl.attributes ?? [];
     return (
       <>
@@ -144,7 +148,10 @@ function DataNodeInspector({ view, node }: { view: string; node: DataFlowNode })
         <UsedBy view={view} node={node} />
         <Field label="name" value={node.name} testid="inspector-name" onCommit={commit((v) => void editor.rename(view, node.id, v))} />
         {iface?.fn.decl.generic ? <GenericEditor view={view} node={node} /> : null}
-        <p className="iface">in: {ports(iface?.inputs ?? [])}<br />out: {ports(iface?.outputs ?? [])}<br />events: {(iface?.events ?? []).join(", ")}</p>
+        <p className="iface">
+          in: {ports(iface?.inputs ?? [])}<br />out: {ports(iface?.outputs ?? [])}<br />
+          {outs ? `its action's out-ports: ${outs.map((p) => p.name).join(", ")}` : `declared events: ${(iface?.fn.decl.events ?? []).join(", ")}`}
+        </p>
         {attrs.length > 0 && <h4>Attributes</h4>}
         {attrs.map((a) => (
           <Field key={a.name} label={`${a.name}: ${a.type}`} value={node.attributes?.[a.name] ?? ""} placeholder={a.value ?? "(must be set)"} testid={`attribute-${a.name}`}
