@@ -16,6 +16,7 @@ from . import expr, model, types
 from ._check import Context, check, codes
 from ._check._context import TICK, AttrInfo, specialise
 from ._check._flow import OutPort, out_ports
+from ._check._ports import DocumentPorts, FlowOutPort, document_ports
 from ._check._views import views_consistent
 from ._dataflow import DataTriggering, execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
@@ -42,6 +43,7 @@ from ._ops import (
     parse_operation,
     parse_operations,
 )
+from ._rules import function_events
 from ._workspace import (
     STDLIB_DIR,
     LibraryLoader,
@@ -65,6 +67,8 @@ __all__ = [
     "DiffError",
     "Document",
     "DocumentError",
+    "DocumentPorts",
+    "FlowOutPort",
     "LibraryLoader",
     "OpResult",
     "Operation",
@@ -79,11 +83,13 @@ __all__ = [
     "codes",
     "diff",
     "document_from_json",
+    "document_ports",
     "document_to_json",
     "dump",
     "dumps",
     "execution_order",
     "expr",
+    "function_events",
     "has_errors",
     "invert",
     "json_schema",

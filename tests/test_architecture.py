@@ -46,6 +46,8 @@ TESTS_OF: dict[str, tuple[str, ...]] = {
     "test_dataflow.py": ("blocks._graph",),  # the cycles behind the data-triggered sets
     "test_ops.py": ("blocks._ops", "blocks._diff"),  # operations and the diffs they return
     "test_ops_properties.py": ("blocks._ops", "blocks._diff"),
+    # the rules written once against the operations' own reading of them
+    "test_rules.py": ("blocks._ops",),
     "test_views.py": ("blocks._check._views",),
     "test_check_*.py": ("blocks._check",),  # one family of rules each, run alone
     "test_codegen_c*.py": ("codegen.backends.c",),
@@ -268,6 +270,8 @@ def test_public_names_of_blocks() -> None:
             "DiffError",
             "Document",
             "DocumentError",
+            "DocumentPorts",
+            "FlowOutPort",
             "LibraryLoader",
             "OpResult",
             "Operation",
@@ -282,10 +286,12 @@ def test_public_names_of_blocks() -> None:
             "codes",
             "diff",
             "document_from_json",
+            "document_ports",
             "document_to_json",
             "dump",
             "dumps",
             "execution_order",
+            "function_events",
             "expr",
             "has_errors",
             "invert",
