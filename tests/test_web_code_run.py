@@ -1,4 +1,4 @@
-"""The editor's code view and run panel end to end (issue 5): Playwright drives Debian's
+"""The editor's code view and run panel end to end: Playwright drives Debian's
 Chromium against a live server (tests/weblib.py). What the page shows is compared with
 what the same server's API answers, never with numbers written here."""
 

@@ -1,4 +1,4 @@
-"""The editor's everyday habits (issue 11), as a Simulink or 4diac user expects them:
+"""The editor's everyday habits, as a Simulink or 4diac user expects them:
 palette search, double-click and Enter; Esc for menus, dialogs and field edits; a context
 menu on the empty canvas; Ctrl+S; a delete that takes the other view's counterparts along
 says so, with Undo; copies land beside the originals; counterparts made in the other view

@@ -1,4 +1,4 @@
-"""The 3D view in the editor's run panel (issue 6), end to end: Playwright drives Debian's
+"""The 3D view in the editor's run panel, end to end: Playwright drives Debian's
 Chromium (WebGL through SwiftShader) against a live server (tests/weblib.py). The run
 starts from the panel; what the view shows is judged from the run's own trace."""
 

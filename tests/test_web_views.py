@@ -1,4 +1,4 @@
-"""The two views of the editor as a user sees them (issue 11): Fit brings every node on
+"""The two views of the editor as a user sees them: Fit brings every node on
 screen after any edit; selecting an element in one view lights its counterparts in the
 other. Judged from what Chromium draws (bounding boxes, classes), against a live server."""
 

@@ -234,7 +234,7 @@ def store_doc(page: Any) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------
-# Names, not ids (issue 11): what the editor writes for a user names elements by their
+# Names, not ids: what the editor writes for a user names elements by their
 # names; an id may only be a tooltip. Checked on every browser test's page at its end.
 
 TEXT_PLACES = (
