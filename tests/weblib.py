@@ -217,10 +217,15 @@ def connect(page: Any, source: Any, target: Any) -> None:
     # Both ends are where a user can reach them: nothing else (the other view, a panel)
     # is drawn over them. Otherwise the press or the release lands on something else.
     for end, (x, y) in ((source, (sx, sy)), (target, (tx, ty))):
-        reachable = end.evaluate(
-            "(el, [x, y]) => el.contains(document.elementFromPoint(x, y))", [x, y]
+        cover = end.evaluate(
+            """(el, [x, y]) => { const e = document.elementFromPoint(x, y);
+                if (el.contains(e)) return null;
+                const n = e?.closest('.react-flow__node, .react-flow__edge, [data-testid]');
+                const name = n?.getAttribute('data-id') ?? n?.getAttribute('data-testid');
+                return [e?.tagName, e?.className?.baseVal ?? e?.className, name].join(' '); }""",
+            [x, y],
         )
-        assert reachable, f"a handle is covered at ({x:.0f}, {y:.0f}): bring it into view first"
+        assert cover is None, f"a handle at ({x:.0f}, {y:.0f}) is covered by {cover}"
     page.mouse.move(sx, sy)
     page.mouse.down()
     page.mouse.move((sx + tx) / 2, (sy + ty) / 2, steps=8)
@@ -290,7 +295,16 @@ ALL_ON_SCREEN = """(v) => {
 
 
 def fit(page: Any, view_id: str) -> None:
-    """View ▸ Fit by its key in a view, then wait until every node is drawn inside it."""
-    view(page, view_id).locator(".react-flow__pane").click(position={"x": 4, "y": 4})
+    """View ▸ Fit by its key in a view, then wait until the view has drawn the fit (its
+    `data-fits` counts the fits drawn) and every node is inside it. Waiting for the nodes
+    alone is not enough: they may all be on screen before the fit zooms them."""
+    area = view(page, view_id)
+    before = int(area.get_attribute("data-fits") or "0")
+    area.locator(".react-flow__pane").click(position={"x": 4, "y": 4})
     page.keyboard.press("Shift+F")
+    page.wait_for_function(
+        "([v, n]) => Number(document.querySelector(`[data-view=\"${v}\"]`)"
+        "?.dataset.fits ?? 0) > n",
+        arg=[view_id, before],
+    )
     page.wait_for_function(ALL_ON_SCREEN, arg=view_id)

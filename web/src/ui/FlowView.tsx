@@ -160,12 +160,24 @@ function Canvas({ view, title, onMenu, onInsert }: Props) {
     () => rf.fitBounds(getNodesBounds(derivedNodes), { padding: 0.15 }),
     [rf, derivedNodes],
   );
+  // Every Fit (menu, key, context menu, button) goes through here; when the fitted view is
+  // drawn, the view's `data-fits` counts it, so a caller (a test) knows the fit is done.
+  const fit = useCallback(async () => {
+    await (big ? fitAll() : rf.fitView(FIT));
+    requestAnimationFrame(() =>
+      requestAnimationFrame(() => {
+        const el = wrapper.current;
+        if (el) el.dataset.fits = String(Number(el.dataset.fits ?? "0") + 1);
+      }),
+    );
+    return true;
+  }, [big, fitAll, rf]);
   useEffect(() => {
-    viewApis.set(view, (big ? { ...rf, fitView: fitAll } : rf) as never);
+    viewApis.set(view, { ...rf, fitView: fit } as never);
     return () => {
       viewApis.delete(view);
     };
-  }, [rf, view, big, fitAll]);
+  }, [rf, view, fit]);
 
   // Reveal an element (a diagnostic was clicked).
   const reveal = store.session.reveal;
@@ -287,11 +299,11 @@ function Canvas({ view, title, onMenu, onInsert }: Props) {
           { label: "Insert function…", run: () => onInsert?.(), disabled: ro || !onInsert },
           { label: "Paste", run: () => void editor.paste(view), disabled: ro },
           { label: "Auto-layout", run: () => void layout(view), disabled: ro },
-          { label: "Fit", run: () => void (big ? fitAll() : rf.fitView(FIT)) },
+          { label: "Fit", run: () => void fit() },
         ],
       });
     },
-    [editor, layout, onInsert, onMenu, store, view, big, fitAll, rf],
+    [editor, layout, onInsert, onMenu, store, view, fit, rf],
   );
   const onEdgeContextMenu = useCallback(
     (e: MouseEvent, edge: FlowEdge) => {
@@ -415,12 +427,10 @@ function Canvas({ view, title, onMenu, onInsert }: Props) {
         elevateNodesOnSelect={false}
       >
         <Background gap={20} size={1} />
-        <Controls showInteractive={false} showFitView={!big}>
-          {big && (
-            <ControlButton className="react-flow__controls-fitview" onClick={() => void fitAll()} title="Fit view" aria-label="Fit view">
-              ⤢
-            </ControlButton>
-          )}
+        <Controls showInteractive={false} showFitView={false}>
+          <ControlButton className="react-flow__controls-fitview" onClick={() => void fit()} title="Fit view" aria-label="Fit view">
+            ⤢
+          </ControlButton>
         </Controls>
         {!big && <MiniMap pannable zoomable nodeStrokeWidth={2} style={{ width: 120, height: 80 }} />}
       </ReactFlow>
