@@ -5,7 +5,7 @@
     resolve  doc2res             elaborated, typed program (codegen/doc2res.py)
     threads  res2thr             the static threads (codegen/res2thr.py)
     schedule thr2sch             state machines per thread (codegen/thr2sch.py)
-    lower    sch2seq             the sequential IR (codegen/sch2seq.py, codegen/ir/seq.py)
+    lower    sch2seq             the sequential IR (codegen/sch2seq/, codegen/ir/seq.py)
     map      seq2map             tasks and processors (codegen/seq2map.py)
     emit     map2<lang>          the back end's files (codegen/backends/)
 """

@@ -387,16 +387,34 @@ def _codegen_imports(path: Path) -> set[str]:
     return found
 
 
+def _pass_files(name: str) -> list[Path]:
+    """The files of a pass: codegen/<name>.py, or every module of the package
+    codegen/<name>/."""
+    package = ROOT / "codegen" / name
+    if package.is_dir():
+        return sorted(package.rglob("*.py"))
+    return [ROOT / "codegen" / f"{name}.py"]
+
+
 def test_passes_import_ir_modules_only() -> None:
     """Each IR has its own module under codegen/ir/; a pass imports the IRs it reads and
     writes (and the shared helpers of codegen/_common.py), never another pass; an IR
-    module imports no pass."""
+    module imports no pass. A pass that is a package (codegen/sch2seq/) may also import
+    its own modules."""
     offenders = []
     for name in PASSES:
-        path = ROOT / "codegen" / f"{name}.py"
-        for module in sorted(_codegen_imports(path)):
-            if not (module.startswith("codegen.ir.") or module == "codegen._common"):
-                offenders.append(f"codegen/{name}.py imports {module}")
+        files = _pass_files(name)
+        assert files and all(f.is_file() for f in files), name
+        own = f"codegen.{name}" if (ROOT / "codegen" / name).is_dir() else None
+        for path in files:
+            for module in sorted(_codegen_imports(path)):
+                allowed = (
+                    module.startswith("codegen.ir.")
+                    or module == "codegen._common"
+                    or (own is not None and _under(module, own))
+                )
+                if not allowed:
+                    offenders.append(f"{path.relative_to(ROOT)} imports {module}")
     for path in sorted((ROOT / "codegen" / "ir").glob("*.py")):
         for module in sorted(_codegen_imports(path)):
             if module.split(".")[-1] in PASSES:

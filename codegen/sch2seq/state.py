@@ -1,0 +1,155 @@
+"""Pass `lower`: the state every part of the lowering shares (`LowerState`: the
+program read, the slots, tables, sites and functions written) and its helpers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from blocks import SourceRef
+from blocks import types as ty
+
+from .._common import Scalar
+from ..ir.res import Loc, ResPart, ResProgram
+from ..ir.sch import SchProgram
+from ..ir.seq import (
+    BlockDecl,
+    CommitEntry,
+    Const,
+    ErrorSite,
+    EventSite,
+    Function,
+    PartDecl,
+    SlotDecl,
+)
+from ..ir.thr import Scope, ThrProgram
+
+INT = Scalar("INTEGER")
+BOOL = Scalar("BOOLEAN")
+REAL = Scalar("REAL")
+HAL = -1  # the target's HAL, as an accessor
+
+
+def C(v: int) -> Const:
+    return Const(v, INT)
+
+
+@dataclass
+class _Access:
+    readers: set[int] = field(default_factory=set)
+    writers: set[int] = field(default_factory=set)
+
+
+class LowerState:
+    """The state of one lowering, shared by its parts (the mixins of `_Lower` in
+    codegen/sch2seq/__init__.py): each part reads and writes these attributes and calls
+    the others' methods through `self`. `__init__` sets what the program read and the
+    outputs collected so far; `Slots.alloc_control` sets the control slots."""
+
+    # what is lowered
+    sch: SchProgram
+    thr: ThrProgram
+    res: ResProgram
+    # what the program gets (SeqProgram's fields)
+    slots: list[SlotDecl]
+    tables: list[list[int]]
+    table_ids: dict[tuple[int, ...], int]
+    errors: list[ErrorSite]
+    error_ids: dict[tuple[str, str], int]
+    events: list[EventSite]
+    event_ids: dict[tuple[str, str], int]
+    functions: dict[str, Function]
+    commit: list[CommitEntry]
+    states: dict[int, dict[int, str]]
+    # data: accesses (access.py) and slots (slots.py)
+    access: dict[Loc, _Access]
+    committed: dict[Loc, int]
+    shadow: dict[tuple[Loc, int], tuple[int, int]]  # (loc, thread) → (slot, entry)
+    const_slots: dict[tuple[object, str], int]
+    # control slots, per thread, activity, scope timer and interrupt (Slots.alloc_control)
+    t_status: dict[int, int]
+    t_wake: dict[int, int]
+    t_nw: dict[int, int]
+    t_err: dict[int, tuple[int, int, int]]
+    t_mail: dict[int, tuple[int, int, int]]
+    a_pc: dict[int, int]
+    due: dict[tuple[int, str], int]
+    fired: dict[tuple[int, str], int]
+    prev: dict[tuple[int, str], int]
+    blocks: list[BlockDecl]
+    block_of: dict[tuple[int, str], BlockDecl]
+    parts: list[PartDecl]
+    part_decl: dict[str, PartDecl]
+
+    def __init__(self, sch: SchProgram) -> None:
+        self.sch = sch
+        self.thr = sch.thr
+        self.res = sch.thr.res
+        self.slots = []
+        self.tables = []
+        self.table_ids = {}
+        self.errors = []
+        self.error_ids = {}
+        self.events = []
+        self.event_ids = {}
+        self.functions = {}
+        self.commit = []
+        self.access = {}
+        self.committed = {}
+        self.shadow = {}
+        self.const_slots = {}
+        self.states = {}
+
+    # ---- helpers ---------------------------------------------------------------------
+
+    def slot(self, name: str, scalar: Scalar, init: object, role: str, **kw: object) -> int:
+        i = len(self.slots)
+        self.slots.append(SlotDecl(i, name, scalar, init, role, **kw))  # type: ignore[arg-type]
+        return i
+
+    def site(self, code: str, element: str, ref: SourceRef | None, message: str = "") -> int:
+        key = (code, element)
+        got = self.error_ids.get(key)
+        if got is None:
+            got = len(self.errors)
+            self.errors.append(ErrorSite(got, code, element, ref, message))
+            self.error_ids[key] = got
+        return got
+
+    def event(self, part: ResPart, node: str, port: str, ref: SourceRef) -> int:
+        key = (f"{part.path}:{node}", port)
+        got = self.event_ids.get(key)
+        if got is None:
+            got = len(self.events)
+            self.events.append(EventSite(got, key[0], port, ref))
+            self.event_ids[key] = got
+        return got
+
+    def table(self, slots: list[int]) -> int:
+        key = tuple(slots)
+        got = self.table_ids.get(key)
+        if got is None:
+            got = len(self.tables)
+            self.tables.append(list(slots))
+            self.table_ids[key] = got
+        return got
+
+    def part_of(self, scope: Scope) -> ResPart:
+        return self.res.parts[scope.part]
+
+
+def _ident(name: str) -> str:
+    out = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in name)
+    if not out or out[0].isdigit() or not out.isascii():
+        out = "i_" + "".join(
+            ch if ch.isascii() and (ch.isalnum() or ch == "_") else "_" for ch in out
+        )
+    return out
+
+
+def _lang_type(s: Scalar) -> ty.Type:
+    if s.kind == "ENUM":
+        return ty.EnumType(name=s.name or "E", values=s.values)
+    if s.kind == "STRING":
+        return ty.ScalarType("STRING", s.capacity or None)
+    return ty.PREDEFINED[s.kind]
