@@ -2,7 +2,7 @@
 (after Heptagon's pass list).
 
     check    doc → doc           the checker (blocks.check): no errors, or stop
-    resolve  doc2res             elaborated, typed program (codegen/doc2res.py)
+    resolve  doc2res             elaborated, typed program (codegen/doc2res/)
     threads  res2thr             the static threads (codegen/res2thr.py)
     schedule thr2sch             state machines per thread (codegen/thr2sch.py)
     lower    sch2seq             the sequential IR (codegen/sch2seq/, codegen/ir/seq.py)

@@ -1,4 +1,4 @@
-"""The resolved program (`ResProgram`), what pass `resolve` (codegen/doc2res.py)
+"""The resolved program (`ResProgram`), what pass `resolve` (codegen/doc2res/)
 makes of a checked document: part instances by path, datums and their scalar leaves
 (`Loc`), every connection resolved to leaves; and its printer (`print_res`).
 """
