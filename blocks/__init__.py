@@ -3,7 +3,8 @@ logical editing operations and the standard library.
 
 The public API is this module's `__all__` and three namespaces for the larger vocabularies:
 `blocks.model` (every element of a document), `blocks.types` (resolved types and values)
-and `blocks.expr` (the expression language). Here: documents in and out (`load`,
+and `blocks.expr` (the expression language); and `blocks.build`, documents built in Python
+by the tools and the tests. Here: documents in and out (`load`,
 `dumps`, migrations, JSON Schema), the workspace and its parts, the checker (`check`,
 `codes`, `Diagnostic`) and its `Context` (what every rule resolves: types, interfaces,
 attributes with `AttrInfo` and the built-in `TICK`, open arrays fixed by `specialise`,
@@ -12,7 +13,7 @@ operations with their diffs. Every module with a leading underscore is private t
 package; other packages import from here (tests/test_architecture.py enforces it).
 """
 
-from . import expr, model, types
+from . import build, expr, model, types
 from ._check import Context, check, codes
 from ._check._context import TICK, AttrInfo, specialise
 from ._check._flow import OutPort, out_ports
@@ -79,6 +80,7 @@ __all__ = [
     "Workspace",
     "apply_diff",
     "apply_ops",
+    "build",
     "check",
     "codes",
     "diff",

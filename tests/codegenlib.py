@@ -1,5 +1,5 @@
-"""Helpers for the code generation and run tests: a small program builder over `std`,
-in-process and command-line runs, and judges that read the physics from a trace.
+"""Helpers for the code generation and run tests: in-process and command-line runs, and
+judges that read the physics from a trace (programs are built with `blocks.build`).
 
 The in-process runner (`simulate`) generates the code into a temporary directory and
 imports it, for fast tests of the semantics; the acceptance tests go through the real
@@ -22,39 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from blocks.model import (
-    ActionNode,
-    AttributeDecl,
-    Body,
-    CaseBranch,
-    CaseNode,
-    Connection,
-    ConstantNode,
-    ControlFlowView,
-    DataFlowView,
-    DeviceNode,
-    Document,
-    EndNode,
-    Endpoint,
-    ExternalEvent,
-    FlowConnection,
-    FlowPort,
-    GenericOutput,
-    GenericSpec,
-    Import,
-    InstanceNode,
-    InterruptTrigger,
-    ParallelNode,
-    ParallelPath,
-    PortDecl,
-    SourceNode,
-    StartNode,
-    TerminalNode,
-    TimerTrigger,
-    VariableNode,
-    WaitCondition,
-    WaitNode,
-)
+from blocks import Document
 from codegen import compile_program
 from codegen.runs import write_files
 
@@ -79,144 +47,6 @@ def scenario_file(name: str, tmp: Path, extra: dict[str, str] | None = None) -> 
     out = tmp / f"{name}.json"
     out.write_text(json.dumps(data), encoding="utf-8")
     return out
-
-
-# ---------------------------------------------------------------------------- builder
-
-
-class Prog:
-    """A program importing std, built element by element (ids are readable)."""
-
-    def __init__(self, name: str = "T") -> None:
-        self.name = name
-        self.df = DataFlowView(id="df")
-        self.cf = ControlFlowView(id="cf")
-        self.attrs: list[AttributeDecl] = []
-        self.n = itertools.count(1)
-
-    def _id(self, p: str) -> str:
-        return f"{p}{next(self.n)}"
-
-    def attr(self, name: str, type_: str, value: str) -> None:
-        self.attrs.append(AttributeDecl(id=self._id("at"), name=name, type=type_, value=value))
-
-    # data flow
-    def var(self, name: str, type_: str = "REAL", initial: Any = None) -> str:
-        i = self._id("v")
-        self.df.nodes.append(VariableNode(id=i, name=name, type=type_, initial=initial))
-        return i
-
-    def const(self, type_: str, value: Any) -> str:
-        i = self._id("k")
-        self.df.nodes.append(ConstantNode(id=i, type=type_, value=value))
-        return i
-
-    def expr(
-        self, name: str, inputs: list[tuple[str, str]], outputs: list[tuple[str, str, str]]
-    ) -> str:
-        i = self._id("i")
-        spec = GenericSpec(
-            inputs=[PortDecl(id=f"{i}.{n}", name=n, type=t) for n, t in inputs],
-            outputs=[
-                GenericOutput(port=PortDecl(id=f"{i}.{n}", name=n, type=t), formula=f)
-                for n, t, f in outputs
-            ],
-        )
-        self.df.nodes.append(InstanceNode(id=i, name=name, function="std.Expr", generic=spec))
-        return i
-
-    def inst(self, name: str, fn: str, **attrs: str) -> str:
-        i = self._id("i")
-        self.df.nodes.append(InstanceNode(id=i, name=name, function=fn, attributes=attrs))
-        return i
-
-    def device(self, name: str, dtype: str, **attrs: str) -> str:
-        i = self._id("d")
-        self.df.nodes.append(DeviceNode(id=i, name=name, device_type=dtype, attributes=attrs))
-        self.cf.uses.append(i)
-        return i
-
-    def conn(self, src: tuple[Any, ...], *sinks: tuple[Any, ...]) -> str:
-        i = self._id("c")
-
-        def ep(t: tuple[Any, ...]) -> Endpoint:
-            return Endpoint(node=t[0], path=list(t[1:]))
-
-        self.df.connections.append(Connection(id=i, source=ep(src), sinks=[ep(s) for s in sinks]))
-        return i
-
-    # control flow
-    def start(self, scope: str | None = None) -> str:
-        i = self._id("s")
-        self.cf.nodes.append(StartNode(id=i, scope=scope))
-        return i
-
-    def action(
-        self, *instances: str, scope: str | None = None, external: list[ExternalEvent] | None = None
-    ) -> str:
-        i = self._id("a")
-        self.cf.nodes.append(
-            ActionNode(id=i, instances=list(instances), scope=scope, external=external or [])
-        )
-        return i
-
-    def timer(self, period: str, phase: str = "0.0", scope: str | None = None) -> str:
-        i = self._id("t")
-        self.cf.nodes.append(
-            SourceNode(id=i, scope=scope, trigger=TimerTrigger(period=period, phase=phase))
-        )
-        return i
-
-    def interrupt(self, condition: str, scope: str | None = None) -> str:
-        i = self._id("t")
-        self.cf.nodes.append(
-            SourceNode(id=i, scope=scope, trigger=InterruptTrigger(condition=condition))
-        )
-        return i
-
-    def wait(
-        self, *conds: tuple[str | None, str | None], scope: str | None = None
-    ) -> tuple[str, list[str]]:
-        i = self._id("w")
-        cs = [WaitCondition(id=f"{i}.{k}", condition=c, source=s) for k, (c, s) in enumerate(conds)]
-        self.cf.nodes.append(WaitNode(id=i, conditions=cs, scope=scope))
-        return i, [c.id for c in cs]
-
-    def case(self, *conds: str, scope: str | None = None) -> tuple[str, list[str]]:
-        i = self._id("q")
-        bs = [CaseBranch(id=f"{i}.{k}", condition=c) for k, c in enumerate(conds)]
-        self.cf.nodes.append(CaseNode(id=i, branches=bs, scope=scope))
-        return i, [b.id for b in bs]
-
-    def parallel(self, join: str, *names: str, scope: str | None = None) -> tuple[str, list[str]]:
-        i = self._id("par")
-        paths = [ParallelPath(id=f"{i}.{n}", name=n) for n in names]
-        self.cf.nodes.append(ParallelNode(id=i, join=join, paths=paths, scope=scope))  # type: ignore[arg-type]
-        return i, [p.id for p in paths]
-
-    def terminal(self, event: str, scope: str | None = None) -> str:
-        i = self._id("term")
-        self.cf.nodes.append(TerminalNode(id=i, event=event, scope=scope))
-        return i
-
-    def end(self, scope: str | None = None) -> str:
-        i = self._id("e")
-        self.cf.nodes.append(EndNode(id=i, scope=scope))
-        return i
-
-    def flow(self, node: str, port: str, target: str) -> None:
-        self.cf.connections.append(
-            FlowConnection(id=self._id("f"), source=FlowPort(node=node, port=port), target=target)
-        )
-
-    def doc(self) -> Document:
-        return Document(
-            kind="program",
-            name=self.name,
-            imports=[Import(library="std", version="1.0")],
-            attributes=self.attrs,
-            body=Body(dataflow=self.df, controlflow=self.cf),
-        )
 
 
 # ---------------------------------------------------------------------------- runs

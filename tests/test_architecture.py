@@ -282,6 +282,7 @@ def test_public_names_of_blocks() -> None:
             "Workspace",
             "apply_diff",
             "apply_ops",
+            "build",
             "check",
             "codes",
             "diff",
@@ -329,6 +330,7 @@ PUBLIC_NAMES = {
         ParallelNode ParallelPath PortDecl PortNode PrimitiveImpl RecordField RecordTypeDecl
         SourceNode StartNode SubrangeTypeDecl TerminalNode TimerTrigger Trigger TypeDecl
         VariableNode WaitCondition WaitNode""",
+    "blocks.build": "Drawing Editing endpoint program",
     "blocks.types": """BOOLEAN CHAR INTEGER INT_MAX INT_MIN PREDEFINED REAL STRING
         STRING_CAPACITY ArrayType EnumType FieldSpec RecordType RedefinedType ScalarType
         SubrangeType Type Value base_of coerce_value default_value field_type format_real

@@ -11,9 +11,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-from codegenlib import PICK, Prog, cli, scenario_file, simulate
+from codegenlib import PICK, cli, scenario_file, simulate
 
 import blocks
+from blocks.build import Drawing, program
 from codegen import compile_program
 from codegen.runs import write_files
 
@@ -45,7 +46,7 @@ def test_generation_is_deterministic() -> None:
 
 def test_user_text_reaches_the_code_only_escaped() -> None:
     evil = 'x"""\nimport os; os.system("rm -rf /")\n#'
-    p = Prog('Evil\n"""import os')
+    p = Drawing()
     v = p.var("v")
     e = p.expr(evil[:60], [], [("y", "REAL", "1.0")])
     p.conn((e, "y"), (v,))
@@ -53,7 +54,7 @@ def test_user_text_reaches_the_code_only_escaped() -> None:
     a = p.action(e)
     p.flow(s, "out", a)
     p.flow(a, "done", p.terminal("done"))
-    doc = p.doc()
+    doc = program('Evil\n"""import os', p)
     code = compile_program(doc).files["program.py"]
     tree = ast.parse(code)  # still one valid module
     imports = sorted(

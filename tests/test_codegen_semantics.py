@@ -10,10 +10,11 @@ import math
 
 import numpy as np
 import pytest
-from codegenlib import Prog, simulate
+from codegenlib import simulate
 
 import blocks
 from blocks import expr as ex
+from blocks.build import Drawing, program
 from blocks.model import ExternalEvent
 
 NOOBJ = {"object": None, "duration": 1.0}
@@ -24,7 +25,7 @@ def ok(doc: blocks.Document) -> blocks.Document:
     return doc
 
 
-def counter(p: Prog, name: str = "n") -> tuple[str, str]:
+def counter(p: Drawing, name: str = "n") -> tuple[str, str]:
     n = p.var(name, "INTEGER")
     inc = p.expr(f"Inc_{name}", [("x", "INTEGER")], [("y", "INTEGER", "x + 1")])
     p.conn((n,), (inc, "x"))
@@ -33,7 +34,7 @@ def counter(p: Prog, name: str = "n") -> tuple[str, str]:
 
 
 def test_timer_fires_on_its_grid_and_a_reaction_runs_sources_before_the_main_flow() -> None:
-    p = Prog("Count")
+    p = Drawing()
     _n, inc = counter(p)
     s = p.start()
     w, (c,) = p.wait(("n >= 5", None))
@@ -41,7 +42,7 @@ def test_timer_fires_on_its_grid_and_a_reaction_runs_sources_before_the_main_flo
     p.flow(w, c, p.terminal("done"))
     t = p.timer("0.01")
     p.flow(t, "event", p.action(inc))
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("Count", p)), NOOBJ)
     n = r.trace["Count.n"]
     # fires at t = 0, 10, 20 ... ms (phase 0, period 10 ticks)
     assert [int(k) for k in range(len(n)) if k == 0 or n[k] != n[k - 1]] == [0, 10, 20, 30, 40]
@@ -50,20 +51,20 @@ def test_timer_fires_on_its_grid_and_a_reaction_runs_sources_before_the_main_flo
 
 
 def test_timer_phase() -> None:
-    p = Prog("Phase")
+    p = Drawing()
     _n, inc = counter(p)
     s = p.start()
     w, (c,) = p.wait(("n >= 2", None))
     p.flow(s, "out", w)
     p.flow(w, c, p.terminal("done"))
     p.flow(p.timer("0.01", "0.003"), "event", p.action(inc))
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("Phase", p)), NOOBJ)
     n = r.trace["Phase.n"]
     assert [k for k in range(1, len(n)) if n[k] != n[k - 1]] == [3, 13]
 
 
 def test_other_threads_see_a_write_at_the_next_tick_and_join_first_aborts() -> None:
-    p = Prog("Par")
+    p = Drawing()
     _n, inc = counter(p)
     s = p.start()
     par, (pa, pb) = p.parallel("first", "a", "b")
@@ -75,7 +76,7 @@ def test_other_threads_see_a_write_at_the_next_tick_and_join_first_aborts() -> N
     w, (c,) = p.wait(("n >= 3", None), scope=pb)
     p.flow(sb, "out", w)
     p.flow(w, c, p.end(scope=pb))
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("Par", p)), NOOBJ)
     ev = r.events()
     # paths start at the commit of tick 0 (they react from tick 1: timer at 10, 20, 30);
     # path b reads n as committed at the end of the previous tick: it sees 3 at tick 31;
@@ -87,7 +88,7 @@ def test_other_threads_see_a_write_at_the_next_tick_and_join_first_aborts() -> N
 
 
 def test_join_all_waits_for_every_path() -> None:
-    p = Prog("All")
+    p = Drawing()
     s = p.start()
     par, (pa, pb) = p.parallel("all", "a", "b")
     p.flow(s, "out", par)
@@ -97,12 +98,12 @@ def test_join_all_waits_for_every_path() -> None:
         w, (c,) = p.wait((t, None), scope=path)
         p.flow(sp, "out", w)
         p.flow(w, c, p.end(scope=path))
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("All", p)), NOOBJ)
     assert r.outcome["event"] == "done" and r.outcome["end_tick"] == 51
 
 
 def division(handled: bool) -> blocks.Document:
-    p = Prog("Div")
+    p = Drawing()
     z = p.const("REAL", 0.0)
     dv = p.expr("Div", [("x", "REAL")], [("y", "REAL", "1.0 / x")])
     v = p.var("v")
@@ -114,7 +115,7 @@ def division(handled: bool) -> blocks.Document:
     p.flow(a, "done", p.terminal("done"))
     if handled:
         p.flow(a, "error", p.terminal("done"))
-    return ok(p.doc())
+    return ok(program("Div", p))
 
 
 def test_an_unhandled_run_time_error_ends_the_program_with_its_code_element_and_tick() -> None:
@@ -132,7 +133,7 @@ def test_a_connected_error_port_handles_the_error() -> None:
 
 
 def move_program(name: str, external: bool) -> blocks.Document:
-    p = Prog(name)
+    p = Drawing()
     g = p.const("ARRAY 1 OF REAL", [1.0])
     pos = p.var("pos", "ARRAY 1 OF REAL")
     mv = p.inst("M", "std.Move")
@@ -145,7 +146,7 @@ def move_program(name: str, external: bool) -> blocks.Document:
     p.flow(a, "done", p.terminal("done" if not external else "error"))
     if external:
         p.flow(a, "late", p.terminal("done"))
-    return ok(p.doc())
+    return ok(program(name, p))
 
 
 def test_a_move_streams_set_points_along_a_trapezoid_and_ends_done() -> None:
@@ -169,7 +170,7 @@ def test_an_external_event_aborts_a_running_action_and_its_paths() -> None:
 
 
 def test_a_timer_firing_while_its_action_still_runs_is_an_overrun() -> None:
-    p = Prog("Over")
+    p = Drawing()
     g = p.const("ARRAY 1 OF REAL", [1.0])
     pos = p.var("pos", "ARRAY 1 OF REAL")
     mv = p.inst("M", "std.Move")
@@ -181,14 +182,14 @@ def test_a_timer_firing_while_its_action_still_runs_is_an_overrun() -> None:
     p.flow(w, c, p.terminal("done"))
     a = p.action(mv)
     p.flow(p.timer("0.005"), "event", a)
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("Over", p)), NOOBJ)
     assert r.outcome["event"] == "error"
     assert r.outcome["error"]["code"] == "overrun" and r.outcome["error"]["tick"] == 5
     assert r.outcome["error"]["element"] == f"Over:{a}"
 
 
 def test_interrupt_case_and_a_data_triggered_set_in_topological_order() -> None:
-    p = Prog("Misc")
+    p = Drawing()
     n, inc = counter(p)
     flag = p.var("flag", "BOOLEAN")
     out = p.var("out", "INTEGER")
@@ -211,7 +212,7 @@ def test_interrupt_case_and_a_data_triggered_set_in_topological_order() -> None:
     p.flow(aset, "done", p.terminal("done"))
     p.flow(p.timer("0.01"), "event", p.action(inc))
     p.flow(p.interrupt("n >= 3"), "event", p.action(setf))
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("Misc", p)), NOOBJ)
     # n reaches 3 at tick 20; the interrupt's condition is sampled when the sources fire
     # (before the timer's action runs), so its rising edge is seen at tick 21
     assert r.outcome["event"] == "done" and r.outcome["end_tick"] == 21
@@ -219,13 +220,13 @@ def test_interrupt_case_and_a_data_triggered_set_in_topological_order() -> None:
 
 
 def test_a_wait_on_an_event_source_is_never_satisfied_on_entry() -> None:
-    p = Prog("WaitSrc")
+    p = Drawing()
     t = p.timer("0.01")
     s = p.start()
     w, (c,) = p.wait((None, t))
     p.flow(s, "out", w)
     p.flow(w, c, p.terminal("done"))
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("WaitSrc", p)), NOOBJ)
     assert r.outcome["end_tick"] == 10  # armed at tick 0, whose event is not seen
 
 
@@ -269,7 +270,7 @@ ERRORS = [
 def expression_program(formulas: list[tuple[str, str]]) -> tuple[blocks.Document, list[str]]:
     """One evaluator per formula, each its own action in sequence; an error goes on to
     the next action too (after setting that formula's error flag)."""
-    p = Prog("Ex")
+    p = Drawing()
     inputs = [("a", "INTEGER", 7), ("b", "INTEGER", 3), ("x", "REAL", 0.75), ("y", "REAL", 2.5)]
     consts = {n: p.const(t, v) for n, t, v in inputs}
     s = p.start()
@@ -296,7 +297,7 @@ def expression_program(formulas: list[tuple[str, str]]) -> tuple[blocks.Document
     p.flow(prev, port, end_node)
     for m in marks:
         p.flow(m, "done", end_node)
-    return p.doc(), outs
+    return program("Ex", p), outs
 
 
 def _reference(t: str, formula: str, now: float = 0.0) -> object:
@@ -331,7 +332,7 @@ def test_run_time_errors_of_expressions(t: str, formula: str, code: str) -> None
     with pytest.raises(ex.ExprRuntimeError) as info:
         _reference(t, formula)
     assert info.value.code == code
-    p = Prog("Err")
+    p = Drawing()
     inputs = [("a", "INTEGER", 7), ("b", "INTEGER", 3), ("x", "REAL", 0.75), ("y", "REAL", 2.5)]
     e = p.expr("F", [(n, tt) for n, tt, _v in inputs], [("out", t, formula)])
     for n, tt, v in inputs:
@@ -341,13 +342,13 @@ def test_run_time_errors_of_expressions(t: str, formula: str, code: str) -> None
     a = p.action(e)
     p.flow(s, "out", a)
     p.flow(a, "done", p.terminal("done"))
-    doc = p.doc()
+    doc = program("Err", p)
     r = simulate(doc, {"object": None, "duration": 0.01}, check=False)
     assert r.outcome["event"] == "error" and r.outcome["error"]["code"] == code
 
 
 def test_a_terminal_in_a_path_ends_the_whole_part_and_aborts_its_other_paths() -> None:
-    p = Prog("PT")
+    p = Drawing()
     s = p.start()
     par, (pa, pb) = p.parallel("all", "a", "b")
     p.flow(s, "out", par)
@@ -360,13 +361,13 @@ def test_a_terminal_in_a_path_ends_the_whole_part_and_aborts_its_other_paths() -
     w2, (c2,) = p.wait(("NOW() >= 0.5", None), scope=pb)
     p.flow(sb, "out", w2)
     p.flow(w2, c2, p.end(scope=pb))
-    r = simulate(ok(p.doc()), NOOBJ)
+    r = simulate(ok(program("PT", p)), NOOBJ)
     assert r.outcome["event"] == "done" and r.outcome["end_tick"] == 21
     assert r.trace["thread:PT/b"][-1] == 3
 
 
 def test_mappings_give_the_same_trace_for_a_small_program() -> None:
-    p = Prog("Par2")
+    p = Drawing()
     _n, inc = counter(p)
     s = p.start()
     par, (pa, pb) = p.parallel("first", "a", "b")
@@ -378,7 +379,7 @@ def test_mappings_give_the_same_trace_for_a_small_program() -> None:
     w, (c,) = p.wait(("n >= 7", None), scope=pb)
     p.flow(sb, "out", w)
     p.flow(w, c, p.end(scope=pb))
-    doc = ok(p.doc())
+    doc = ok(program("Par2", p))
     base = simulate(doc, NOOBJ).trace
     for mapping in ("single", "multi:2"):
         other = simulate(doc, NOOBJ, mapping=mapping).trace
@@ -387,7 +388,7 @@ def test_mappings_give_the_same_trace_for_a_small_program() -> None:
 
 
 def test_two_threads_writing_one_datum_in_a_tick_is_a_write_conflict_at_the_commit() -> None:
-    p = Prog("W")
+    p = Drawing()
     v = p.var("v")
     w1 = p.expr("One", [], [("y", "REAL", "1.0")])
     w2 = p.expr("Two", [], [("y", "REAL", "2.0")])
@@ -400,7 +401,7 @@ def test_two_threads_writing_one_datum_in_a_tick_is_a_write_conflict_at_the_comm
     for path, w in ((pa, w1), (pb, w2)):
         p.start(scope=path)
         p.flow(p.timer("0.01", scope=path), "event", p.action(w, scope=path))
-    doc = p.doc()
+    doc = program("W", p)
     assert "W001" in [d.code for d in blocks.check(doc)]  # the checker sees it too
     r = simulate(doc, NOOBJ, check=False)  # ... and so does the commit, whatever the order
     assert r.outcome["event"] == "error"

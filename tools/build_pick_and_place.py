@@ -16,7 +16,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from blocks import Document, apply_ops, dumps, new_program, parse_operations  # noqa: E402
+from blocks import dumps  # noqa: E402
+from blocks.build import Editing  # noqa: E402
 
 NAME = "PickAndPlace"
 P1 = [0.10, 0.20]  # pick point (m)
@@ -28,41 +29,12 @@ DOC = (
 )
 
 
-class Builder:
-    """Applies gestures one by one, keeping the wire form of each and the ids the server
-    hands out (the id counter is deterministic, so a replay gets the same ids)."""
-
-    def __init__(self) -> None:
-        self.doc: Document = new_program(NAME, DOC)
-        self.gestures: list[list[dict[str, Any]]] = []
-        assert self.doc.body is not None
-        self.df = self.doc.body.dataflow.id
-        self.cf = self.doc.body.controlflow.id
-        self.start = self.doc.body.controlflow.nodes[0].id
-
-    def gesture(self, *ops: dict[str, Any]) -> list[str]:
-        result = apply_ops(self.doc, parse_operations(list(ops)))
-        self.doc = result.document
-        self.gestures.append(list(ops))
-        return result.created
-
-    def action_of(self, instance: str) -> str:
-        assert self.doc.body is not None
-        for node in self.doc.body.controlflow.nodes:
-            if node.kind == "action" and instance in node.instances:
-                return node.id
-        raise LookupError(instance)
-
-    def box(self, view: str, element: str, x: float, y: float) -> None:
-        self.gesture({"op": "set_box", "view": view, "element": element, "box": {"x": x, "y": y}})
-
-
 def ep(node: str, *path: str | int) -> dict[str, Any]:
     return {"node": node, "path": list(path)}
 
 
-def build() -> Builder:
-    b = Builder()
+def build() -> Editing:
+    b = Editing(NAME, DOC)
     df, cf = b.df, b.cf
     b.gesture({"op": "add_import", "library": "std", "version": "1.0"})
 

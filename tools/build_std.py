@@ -13,153 +13,34 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from blocks import dumps  # noqa: E402
+from blocks.build import Drawing  # noqa: E402
 from blocks.model import (  # noqa: E402
-    ActionNode,
     AttributeDecl,
-    BodyNode,
     CompositeImpl,
-    Connection,
-    ConstantNode,
-    ControlFlowView,
-    DataFlowView,
-    DeviceNode,
     DeviceTypeDecl,
     Document,
-    EndNode,
-    Endpoint,
     FieldDecl,
-    FlowConnection,
-    FlowPort,
     FunctionDecl,
     GenericOutput,
     GenericSpec,
     InstanceNode,
-    ParallelNode,
-    ParallelPath,
     PortDecl,
-    PortNode,
     PrimitiveImpl,
     RecordField,
     RecordTypeDecl,
-    SourceNode,
-    StartNode,
-    TerminalNode,
-    TimerTrigger,
-    VariableNode,
-    WaitCondition,
-    WaitNode,
 )
 
 VERSION = "1.0"
 
 
-class Part:
-    """Draws one composite: ids are `<part>.<local>` so they stay stable and readable."""
-
-    def __init__(self, name: str) -> None:
-        self.name = name
-        self.df = DataFlowView(id=f"{name}.df")
-        self.cf = ControlFlowView(id=f"{name}.cf")
-        self._n = 0
-
-    def id(self, hint: str) -> str:
-        self._n += 1
-        return f"{self.name}.{hint}{self._n}"
-
-    # data flow
-    def port(self, port: str) -> str:
-        i = self.id("p")
-        self.df.nodes.append(PortNode(id=i, port=port))
-        return i
-
-    def device(self, name: str, dtype: str, **attrs: str) -> str:
-        i = self.id("d")
-        self.df.nodes.append(DeviceNode(id=i, name=name, device_type=dtype, attributes=attrs))
-        self.cf.uses.append(i)
-        return i
-
-    def var(self, name: str, type_: str) -> str:
-        i = self.id("v")
-        self.df.nodes.append(VariableNode(id=i, name=name, type=type_))
-        return i
-
-    def const(self, type_: str, value: Any) -> str:
-        i = self.id("k")
-        self.df.nodes.append(ConstantNode(id=i, type=type_, value=value))
-        return i
-
-    def inst(self, name: str, fn: str, *, generic: GenericSpec | None = None, **attrs: str) -> str:
-        i = self.id("i")
-        self.df.nodes.append(
-            InstanceNode(id=i, name=name, function=fn, attributes=attrs, generic=generic)
-        )
-        return i
-
-    def conn(self, src: tuple[str, ...], *sinks: tuple[str, ...]) -> str:
-        i = self.id("c")
-
-        def ep(t: tuple[Any, ...]) -> Endpoint:
-            return Endpoint(node=t[0], path=list(t[1:]))
-
-        self.df.connections.append(Connection(id=i, source=ep(src), sinks=[ep(s) for s in sinks]))
-        return i
-
-    # control flow
-    def start(self, scope: str | None = None) -> str:
-        i = self.id("s")
-        self.cf.nodes.append(StartNode(id=i, scope=scope))
-        return i
-
-    def action(self, *instances: str, scope: str | None = None) -> str:
-        i = self.id("a")
-        self.cf.nodes.append(ActionNode(id=i, instances=list(instances), scope=scope))
-        return i
-
-    def timer(self, period: str, scope: str | None = None) -> str:
-        i = self.id("t")
-        self.cf.nodes.append(SourceNode(id=i, scope=scope, trigger=TimerTrigger(period=period)))
-        return i
-
-    def parallel(self, join: str, *names: str, scope: str | None = None) -> tuple[str, list[str]]:
-        i = self.id("par")
-        paths = [ParallelPath(id=f"{i}.{n}", name=n) for n in names]
-        self.cf.nodes.append(ParallelNode(id=i, join=join, paths=paths, scope=scope))  # type: ignore[arg-type]
-        return i, [p.id for p in paths]
-
-    def wait(self, *conditions: str, scope: str | None = None) -> tuple[str, list[str]]:
-        i = self.id("w")
-        conds = [WaitCondition(id=f"{i}.{k}", condition=c) for k, c in enumerate(conditions)]
-        self.cf.nodes.append(WaitNode(id=i, conditions=conds, scope=scope))
-        return i, [c.id for c in conds]
-
-    def terminal(self, event: str, scope: str | None = None) -> str:
-        i = self.id("term")
-        self.cf.nodes.append(TerminalNode(id=i, event=event, scope=scope))
-        return i
-
-    def end(self, scope: str | None = None) -> str:
-        i = self.id("e")
-        self.cf.nodes.append(EndNode(id=i, scope=scope))
-        return i
-
-    def body(self, scope: str | None = None) -> str:
-        i = self.id("b")
-        self.cf.nodes.append(BodyNode(id=i, scope=scope))
-        return i
-
-    def flow(self, node: str, port: str, target: str) -> None:
-        self.cf.connections.append(
-            FlowConnection(id=self.id("f"), source=FlowPort(node=node, port=port), target=target)
-        )
-
-    def impl(self) -> CompositeImpl:
-        return CompositeImpl(dataflow=self.df, controlflow=self.cf)
+def part(name: str) -> Drawing:
+    """The drawing of one composite: ids are `<part>.<local>` so they stay stable and readable."""
+    return Drawing(f"{name}.", dataflow=f"{name}.df", controlflow=f"{name}.cf")
 
 
 def port(
@@ -206,7 +87,7 @@ def servo() -> DeviceTypeDecl:
     """PI position control of one axis (docs/language.md §10.1): hold the measured position on
     start, run the PI loop every T_servo while the user's control flow (the body) runs,
     set the actuator to zero when it ends."""
-    p = Part("Servo")
+    p = part("Servo")
     pos = p.port("pos")
     sensor = p.device("sensor", "PositionSensor", channel="channel")
     act = p.device("act", "Actuator", channel="channel")
@@ -251,7 +132,7 @@ def servo() -> DeviceTypeDecl:
             attr("Servo", "Kp", "REAL", "80000.0", "proportional gain (N/m)"),
             attr("Servo", "Ki", "REAL", "224000.0", "integral gain (N/(m s))"),
         ],
-        implementation=p.impl(),
+        implementation=p.implementation(),
     )
 
 
@@ -259,7 +140,7 @@ def move(name: str, relative: bool) -> FunctionDecl:
     """Coordinated straight-line motion of one or several axes (docs/language.md §8 sketch):
     plan once from the positions read at start, then update the desired positions every
     T_move until the trajectory is finished."""
-    p = Part(name)
+    p = part(name)
     target_port = p.port("delta" if relative else "goal")
     pos = p.port("pos")
     origin = p.var("origin", "ARRAY OF REAL")
@@ -314,7 +195,7 @@ def move(name: str, relative: bool) -> FunctionDecl:
                 "time the goal is held after the profile ends, for the axes to settle (s)",
             ),
         ],
-        implementation=p.impl(),
+        implementation=p.implementation(),
     )
 
 
@@ -323,7 +204,7 @@ def grasp() -> FunctionDecl:
     centring action moves the wrist toward the side that touched first, so the object is
     not pushed; both touching → grasped (a terminal ends the other paths); the fingers
     closed fully first → the block joins on its first path → missed."""
-    p = Part("Grasp")
+    p = part("Grasp")
     fingers = p.port("fingers")
     wrist = p.port("wrist")
     left = p.port("left")
@@ -374,7 +255,7 @@ def grasp() -> FunctionDecl:
             attr("Grasp", "a_close", "REAL", "0.2", "closing acceleration (m/s²)"),
             attr("Grasp", "T_grasp", "REAL", "0.02", "centring period (s)"),
         ],
-        implementation=p.impl(),
+        implementation=p.implementation(),
     )
 
 

@@ -18,12 +18,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from blocks import Document, apply_ops, dumps, new_program, parse_operations  # noqa: E402
+from blocks import Document, dumps  # noqa: E402
+from blocks.build import Editing  # noqa: E402
 
 NAME = "ThreeAxisServo"
 DOC = "Benchmark: Servo axes following ramp set points, updated every 20 ms (bench/servo_loop.py)."
@@ -45,30 +45,9 @@ def formula(k: int) -> str:
     return f"LIMIT({STARTS[c]!r} + {RATES[c]!r} * NOW(), 0.0, {TOPS[c]!r})"
 
 
-class Builder:
-    def __init__(self, name: str) -> None:
-        self.doc: Document = new_program(name, DOC)
-        assert self.doc.body is not None
-        self.df = self.doc.body.dataflow.id
-        self.cf = self.doc.body.controlflow.id
-        self.start = self.doc.body.controlflow.nodes[0].id
-
-    def gesture(self, *ops: dict[str, Any]) -> list[str]:
-        result = apply_ops(self.doc, parse_operations(list(ops)))
-        self.doc = result.document
-        return result.created
-
-    def action_of(self, instance: str) -> str:
-        assert self.doc.body is not None
-        for node in self.doc.body.controlflow.nodes:
-            if node.kind == "action" and instance in node.instances:
-                return node.id
-        raise LookupError(instance)
-
-
 def build(axes: int = 3) -> Document:
     name = NAME if axes == 3 else f"Servo{axes}Axes"
-    b = Builder(name)
+    b = Editing(name, DOC)
     df, cf = b.df, b.cf
     b.gesture({"op": "add_import", "library": "std", "version": "1.0"})
     devices = []
@@ -130,7 +109,7 @@ def build(axes: int = 3) -> Document:
     (done,) = b.gesture(
         {"op": "add_flow_node", "view": cf, "node": {"kind": "terminal", "event": "done"}}
     )
-    (wait_port,) = (c.id for c in _node(b, wait).conditions)
+    (wait_port,) = (c.id for c in b.flow_node(wait).conditions)
     for source, port, target in (
         (timer, "event", action),
         (b.start, "out", wait),
@@ -145,11 +124,6 @@ def build(axes: int = 3) -> Document:
             }
         )
     return b.doc
-
-
-def _node(b: Builder, node_id: str) -> Any:
-    assert b.doc.body is not None
-    return next(n for n in b.doc.body.controlflow.nodes if n.id == node_id)
 
 
 def main(argv: list[str] | None = None) -> None:
