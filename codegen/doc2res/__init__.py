@@ -16,12 +16,12 @@ Every element carries its `SourceRef` (document, view, element, port).
 The pass is one class, `_Elaborator`, composed of one mixin per concern over one state
 (`state.ResolveState`: the attributes, typed); `_Elaborator.run` starts at the program:
 
-    state.py       ResolveState
-    attributes.py  attributes folded per instance, the run configuration's overrides
-    parts.py       composite instances: datums, port types, their data-flow views
-    instances.py   device and function instances
-    ports.py       a child's ports bound to leaves; the names its expressions see
-    flow.py        control-flow views resolved to nodes
+    _state.py       ResolveState
+    _attributes.py  attributes folded per instance, the run configuration's overrides
+    _parts.py       composite instances: datums, port types, their data-flow views
+    _instances.py   device and function instances
+    _ports.py       a child's ports bound to leaves; the names its expressions see
+    _flow.py        control-flow views resolved to nodes
 """
 
 from __future__ import annotations
@@ -31,11 +31,11 @@ from blocks import Part as DefPart
 
 from .._common import CodegenError
 from ..ir.res import ResPart, ResProgram
-from .attributes import Attributes
-from .flow import Flows
-from .instances import Instances
-from .parts import Composites
-from .ports import Ports
+from ._attributes import Attributes
+from ._flow import Flows
+from ._instances import Instances
+from ._parts import Composites
+from ._ports import Ports
 
 
 def doc2res(

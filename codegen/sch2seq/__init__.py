@@ -18,15 +18,15 @@ The pass is one class, `_Lower`, composed of one mixin per concern over one stat
 (`state.LowerState`: the attributes, typed, and the helpers allocating slots, sites and
 tables); `_Lower.run` calls the parts in order:
 
-    state.py        LowerState, the constants and helpers every part uses
-    access.py       1. accesses (`collect`)
-    slots.py        2. data slots, reads and writes; 3. control slots and tables
-    threads.py      thread declarations, HAL bindings, `react_T<n>` and `start_T<n>`
-    scopes.py       `react_S<n>`, `arm_S<n>`, `abort_S<n>`; starting sources, aborting nodes
-    transitions.py  errors and transitions (out-ports, unhandled and raised errors, calls)
-    dispatch.py     the dispatch of an activity: entering and resuming its nodes
-    actions.py      actions (instances, data-triggered sets) and conditions
-    expressions.py  `_Compiler`: typed expressions → IR expressions over slots
+    _state.py        LowerState, the constants and helpers every part uses
+    _access.py       1. accesses (`collect`)
+    _slots.py        2. data slots, reads and writes; 3. control slots and tables
+    _threads.py      thread declarations, HAL bindings, `react_T<n>` and `start_T<n>`
+    _scopes.py       `react_S<n>`, `arm_S<n>`, `abort_S<n>`; starting sources, aborting nodes
+    _transitions.py  errors and transitions (out-ports, unhandled and raised errors, calls)
+    _dispatch.py     the dispatch of an activity: entering and resuming its nodes
+    _actions.py      actions (instances, data-triggered sets) and conditions
+    _expressions.py  `_Compiler`: typed expressions → IR expressions over slots
 """
 
 from __future__ import annotations
@@ -34,14 +34,14 @@ from __future__ import annotations
 from ..ir.res import Loc
 from ..ir.sch import SchProgram
 from ..ir.seq import SeqProgram
-from .access import Accesses
-from .actions import Actions
-from .dispatch import Dispatching
-from .expressions import _Compiler as _Compiler  # re-exported: tests/test_codegen_c.py
-from .scopes import Scopes
-from .slots import Slots
-from .threads import Threads
-from .transitions import Transitions
+from ._access import Accesses
+from ._actions import Actions
+from ._dispatch import Dispatching
+from ._expressions import _Compiler as _Compiler  # re-exported: tests/test_codegen_c.py
+from ._scopes import Scopes
+from ._slots import Slots
+from ._threads import Threads
+from ._transitions import Transitions
 
 
 def sch2seq(sch: SchProgram) -> SeqProgram:

@@ -24,8 +24,8 @@ from ..ir.seq import (
     Stmt,
 )
 from ..ir.thr import Scope
-from .expressions import _Compiler
-from .state import C, LowerState, _ident
+from ._expressions import _Compiler
+from ._state import C, LowerState, _ident
 
 
 class Actions(LowerState):

@@ -22,7 +22,7 @@ from blocks.model import (
 
 from .._common import CodegenError, leaves
 from ..ir.res import HalField, ImplKind, PortIO, ResPart
-from .state import ResolveState
+from ._state import ResolveState
 
 
 class Instances(ResolveState):

@@ -7,7 +7,7 @@ from __future__ import annotations
 from blocks import expr as ex
 
 from ..ir.res import Loc, ResPart, Src
-from .state import HAL, LowerState, _Access
+from ._state import HAL, LowerState, _Access
 
 
 class Accesses(LowerState):

@@ -11,7 +11,7 @@ from blocks import types as ty
 from blocks.model import AttributeDecl
 
 from .._common import CodegenError, Scalar, leaf_values, scalar_of
-from .state import ResolveState
+from ._state import ResolveState
 
 
 class Attributes(ResolveState):

@@ -11,7 +11,7 @@ from .._common import NEVER, Scalar, machine_value
 from ..ir.res import Const as RConst
 from ..ir.res import Loc, ResPart, Src
 from ..ir.seq import Assign, BlockDecl, CommitEntry, Const, Expr, Log, LSlot, PartDecl, Slot, Stmt
-from .state import BOOL, HAL, INT, LowerState, _lang_type
+from ._state import BOOL, HAL, INT, LowerState, _lang_type
 
 
 class Slots(LowerState):

@@ -61,7 +61,7 @@ class LowerState:
     functions: dict[str, Function]
     commit: list[CommitEntry]
     states: dict[int, dict[int, str]]
-    # data: accesses (access.py) and slots (slots.py)
+    # data: accesses (_access.py) and slots (_slots.py)
     access: dict[Loc, _Access]
     committed: dict[Loc, int]
     shadow: dict[tuple[Loc, int], tuple[int, int]]  # (loc, thread) → (slot, entry)

@@ -26,7 +26,7 @@ from blocks.model import (
 
 from .._common import CodegenError
 from ..ir.res import External, ResFlow, ResNode, ResPart
-from .state import ResolveState
+from ._state import ResolveState
 
 
 class Flows(ResolveState):

@@ -28,7 +28,7 @@ from ..ir.seq import (
     Tick,
 )
 from ..ir.thr import Scope
-from .state import C, LowerState
+from ._state import C, LowerState
 
 
 class Dispatching(LowerState):

@@ -13,7 +13,7 @@ from blocks.model import ConstantNode, DeviceNode, Endpoint, InstanceNode, PortN
 
 from .._common import CodegenError, leaf_span, leaf_values, leaves
 from ..ir.res import Const, Datum, DatumKind, HalField, Loc, ResPart, Src, path_text
-from .state import ResolveState
+from ._state import ResolveState
 
 
 class Composites(ResolveState):

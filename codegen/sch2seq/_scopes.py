@@ -28,7 +28,7 @@ from ..ir.seq import (
     Un,
 )
 from ..ir.thr import Scope
-from .state import BOOL, INT, C, LowerState
+from ._state import BOOL, INT, C, LowerState
 
 
 class Scopes(LowerState):

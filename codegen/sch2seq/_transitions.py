@@ -27,7 +27,7 @@ from ..ir.seq import (
     Tick,
 )
 from ..ir.thr import Scope
-from .state import C, LowerState
+from ._state import C, LowerState
 
 
 class Transitions(LowerState):

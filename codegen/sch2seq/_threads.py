@@ -24,7 +24,7 @@ from ..ir.seq import (
     Tick,
 )
 from ..ir.thr import Thread
-from .state import HAL, INT, C, LowerState, _Access
+from ._state import HAL, INT, C, LowerState, _Access
 
 
 class Threads(LowerState):

@@ -9,7 +9,7 @@ from blocks import types as ty
 from blocks.model import DeviceNode, PortNode, VariableNode
 
 from ..ir.res import Copy, Datum, Loc, Name, PortIO, ResPart, Src
-from .state import ResolveState
+from ._state import ResolveState
 
 
 class Ports(ResolveState):

@@ -11,7 +11,7 @@ from .._common import CodegenError, scalar_of
 from ..ir.res import Const as RConst
 from ..ir.res import ResPart, Src
 from ..ir.seq import Bin, Call, CheckIndex, Const, Expr, Now, Table, Un
-from .state import INT
+from ._state import INT
 
 if TYPE_CHECKING:
     from . import _Lower
