@@ -902,3 +902,24 @@ def test_undo_applies_when_a_client_wrote_numbers_back_without_their_point() -> 
 
     undone = apply_ops(moved.document, ApplyDiff(diff=Diff.model_validate(strip(wire))))
     assert undone.document.layout == doc.layout
+
+
+def test_every_operation_kind_has_exactly_one_handler() -> None:
+    """The editor's table (blocks/_ops/editor.py) against the operation schema: one handler
+    per kind of `Operation`, each taking that kind's model, none for anything else, and
+    every handler method of the editor in the table once."""
+    from typing import get_args, get_type_hints
+
+    from blocks._ops import HANDLERS, Editor, Operation
+
+    models = get_args(get_args(Operation)[0])
+    kinds = {m.model_fields["op"].default: m for m in models}
+    assert len(kinds) == len(models)
+    assert sorted(operations_schema()["discriminator"]["mapping"]) == sorted(kinds)
+    assert sorted(HANDLERS) == sorted(kinds)
+    for kind, handler in HANDLERS.items():
+        assert get_type_hints(handler)["op"] is kinds[kind], kind
+    handlers = list(HANDLERS.values())
+    assert len(set(handlers)) == len(handlers)
+    methods = {getattr(Editor, n) for n in dir(Editor) if n.startswith("_op_")}
+    assert methods == set(handlers)

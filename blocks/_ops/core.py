@@ -1,0 +1,174 @@
+"""The editor's working copy: its state (document, loader, ids created), id allocation, the
+workspace, and the look-ups of parts, nodes, signatures and declarations every handler
+uses. The handlers are the mixins of the sibling modules; blocks/_ops/editor.py combines
+them and holds the table from operation kind to handler."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from .._model import (
+    ActionNode,
+    ControlFlowView,
+    Document,
+    InstanceNode,
+    ParallelNode,
+)
+from .._workspace import LibraryLoader, Part, Workspace, part_of_view
+from .errors import OperationError
+from .ports import (
+    _flow_node_ports,
+    _Sig,
+)
+
+_PREFIX = {
+    "start": "s",
+    "action": "a",
+    "case": "cs",
+    "wait": "w",
+    "parallel": "par",
+    "source": "src",
+    "terminal": "t",
+    "end": "e",
+    "body": "b",
+}
+
+
+def _collect_ids(tree: Any, out: set[str]) -> None:
+    if isinstance(tree, dict):
+        ident = tree.get("id")
+        if isinstance(ident, str):
+            out.add(ident)
+        for v in tree.values():
+            _collect_ids(v, out)
+    elif isinstance(tree, list):
+        for v in tree:
+            _collect_ids(v, out)
+
+
+def _find(items: Iterable[Any], ident: str) -> Any | None:
+    for item in items:
+        if getattr(item, "id", None) == ident:
+            return item
+    return None
+
+
+def _path_ids(cf: ControlFlowView) -> set[str]:
+    return {p.id for n in cf.nodes if isinstance(n, ParallelNode) for p in n.paths}
+
+
+def _nodes_in_paths(cf: ControlFlowView, path_ids: set[str]) -> list[Any]:
+    """Every node inside the given paths, nested blocks included."""
+    scopes = set(path_ids)
+    found: dict[str, Any] = {}
+    changed = True
+    while changed:
+        changed = False
+        for n in cf.nodes:
+            if n.id not in found and n.scope in scopes:
+                found[n.id] = n
+                changed = True
+                if isinstance(n, ParallelNode):
+                    scopes.update(p.id for p in n.paths)
+    return list(found.values())
+
+
+class EditorCore:
+    """The working copy of one `apply_ops` call and the look-ups its handlers share."""
+
+    def __init__(self, doc: Document, loader: LibraryLoader) -> None:
+        self.doc = doc
+        self.loader = loader
+        self.created: list[str] = []
+        self.ids: set[str] = set()
+        _collect_ids(doc.model_dump(mode="json"), self.ids)
+        self._ws: Workspace | None = None
+
+    def new_id(self, prefix: str) -> str:
+        while True:
+            n = self.doc.next_id
+            self.doc.next_id = n + 1
+            ident = f"{prefix}{n}"
+            if ident not in self.ids:
+                self.ids.add(ident)
+                self.created.append(ident)
+                return ident
+
+    @property
+    def ws(self) -> Workspace:
+        if self._ws is None or self._ws.document is not self.doc:
+            self._ws = Workspace(self.doc, self.loader)
+        return self._ws
+
+    def _part(self, view: str) -> Part:
+        part = part_of_view(self.doc, view)
+        if part is None:
+            raise OperationError("unknown_view", f"there is no view {view!r}", view)
+        return part
+
+    def df_part(self, view: str) -> Part:
+        part = self._part(view)
+        if part.dataflow.id != view:
+            raise OperationError("wrong_view", f"{view!r} is not a data-flow view", view)
+        return part
+
+    def cf_part(self, view: str) -> Part:
+        part = self._part(view)
+        if part.controlflow.id != view:
+            raise OperationError("wrong_view", f"{view!r} is not a control-flow view", view)
+        return part
+
+    def df_node(self, part: Part, ident: str) -> Any:
+        node = _find(part.dataflow.nodes, ident)
+        if node is None:
+            raise OperationError(
+                "unknown_element", f"no node {ident!r} in view {part.dataflow.id!r}", ident
+            )
+        return node
+
+    def cf_node(self, part: Part, ident: str) -> Any:
+        node = _find(part.controlflow.nodes, ident)
+        if node is None:
+            raise OperationError(
+                "unknown_element", f"no node {ident!r} in view {part.controlflow.id!r}", ident
+            )
+        return node
+
+    def drop_layout(self, view: str, ids: Iterable[str]) -> None:
+        boxes = self.doc.layout.get(view)
+        if not boxes:
+            return
+        for ident in ids:
+            boxes.pop(ident, None)
+        if not boxes:
+            del self.doc.layout[view]
+
+    def events_of(self, function: str) -> list[str] | None:
+        resolved = self.ws.function(function)
+        return list(resolved.decl.events) if resolved is not None else None
+
+    def sig(self, part: Part, action: ActionNode) -> _Sig:
+        names: dict[str, str] = {}
+        events: dict[str, list[str]] = {}
+        for ident in action.instances:
+            node = _find(part.dataflow.nodes, ident)
+            if isinstance(node, InstanceNode):
+                names[ident] = node.name
+                found = self.events_of(node.function)
+                events[ident] = found if found is not None else ["done"]
+        return _Sig(
+            tuple(action.instances),
+            names,
+            events,
+            tuple((x.id, x.name) for x in action.external),
+        )
+
+    def sigs(self, part: Part) -> dict[str, _Sig]:
+        return {
+            n.id: self.sig(part, n) for n in part.controlflow.nodes if isinstance(n, ActionNode)
+        }
+
+    def node_ports(self, part: Part, node: Any) -> list[str]:
+        sig = self.sig(part, node) if isinstance(node, ActionNode) else None
+        return _flow_node_ports(node, sig)
