@@ -26,10 +26,10 @@ from .._model import (
 )
 from .._workspace import Part
 from .core import (
-    _PREFIX,
+    ID_PREFIX,
     EditorCore,
-    _find,
-    _nodes_in_paths,
+    find_by_id,
+    nodes_in_paths,
 )
 from .errors import OperationError
 from .schema import (
@@ -63,7 +63,7 @@ class ControlFlow(EditorCore):
         cf = part.controlflow
         scope = self._scope(part, op.scope)
         spec = op.node
-        ident = self.new_id(_PREFIX[spec.kind])
+        ident = self.new_id(ID_PREFIX[spec.kind])
         node: Any
         if isinstance(spec, NewStart):
             if any(isinstance(n, StartNode) and n.scope == scope for n in cf.nodes):
@@ -144,7 +144,7 @@ class ControlFlow(EditorCore):
 
     def _op_disconnect_flow(self, op: DisconnectFlow) -> None:
         part = self.cf_part(op.view)
-        if _find(part.controlflow.connections, op.connection) is None:
+        if find_by_id(part.controlflow.connections, op.connection) is None:
             raise OperationError(
                 "unknown_element", f"no connection {op.connection!r}", op.connection
             )
@@ -214,11 +214,11 @@ class ControlFlow(EditorCore):
     def _op_remove_path(self, op: RemovePath) -> None:
         part = self.cf_part(op.view)
         node = self._parallel(part, op.node)
-        if _find(node.paths, op.path) is None:
+        if find_by_id(node.paths, op.path) is None:
             raise OperationError("unknown_element", f"no path {op.path!r} in {node.id!r}", op.path)
         if len(node.paths) == 1:
             raise OperationError("not_allowed", "a parallel block keeps at least one path", node.id)
-        self._remove_nested(part, _nodes_in_paths(part.controlflow, {op.path}))
+        self._remove_nested(part, nodes_in_paths(part.controlflow, {op.path}))
         node.paths = [p for p in node.paths if p.id != op.path]
 
     def _action(self, part: Part, ident: str) -> ActionNode:
@@ -246,7 +246,7 @@ class ControlFlow(EditorCore):
     def _op_remove_external_event(self, op: RemoveExternalEvent) -> None:
         part = self.cf_part(op.view)
         action = self._action(part, op.action)
-        ext = _find(action.external, op.event)
+        ext = find_by_id(action.external, op.event)
         if ext is None:
             raise OperationError("unknown_element", f"no external event {op.event!r}", op.event)
         self._drop_ports(part, action.id, {ext.name})
@@ -334,7 +334,7 @@ class ControlFlow(EditorCore):
             own = {p.id for p in node.paths}
             inner = {
                 p.id
-                for n in _nodes_in_paths(cf, own)
+                for n in nodes_in_paths(cf, own)
                 if isinstance(n, ParallelNode)
                 for p in n.paths
             }

@@ -18,11 +18,11 @@ from .._model import (
 from .._workspace import LibraryLoader, Part, Workspace, part_of_view
 from .errors import OperationError
 from .ports import (
-    _flow_node_ports,
-    _Sig,
+    ActionSig,
+    flow_node_ports,
 )
 
-_PREFIX = {
+ID_PREFIX = {
     "start": "s",
     "action": "a",
     "case": "cs",
@@ -35,30 +35,30 @@ _PREFIX = {
 }
 
 
-def _collect_ids(tree: Any, out: set[str]) -> None:
+def collect_ids(tree: Any, out: set[str]) -> None:
     if isinstance(tree, dict):
         ident = tree.get("id")
         if isinstance(ident, str):
             out.add(ident)
         for v in tree.values():
-            _collect_ids(v, out)
+            collect_ids(v, out)
     elif isinstance(tree, list):
         for v in tree:
-            _collect_ids(v, out)
+            collect_ids(v, out)
 
 
-def _find(items: Iterable[Any], ident: str) -> Any | None:
+def find_by_id(items: Iterable[Any], ident: str) -> Any | None:
     for item in items:
         if getattr(item, "id", None) == ident:
             return item
     return None
 
 
-def _path_ids(cf: ControlFlowView) -> set[str]:
+def parallel_path_ids(cf: ControlFlowView) -> set[str]:
     return {p.id for n in cf.nodes if isinstance(n, ParallelNode) for p in n.paths}
 
 
-def _nodes_in_paths(cf: ControlFlowView, path_ids: set[str]) -> list[Any]:
+def nodes_in_paths(cf: ControlFlowView, path_ids: set[str]) -> list[Any]:
     """Every node inside the given paths, nested blocks included."""
     scopes = set(path_ids)
     found: dict[str, Any] = {}
@@ -82,7 +82,7 @@ class EditorCore:
         self.loader = loader
         self.created: list[str] = []
         self.ids: set[str] = set()
-        _collect_ids(doc.model_dump(mode="json"), self.ids)
+        collect_ids(doc.model_dump(mode="json"), self.ids)
         self._ws: Workspace | None = None
 
     def new_id(self, prefix: str) -> str:
@@ -120,7 +120,7 @@ class EditorCore:
         return part
 
     def df_node(self, part: Part, ident: str) -> Any:
-        node = _find(part.dataflow.nodes, ident)
+        node = find_by_id(part.dataflow.nodes, ident)
         if node is None:
             raise OperationError(
                 "unknown_element", f"no node {ident!r} in view {part.dataflow.id!r}", ident
@@ -128,7 +128,7 @@ class EditorCore:
         return node
 
     def cf_node(self, part: Part, ident: str) -> Any:
-        node = _find(part.controlflow.nodes, ident)
+        node = find_by_id(part.controlflow.nodes, ident)
         if node is None:
             raise OperationError(
                 "unknown_element", f"no node {ident!r} in view {part.controlflow.id!r}", ident
@@ -148,27 +148,27 @@ class EditorCore:
         resolved = self.ws.function(function)
         return list(resolved.decl.events) if resolved is not None else None
 
-    def sig(self, part: Part, action: ActionNode) -> _Sig:
+    def sig(self, part: Part, action: ActionNode) -> ActionSig:
         names: dict[str, str] = {}
         events: dict[str, list[str]] = {}
         for ident in action.instances:
-            node = _find(part.dataflow.nodes, ident)
+            node = find_by_id(part.dataflow.nodes, ident)
             if isinstance(node, InstanceNode):
                 names[ident] = node.name
                 found = self.events_of(node.function)
                 events[ident] = found if found is not None else ["done"]
-        return _Sig(
+        return ActionSig(
             tuple(action.instances),
             names,
             events,
             tuple((x.id, x.name) for x in action.external),
         )
 
-    def sigs(self, part: Part) -> dict[str, _Sig]:
+    def sigs(self, part: Part) -> dict[str, ActionSig]:
         return {
             n.id: self.sig(part, n) for n in part.controlflow.nodes if isinstance(n, ActionNode)
         }
 
     def node_ports(self, part: Part, node: Any) -> list[str]:
         sig = self.sig(part, node) if isinstance(node, ActionNode) else None
-        return _flow_node_ports(node, sig)
+        return flow_node_ports(node, sig)

@@ -20,8 +20,8 @@ from .._model import (
 from .._workspace import Part
 from .core import (
     EditorCore,
-    _find,
-    _path_ids,
+    find_by_id,
+    parallel_path_ids,
 )
 from .errors import OperationError
 from .schema import (
@@ -70,7 +70,7 @@ class DataFlow(EditorCore):
         return f"{base}{k}"
 
     def _scope(self, part: Part, scope: str | None) -> str | None:
-        if scope is not None and scope not in _path_ids(part.controlflow):
+        if scope is not None and scope not in parallel_path_ids(part.controlflow):
             raise OperationError(
                 "unknown_element", f"no parallel path {scope!r} in this part", scope
             )
@@ -214,7 +214,7 @@ class DataFlow(EditorCore):
         self.sync(part, old, prefer=[op.source.node, *(s.node for s in op.sinks)])
 
     def _connection(self, part: Part, ident: str) -> Connection:
-        conn = _find(part.dataflow.connections, ident)
+        conn = find_by_id(part.dataflow.connections, ident)
         if conn is None:
             raise OperationError("unknown_element", f"no connection {ident!r}", ident)
         return conn
@@ -257,7 +257,7 @@ class DataFlow(EditorCore):
         part = self.df_part(op.view)
         conn = self._connection(part, op.connection)
         for end in [conn.source, *conn.sinks]:
-            node = _find(part.dataflow.nodes, end.node)
+            node = find_by_id(part.dataflow.nodes, end.node)
             if not isinstance(node, (InstanceNode, PortNode)):
                 raise OperationError(
                     "not_allowed",

@@ -28,11 +28,11 @@ from .._model import (
 from .._workspace import Part, parts
 from .core import (
     EditorCore,
-    _find,
+    find_by_id,
 )
 from .errors import OperationError
 from .schema import (
-    _TYPE_DECLS,
+    TYPE_DECLS,
     AddAttribute,
     AddDeviceType,
     AddFunction,
@@ -74,13 +74,13 @@ class Declarations(EditorCore):
             )
 
     def _function(self, ident: str) -> FunctionDecl:
-        fn = _find(self.doc.functions, ident)
+        fn = find_by_id(self.doc.functions, ident)
         if fn is None:
             raise OperationError("unknown_element", f"no function {ident!r}", ident)
         return fn
 
     def _device_type(self, ident: str) -> DeviceTypeDecl:
-        dt = _find(self.doc.device_types, ident)
+        dt = find_by_id(self.doc.device_types, ident)
         if dt is None:
             raise OperationError("unknown_element", f"no device type {ident!r}", ident)
         return dt
@@ -100,7 +100,7 @@ class Declarations(EditorCore):
 
     def _type_decl(self, spec: BaseModel, ident: str) -> Any:
         data = spec.model_dump(exclude={"id"})
-        return _TYPE_DECLS[data["kind"]].model_validate({**data, "id": ident})
+        return TYPE_DECLS[data["kind"]].model_validate({**data, "id": ident})
 
     def _op_add_type(self, op: AddType) -> None:
         self._check_decl_name(op.decl.name)
@@ -116,7 +116,7 @@ class Declarations(EditorCore):
         self.doc.types = types
 
     def _op_remove_type(self, op: RemoveType) -> None:
-        if _find(self.doc.types, op.type) is None:
+        if find_by_id(self.doc.types, op.type) is None:
             raise OperationError("unknown_element", f"no type {op.type!r}", op.type)
         self.doc.types = [t for t in self.doc.types if t.id != op.type]
 
@@ -327,9 +327,9 @@ class Declarations(EditorCore):
                 self.doc.layout.pop(view, None)
 
     def _op_set_implementation(self, op: SetImplementation) -> None:
-        decl: FunctionDecl | DeviceTypeDecl | None = _find(self.doc.functions, op.declaration)
+        decl: FunctionDecl | DeviceTypeDecl | None = find_by_id(self.doc.functions, op.declaration)
         if decl is None:
-            decl = _find(self.doc.device_types, op.declaration)
+            decl = find_by_id(self.doc.device_types, op.declaration)
         if decl is None:
             raise OperationError(
                 "unknown_element", f"no function or device type {op.declaration!r}", op.declaration
@@ -354,7 +354,7 @@ class Declarations(EditorCore):
 
     def _find_attribute(self, ident: str) -> tuple[Any, AttributeDecl]:
         for owner in self._attribute_owners():
-            found = _find(owner.attributes, ident)
+            found = find_by_id(owner.attributes, ident)
             if found is not None:
                 return owner, found
         raise OperationError("unknown_element", f"no attribute {ident!r}", ident)
@@ -362,7 +362,9 @@ class Declarations(EditorCore):
     def _op_add_attribute(self, op: AddAttribute) -> None:
         owner: Any = self.doc
         if op.owner is not None:
-            owner = _find(self.doc.functions, op.owner) or _find(self.doc.device_types, op.owner)
+            owner = find_by_id(self.doc.functions, op.owner) or find_by_id(
+                self.doc.device_types, op.owner
+            )
             if owner is None:
                 raise OperationError(
                     "unknown_element", f"no function or device type {op.owner!r}", op.owner

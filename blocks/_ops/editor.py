@@ -20,7 +20,7 @@ from .errors import OperationError
 from .layout import Layout
 from .removal import Removal
 from .renaming import Renaming
-from .schema import Operation, _first_error
+from .schema import Operation, first_error
 from .sync import ActionSync
 
 
@@ -34,7 +34,7 @@ class Editor(Declarations, DataFlow, Removal, ActionSync, Renaming, ControlFlow,
         try:
             handler(self, op)
         except ValidationError as exc:
-            raise OperationError("invalid", _first_error(exc)) from None
+            raise OperationError("invalid", first_error(exc)) from None
 
 
 # Operation kind (the `op` of its model in blocks/_ops/schema.py) -> its handler.
@@ -114,7 +114,7 @@ def apply_ops(
     try:
         result = Document.model_validate(after)
     except ValidationError as exc:
-        raise OperationError("invalid", _first_error(exc)) from None
+        raise OperationError("invalid", first_error(exc)) from None
     return OpResult(document=result, diff=diff(before, after), created=editor.created)
 
 

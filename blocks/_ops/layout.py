@@ -13,8 +13,8 @@ from .._model import (
 )
 from .core import (
     EditorCore,
-    _collect_ids,
-    _find,
+    collect_ids,
+    find_by_id,
 )
 from .errors import OperationError
 from .schema import (
@@ -22,7 +22,7 @@ from .schema import (
     Batch,
     ClearBox,
     SetBox,
-    _first_error,
+    first_error,
 )
 
 
@@ -34,7 +34,7 @@ class Layout(EditorCore):
         v: DataFlowView | ControlFlowView = (
             part.dataflow if part.dataflow.id == view else part.controlflow
         )
-        if _find([*v.nodes, *v.connections], element) is None:
+        if find_by_id([*v.nodes, *v.connections], element) is None:
             raise OperationError("unknown_element", f"no element {element!r} in {view!r}", element)
 
     def _op_set_box(self, op: SetBox) -> None:
@@ -60,8 +60,8 @@ class Layout(EditorCore):
         try:
             self.doc = Document.model_validate(data)
         except ValidationError as exc:
-            raise OperationError("diff_mismatch", _first_error(exc)) from None
-        _collect_ids(data, self.ids)
+            raise OperationError("diff_mismatch", first_error(exc)) from None
+        collect_ids(data, self.ids)
         self._ws = None
 
     def _op_batch(self, op: Batch) -> None:

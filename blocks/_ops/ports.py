@@ -15,7 +15,7 @@ from .._rules import out_ports as node_out_ports
 
 
 @dataclass(frozen=True)
-class _Sig:
+class ActionSig:
     """What the out-ports of an action depend on."""
 
     instances: tuple[str, ...]
@@ -29,7 +29,7 @@ class _Sig:
 _Logical = tuple[str, ...]
 
 
-def _members(sig: _Sig) -> list[Member]:
+def _members(sig: ActionSig) -> list[Member]:
     """The instances of the action that are function instances (an id that is not is left
     out: the checker reports it), with their events; a function that does not resolve
     counts as ending with `done`, so that an edit in progress keeps its connections."""
@@ -40,16 +40,16 @@ def _members(sig: _Sig) -> list[Member]:
     ]
 
 
-def _ports(sig: _Sig) -> list[OutPort]:
+def _ports(sig: ActionSig) -> list[OutPort]:
     return action_out_ports(_members(sig), sig.external)
 
 
-def action_ports(sig: _Sig) -> list[str]:
+def action_ports(sig: ActionSig) -> list[str]:
     return list(dict.fromkeys(p.name for p in _ports(sig)))
 
 
-def _decode(sig: _Sig, port: str) -> _Logical:
-    """What an out-port of the action stands for (the inverse of `_encode`)."""
+def decode_port(sig: ActionSig, port: str) -> _Logical:
+    """What an out-port of the action stands for (the inverse of `encode_port`)."""
     ports = _ports(sig)
     for p in ports:
         if p.external is not None and p.name == port:  # an external event's name wins
@@ -64,7 +64,7 @@ def _decode(sig: _Sig, port: str) -> _Logical:
     return ("unknown", port)
 
 
-def _encode(sig: _Sig, logical: _Logical) -> str | None:
+def encode_port(sig: ActionSig, logical: _Logical) -> str | None:
     """The out-port of the action that stands for `logical`, None when it has none."""
     ports = _ports(sig)
     kind = logical[0]
@@ -91,11 +91,11 @@ def _encode(sig: _Sig, logical: _Logical) -> str | None:
     return None
 
 
-def _flow_node_ports(node: Any, sig: _Sig | None) -> list[str]:
+def flow_node_ports(node: Any, sig: ActionSig | None) -> list[str]:
     if isinstance(node, ActionNode):
         return action_ports(sig) if sig is not None else []
     return [p.name for p in node_out_ports(node) or []]
 
 
-def _without_external(sig: _Sig) -> _Sig:
-    return _Sig(sig.instances, sig.names, sig.events, ())
+def without_external(sig: ActionSig) -> ActionSig:
+    return ActionSig(sig.instances, sig.names, sig.events, ())

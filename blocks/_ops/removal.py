@@ -15,8 +15,8 @@ from .._model import (
 from .._workspace import Part
 from .core import (
     EditorCore,
-    _find,
-    _nodes_in_paths,
+    find_by_id,
+    nodes_in_paths,
 )
 from .errors import OperationError
 from .schema import (
@@ -106,7 +106,7 @@ class Removal(EditorCore):
         drop = {c.id for c in outgoing}
         target = outgoing[0].target if len(outgoing) == 1 else None
         for c in incoming:
-            src = _find(cf.nodes, c.source.node)
+            src = find_by_id(cf.nodes, c.source.node)
             if target is None or target == action.id or isinstance(src, SourceNode):
                 drop.add(c.id)
             else:
@@ -120,15 +120,17 @@ class Removal(EditorCore):
             raise OperationError("not_allowed", "every scope keeps its start node", node.id)
         if isinstance(node, ActionNode):
             old = self.sigs(part)
-            instances = {i for i in node.instances if _find(part.dataflow.nodes, i) is not None}
+            instances = {
+                i for i in node.instances if find_by_id(part.dataflow.nodes, i) is not None
+            }
             if instances:
                 self._remove_df_nodes(part, instances)
                 self.sync(part, old, removed=instances)
-            if _find(cf.nodes, node.id) is not None:
+            if find_by_id(cf.nodes, node.id) is not None:
                 self._remove_action(part, node)
             return
         if isinstance(node, ParallelNode):
-            inner = _nodes_in_paths(cf, {p.id for p in node.paths})
+            inner = nodes_in_paths(cf, {p.id for p in node.paths})
             self._remove_nested(part, inner)
         self._remove_cf_nodes(part, {node.id})
 
@@ -140,7 +142,7 @@ class Removal(EditorCore):
             for n in inner
             if isinstance(n, ActionNode)
             for i in n.instances
-            if _find(part.dataflow.nodes, i) is not None
+            if find_by_id(part.dataflow.nodes, i) is not None
         }
         self._remove_cf_nodes(part, {n.id for n in inner})
         if instances:

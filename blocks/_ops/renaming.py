@@ -11,7 +11,7 @@ from .._model import (
 )
 from .core import (
     EditorCore,
-    _find,
+    find_by_id,
 )
 from .errors import OperationError
 from .schema import (
@@ -42,12 +42,12 @@ class Renaming(EditorCore):
         cf = part.controlflow
         for n in cf.nodes:
             if isinstance(n, ParallelNode):
-                path = _find(n.paths, op.element)
+                path = find_by_id(n.paths, op.element)
                 if path is not None:
                     path.name = op.name
                     return
             if isinstance(n, ActionNode):
-                ext = _find(n.external, op.element)
+                ext = find_by_id(n.external, op.element)
                 if ext is not None:
                     ports = self.node_ports(part, n)
                     if op.name in ports and op.name != ext.name:
@@ -58,33 +58,33 @@ class Renaming(EditorCore):
                     ext.name = op.name
                     self.remap(part, old, {}, [])
                     return
-        if _find(cf.nodes, op.element) is not None:
+        if find_by_id(cf.nodes, op.element) is not None:
             raise OperationError("wrong_kind", f"{op.element!r} has no name", op.element)
         raise OperationError("unknown_element", f"no element {op.element!r}", op.element)
 
     def _rename_declaration(self, ident: str, name: str) -> None:
-        fn = _find(self.doc.functions, ident)
+        fn = find_by_id(self.doc.functions, ident)
         if fn is not None:
             self._op_update_function(UpdateFunction(function=ident, name=name))
             return
-        dt = _find(self.doc.device_types, ident)
+        dt = find_by_id(self.doc.device_types, ident)
         if dt is not None:
             self._op_update_device_type(UpdateDeviceType(device_type=ident, name=name))
             return
-        ty = _find(self.doc.types, ident)
+        ty = find_by_id(self.doc.types, ident)
         if ty is not None:
             self._check_decl_name(name, keep=ident)
             ty.name = name
             return
         for owner in self._attribute_owners():
-            attr = _find(owner.attributes, ident)
+            attr = find_by_id(owner.attributes, ident)
             if attr is not None:
                 if any(a.name == name and a.id != ident for a in owner.attributes):
                     raise OperationError("name_taken", f"attribute {name!r} already exists")
                 attr.name = name
                 return
         for fn in self.doc.functions:
-            port = _find([*fn.inputs, *fn.outputs], ident)
+            port = find_by_id([*fn.inputs, *fn.outputs], ident)
             if port is not None:
                 if any(p.name == name and p.id != ident for p in [*fn.inputs, *fn.outputs]):
                     raise OperationError("name_taken", f"port {name!r} already exists", fn.id)
@@ -93,7 +93,7 @@ class Renaming(EditorCore):
                 self._rename_port_refs(fn, {old: name})
                 return
         for dt in self.doc.device_types:
-            fld = _find(dt.fields, ident)
+            fld = find_by_id(dt.fields, ident)
             if fld is not None:
                 if any(f.name == name and f.id != ident for f in dt.fields):
                     raise OperationError("name_taken", f"field {name!r} already exists", dt.id)

@@ -89,7 +89,7 @@ TypeSpec = Annotated[
     Field(discriminator="kind"),
 ]
 
-_TYPE_DECLS: dict[str, type[BaseModel]] = {
+TYPE_DECLS: dict[str, type[BaseModel]] = {
     "enum": EnumTypeDecl,
     "subrange": SubrangeTypeDecl,
     "record": RecordTypeDecl,
@@ -632,14 +632,14 @@ def parse_operation(data: Any) -> Operation:
     try:
         return _OP_ADAPTER.validate_python(data)
     except ValidationError as exc:
-        raise OperationError("invalid", _first_error(exc)) from None
+        raise OperationError("invalid", first_error(exc)) from None
 
 
 def parse_operations(data: Any) -> list[Operation]:
     try:
         return _OPS_ADAPTER.validate_python(data)
     except ValidationError as exc:
-        raise OperationError("invalid", _first_error(exc)) from None
+        raise OperationError("invalid", first_error(exc)) from None
 
 
 def operations_schema() -> dict[str, Any]:
@@ -647,7 +647,7 @@ def operations_schema() -> dict[str, Any]:
     return _OP_ADAPTER.json_schema()
 
 
-def _first_error(exc: ValidationError) -> str:
+def first_error(exc: ValidationError) -> str:
     errs = exc.errors()
     if not errs:
         return "invalid"

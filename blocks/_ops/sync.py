@@ -16,14 +16,14 @@ from .._model import (
 from .._workspace import Part
 from .core import (
     EditorCore,
-    _find,
+    find_by_id,
 )
 from .ports import (
-    _decode,
-    _encode,
-    _Sig,
-    _without_external,
+    ActionSig,
     action_ports,
+    decode_port,
+    encode_port,
+    without_external,
 )
 
 
@@ -33,7 +33,7 @@ class ActionSync(EditorCore):
     def sync(
         self,
         part: Part,
-        old: dict[str, _Sig],
+        old: dict[str, ActionSig],
         *,
         prefer: Sequence[str] = (),
         removed: set[str] | None = None,
@@ -105,7 +105,7 @@ class ActionSync(EditorCore):
         self._fix_external(part, old)
         self.remap(part, old, merged_into, priority)
 
-    def _fix_external(self, part: Part, old: dict[str, _Sig]) -> None:
+    def _fix_external(self, part: Part, old: dict[str, ActionSig]) -> None:
         """Rename the external events of changed actions that now share a name with
         another out-port (`abort` becomes `abort2`); the remapping carries their
         connections along."""
@@ -121,7 +121,7 @@ class ActionSync(EditorCore):
     def _unique_external(
         self, part: Part, action: ActionNode, external: list[ExternalEvent]
     ) -> list[ExternalEvent]:
-        taken = set(action_ports(_without_external(self.sig(part, action))))
+        taken = set(action_ports(without_external(self.sig(part, action))))
         out: list[ExternalEvent] = []
         for x in external:
             name, k = x.name, 2
@@ -139,7 +139,7 @@ class ActionSync(EditorCore):
         drop: set[str] = set()
         for c in cf.connections:
             if c.target == other.id:
-                src = _find(cf.nodes, c.source.node)
+                src = find_by_id(cf.nodes, c.source.node)
                 if src is None or src.scope != keep.scope or c.source.node in merged:
                     drop.add(c.id)
                 else:
@@ -151,7 +151,7 @@ class ActionSync(EditorCore):
     def remap(
         self,
         part: Part,
-        old: dict[str, _Sig],
+        old: dict[str, ActionSig],
         merged_into: dict[str, str],
         priority: Sequence[str],
         event_map: Callable[[InstanceNode, str], str | None] | None = None,
@@ -177,11 +177,11 @@ class ActionSync(EditorCore):
             if src not in old:
                 plan.append((-1, c, c.source))
                 continue
-            logical = _decode(old[src], c.source.port)
+            logical = decode_port(old[src], c.source.port)
             target: str | None
             if logical[0] == "ev":
                 if event_map is not None:
-                    inst = _find(df.nodes, logical[1])
+                    inst = find_by_id(df.nodes, logical[1])
                     event = event_map(inst, logical[2]) if inst is not None else logical[2]
                     if event is None:
                         plan.append((0, c, None))
@@ -193,7 +193,7 @@ class ActionSync(EditorCore):
             else:
                 target = merged_into.get(src, src)
                 target = target if target in actions else None
-            port = _encode(sigs[target], logical) if target is not None else None
+            port = encode_port(sigs[target], logical) if target is not None else None
             new = FlowPort(node=target, port=port) if target and port else None
             if new is not None and new != c.source:
                 dest = nodes.get(c.target)
