@@ -1,7 +1,7 @@
 """Language rules that several layers need, each written once.
 
 **Out-ports of a control-flow node** (docs/language.md §8.3, docs/operations.md "Out-ports
-of an action"): `out_ports`. The editing operations (blocks/_ops.py: which ports
+of an action"): `out_ports`. The editing operations (blocks/_ops/: which ports
 `connect_flow` accepts, how connections follow when actions merge or split), the checker
 (blocks/_check/_flow.py `out_ports`, which resolves an action's instances), code
 generation and the drawings (through the checker's helper) and the browser editor

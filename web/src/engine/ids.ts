@@ -1,4 +1,4 @@
-// Predicting the ids the server will hand out (blocks/_ops.py `new_id`): the document's
+// Predicting the ids the server will hand out (blocks/_ops/core.py `new_id`): the document's
 // counter `next_id` with a prefix per kind, skipping ids already in the document. One
 // request can then add a node and set its box, or paste a group with its connections.
 import type { Document } from "./model";
