@@ -1,5 +1,5 @@
-"""Data triggering (§1.5): direct connections between function instances, the maximal
-sets they join, and the order of execution inside a set."""
+"""Data triggering (docs/language.md §7.5): direct connections between function instances, the
+maximal sets they join, and the order of execution inside a set."""
 
 from __future__ import annotations
 

@@ -33,7 +33,7 @@ class _Element(BaseModel):
 
 
 # --------------------------------------------------------------------------------------
-# Types (§1.1)
+# Types (docs/language.md §2)
 
 
 class EnumTypeDecl(_Element):
@@ -93,7 +93,7 @@ TypeDecl = Annotated[
 
 
 # --------------------------------------------------------------------------------------
-# Attributes (§1.2)
+# Attributes (docs/language.md §3)
 
 
 class AttributeDecl(_Element):
@@ -109,7 +109,7 @@ class AttributeDecl(_Element):
 
 
 # --------------------------------------------------------------------------------------
-# Interfaces (§1.3, §1.4)
+# Interfaces (docs/language.md §5, docs/language.md §6)
 
 
 class PortDecl(_Element):
@@ -158,7 +158,7 @@ class FunctionDecl(_Element):
     doc: str = ""
     inputs: list[PortDecl] = []
     outputs: list[PortDecl] = []
-    # Termination events; the first is the normal one. `error` is implicit (§2.6).
+    # Termination events; the first is the normal one. `error` is implicit (docs/language.md §9.5).
     events: list[Name] = ["done"]
     attributes: list[AttributeDecl] = []
     # A generic function (the expression evaluator) takes its ports and formulas from
@@ -177,7 +177,7 @@ class DeviceTypeDecl(_Element):
 
 
 # --------------------------------------------------------------------------------------
-# Data-flow view (§1.5)
+# Data-flow view (docs/language.md §7)
 
 
 class GenericOutput(_Element):
@@ -267,7 +267,7 @@ class DataFlowView(_Element):
 
 
 # --------------------------------------------------------------------------------------
-# Control-flow view (§1.6)
+# Control-flow view (docs/language.md §8)
 
 
 class _ScopedNode(_Element):
@@ -394,12 +394,12 @@ class ControlFlowView(_Element):
     id: Id
     nodes: list[ControlFlowNode] = []
     connections: list[FlowConnection] = []
-    # Device nodes of the part's data-flow view, initialised in this order (§2.4).
+    # Device nodes of the part's data-flow view, initialised in this order (docs/language.md §8.2).
     uses: list[Id] = []
 
 
 # --------------------------------------------------------------------------------------
-# Documents (§1.8)
+# Documents (docs/language.md §1.1)
 
 
 class Import(_Element):

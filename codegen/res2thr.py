@@ -1,16 +1,17 @@
-"""Pass `threads` (res2thr): the resolved program → the static set of threads (§2.2).
+"""Pass `threads` (res2thr): the resolved program → the static set of threads
+(docs/language.md §9.2).
 
 Threads:
 - `device`: the control flow of a composite device instance (`PickAndPlace/xAxis`);
 - `flow`: the own control flow of a program, or of a composite part whose view uses
-  composite devices (it runs inside the innermost device body, §2.4);
+  composite devices (it runs inside the innermost device body, docs/language.md §8.2);
 - `path`: a path of a parallel block (`PickAndPlace/xAxis/loop`).
 
 A composite function instance without composite devices runs *inside the thread of its
 caller* (its top scope is inlined there); its own parallel paths are threads.
 
-The uses-list nesting of §2.4 becomes a **chain**: entering a part whose uses-list holds
-composite devices D1..Dn starts D1's thread; the `body` of Di starts the next link; the
+The uses-list nesting of docs/language.md §8.2 becomes a **chain**: entering a part whose uses-list
+holds composite devices D1..Dn starts D1's thread; the `body` of Di starts the next link; the
 last link is the part's own control flow. Each body waits for the link it started to end,
 so the devices finish outward. Device faults and errors a device cannot handle go to the
 device's **user**: the innermost non-device control flow using it (transitively).

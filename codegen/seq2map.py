@@ -1,5 +1,5 @@
 """Pass `map` (seq2map): the sequential program → a mapped program: threads
-assigned to tasks and processors (§3), with the task table and a schedulability
+assigned to tasks and processors (docs/targets.md), with the task table and a schedulability
 estimate.
 
 Mappings (docs/targets.md):
@@ -12,8 +12,8 @@ Mappings (docs/targets.md):
 - a mapping file (JSON): tasks with thread patterns (fnmatch over thread paths, e.g.
   `PickAndPlace/*/loop`); a thread goes to the first task whose pattern matches.
 
-A mapping changes speed and structure, never values (§2.3): a thread only ever reacts at
-ticks of its rate's grid, and a task with period P runs its threads at the ticks of that
+A mapping changes speed and structure, never values (docs/language.md §9.3): a thread only ever
+reacts at ticks of its rate's grid, and a task with period P runs its threads at the ticks of that
 grid, so every mapping gives the same trace.
 """
 

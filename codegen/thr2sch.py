@@ -7,7 +7,7 @@ a state machine over the nodes it can reach; its program counter (`pc`) is
 - `0`: idle (a source activity waiting for its next event; a main activity whose start is
   unconnected, or that has nothing left to do);
 - `ENTER n`: control has just arrived at node n and runs it (instantaneous nodes are only
-  ever in this state during a reaction, §2.3 step 3);
+  ever in this state during a reaction, docs/language.md §9.3 step 3);
 - `RESUME n`: a durative node waiting for a later tick: a `wait`, an action running an
   inlined composite (`call`) or a part with devices (`chain`), a `parallel` block waiting
   for its paths (`block`), a `body` waiting for the link it started.
@@ -15,7 +15,7 @@ a state machine over the nodes it can reach; its program counter (`pc`) is
 Within one tick a reaction passes from `ENTER` to `ENTER` as far as the graph leads and
 stops at a `RESUME` (or idle, or the end of the scope). The order in a reaction: the
 scope's sources fire (timers due at this tick, interrupt edges), source activities react
-in node order, then the main activity (§2.3 steps 2 and 3).
+in node order, then the main activity (docs/language.md §9.3 steps 2 and 3).
 
 Data-triggered sets run in topological order of their direct connections (already fixed
 by the resolve pass in each action's instance list).

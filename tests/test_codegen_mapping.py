@@ -1,5 +1,5 @@
-"""Task mapping (§3): the task tables of sequential, single, multi[:N] and mapping files,
-and the schedulability estimate."""
+"""Task mapping (docs/targets.md): the task tables of sequential, single, multi[:N] and mapping
+files, and the schedulability estimate."""
 
 from __future__ import annotations
 

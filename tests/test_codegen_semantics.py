@@ -1,5 +1,5 @@
-"""The execution semantics of §2 as the generated Python code has it: timers, the order
-of a reaction, the commit between threads, errors and their propagation, external
+"""The execution semantics of docs/language.md §9 as the generated Python code has it: timers, the
+order of a reaction, the commit between threads, errors and their propagation, external
 events, overruns, interrupts, data-triggered sets, expressions as the reference
 evaluator computes them."""
 

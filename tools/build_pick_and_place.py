@@ -38,7 +38,8 @@ def build() -> Editing:
     df, cf = b.df, b.cf
     b.gesture({"op": "add_import", "library": "std", "version": "1.0"})
 
-    # Devices, in uses-list order: the gripper's servo outermost, then x, then y (§2.4).
+    # Devices, in uses-list order: the gripper's servo outermost, then x, then y
+    # (docs/language.md §8.2).
     devices: dict[str, str] = {}
     for name, dtype, attrs in (
         ("fingers", "std.Servo", {"channel": "2"}),

@@ -193,8 +193,8 @@ def _level(
 
 
 def _tick(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
-    """A program's `tick` (Δ, §2.1): a REAL number of seconds, known before the run.
-    Its sign is checked by the timing rules (S008)."""
+    """A program's `tick` (Δ, docs/language.md §9.1): a REAL number of seconds, known before the
+    run. Its sign is checked by the timing rules (S008)."""
     if doc.kind != "program":
         return
     decl = next((a for a in doc.attributes if a.name == "tick"), None)

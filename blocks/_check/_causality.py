@@ -1,11 +1,11 @@
 """Causality (K): cycles of data triggering (docs/language.md §7) and instantaneous loops in the
-control flow (§2.3).
+control flow (docs/language.md §9.3).
 
 When does time pass? (docs/diagnostics/flow.md, K002) Within one tick a thread passes
 through as many nodes as its graph leads it to. Time passes only
 - in an action that takes time: one holding a composite function (it may wait), or a
   function whose implementation is not known here; an action is instantaneous when all
-  its instances are primitive functions or expression evaluators (§1.3);
+  its instances are primitive functions or expression evaluators (docs/language.md §5);
 - in a wait, or an external event, on an event source (a timer or an interrupt): an
   event is seen once, so waiting for it always lasts until a later event;
 - at a body (the user's control flow runs there).

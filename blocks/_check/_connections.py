@@ -330,7 +330,7 @@ def _flows(
 
 def _single_source(part: Part, end: _End) -> bool:
     """Function inputs and output ports of a function part have at most one source;
-    variables and device fields may be written by several instances (§1.5)."""
+    variables and device fields may be written by several instances (docs/language.md §7.3)."""
     node = end.info.node
     if isinstance(node, InstanceNode):
         return True

@@ -42,7 +42,8 @@ from ._codes import severity_of
 
 Flow = Literal["discrete", "continuous"]
 
-# The base tick Δ (§2.1): visible everywhere, 1 ms unless a program declares `tick`.
+# The base tick Δ (docs/language.md §9.1): visible everywhere, 1 ms unless a program declares
+# `tick`.
 TICK = AttributeDecl(id="builtin.tick", name="tick", type="REAL", mode="global", value="0.001")
 
 

@@ -509,8 +509,8 @@ def _reachability(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
 
 def _leads_nowhere(ctx: Context, flow: Flow) -> Iterator[Diagnostic]:
     """Every out-port control can leave by must lead somewhere, except `error` (it
-    propagates, §2.6), the events of a source-driven action (an unconnected one goes
-    back to waiting for the source's next event) and the start of a scope that holds an
+    propagates, docs/language.md §9.5), the events of a source-driven action (an unconnected one
+    goes back to waiting for the source's next event) and the start of a scope that holds an
     event source (the scope may be driven by its sources alone)."""
     view, part = flow.view, flow.part
     driven = flow.source_driven()

@@ -9,7 +9,7 @@ overrides), every connection resolved down to scalar leaves. Storage is describe
 own copy, a wire between two directly connected instances, a private leaf); every scalar
 leaf of a datum is a `Loc`. A composite instance's continuous ports are *aliases* of the
 leaves they are connected to outside (a Move's continuous `pos[1]` is `yAxis.pos`);
-discrete ports are copied in when the execution starts and out when it ends (§2.5).
+discrete ports are copied in when the execution starts and out when it ends (docs/language.md §9.3).
 
 Every element carries its `SourceRef` (document, view, element, port).
 

@@ -161,7 +161,7 @@ class ResPart:
     children: list[str] = field(default_factory=list)
     # a function instance's ports (what its caller connects)
     ports: dict[str, PortIO] = field(default_factory=dict)
-    # composite function instance: discrete ports copied at start / end (§2.5)
+    # composite function instance: discrete ports copied at start / end (docs/language.md §9.3)
     copy_in: list[Copy] = field(default_factory=list)
     copy_out: list[Copy] = field(default_factory=list)
     # device: its fields (name → datum id)

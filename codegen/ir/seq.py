@@ -235,7 +235,7 @@ REQUEST_CODES: dict[str, int] = {"fork": 0, "start": 1, "abort": 2, "end": 3, "f
 
 @dataclass
 class Request:
-    """A control request to the commit (§2.3 step 4), in the order issued:
+    """A control request to the commit (docs/language.md §9.3 step 4), in the order issued:
     - fork(block): start the paths of a parallel block instance;
     - start(thread): start a thread (a body's link, or the head of a part's chain);
     - abort(thread): abort a thread and its descendants;

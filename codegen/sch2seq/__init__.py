@@ -2,7 +2,8 @@
 
 1. Accesses: which thread reads and writes which leaf (actions run in the thread of their
    scope; copies of composite ports in the caller's thread; conditions in the thread of
-   their scope; sensors are written and actuators read by the target, §2.3 steps 1, 5).
+   their scope; sensors are written and actuators read by the target, docs/language.md §9.3 steps
+   1, 5).
 2. Slots: every datum leaf has a committed slot. A leaf touched by two threads or more is
    **shared**: each thread writing it has a shadow slot, reads and writes its shadow (its
    own writes at once), and logs the write; other threads read the committed slot (the

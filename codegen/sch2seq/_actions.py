@@ -35,7 +35,7 @@ class Actions(LowerState):
 
     def _action(self, s: Scope, a: Activity, part: ResPart, n: ResNode) -> list[Stmt]:
         """An instantaneous action: one primitive or expression-evaluator instance, or a
-        data-triggered set of them, in topological order (§1.5)."""
+        data-triggered set of them, in topological order (docs/language.md §7.5)."""
         t = s.thread
         body: list[Stmt] = []
         insts = [self.res.parts[p] for p in n.instances]

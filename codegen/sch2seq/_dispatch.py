@@ -235,7 +235,7 @@ class Dispatching(LowerState):
         head = self.thr.entries[comp.path].chain[0]
         pd = self.part_decl[comp.path]
         return [
-            Comment(f"enter {comp.path}: start its devices (§2.4)"),
+            Comment(f"enter {comp.path}: start its devices (docs/language.md §8.2)"),
             *self._copy_in(s, a, part, n, comp),
             Assign(LSlot(pd.result), C(0)),
             Request("start", (C(head),)),

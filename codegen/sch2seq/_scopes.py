@@ -97,7 +97,7 @@ class Scopes(LowerState):
         if pd is not None and any(
             tt.kind == "path" and tt.part == part.path for tt in self.thr.threads
         ):
-            # a terminal reached in one of the part's paths ends it (§1.6)
+            # a terminal reached in one of the part's paths ends it (docs/language.md §8)
             err = self.t_err[t]
             handle: list[Stmt] = [
                 Assign(LLocal("r"), Slot(pd.result)),

@@ -67,8 +67,8 @@ class Transitions(LowerState):
         return [Leave(C(0))]  # unconnected: back to waiting (source activity) / idle
 
     def unhandled(self, s: Scope, a: Activity, part: ResPart) -> list[Stmt]:
-        """An error no node handles: it ends the scope (§2.6), except in an event-driven
-        loop of a device, where it goes to the device's user and the loop goes on."""
+        """An error no node handles: it ends the scope (docs/language.md §9.5), except in an
+        event-driven loop of a device, where it goes to the device's user and the loop goes on."""
         if a.kind == "source" and part.kind == "device":
             user = self._device_user(part)
             if user is not None:
@@ -135,7 +135,7 @@ class Transitions(LowerState):
         self, s: Scope, a: Activity, part: ResPart, n: ResNode, *, in_dispatch: bool = True
     ) -> list[Stmt]:
         """An inlined callee (or a chain) ended with result `r`: copy its discrete
-        outputs, leave by its event (§2.5)."""
+        outputs, leave by its event (docs/language.md §9.3)."""
         comp = self.res.parts[n.instances[0]]
         t = s.thread
         err_site = self.site("store", f"{comp.path}", comp.ref)

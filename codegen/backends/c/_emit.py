@@ -1193,8 +1193,8 @@ def _init_and_bind(
 
 
 def hal_functions(em: CEmitter) -> list[str]:
-    """One tick but the plant step (§2.3), straight-line, exactly as the Python back
-    end's `simulate` does it: with a trace, every device publishes at every tick; when a
+    """One tick but the plant step (docs/language.md §9.3), straight-line, exactly as the Python
+    back end's `simulate` does it: with a trace, every device publishes at every tick; when a
     task is due, each device whose threads are due publishes (position sensors, touch
     pairs) and reports its status (a change to a fault raises it); the tasks run (on the
     worker threads of a multi-processor mapping), the commit, and the actuators whose

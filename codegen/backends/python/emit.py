@@ -448,8 +448,8 @@ class PythonEmitter:
         return out
 
     def simulate(self) -> list[str]:
-        """The tick loop (§2.3) against the simulator's HAL, for this mapping. An idle
-        tick (no thread due) costs a comparison and the plant step."""
+        """The tick loop (docs/language.md §9.3) against the simulator's HAL, for this mapping. An
+        idle tick (no thread due) costs a comparison and the plant step."""
         prog = self.prog
         tasks = self.mapping.tasks
         parallel = self.mapping.kind in ("multi", "explicit") and self.mapping.processors > 1

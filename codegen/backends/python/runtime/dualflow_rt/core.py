@@ -2,7 +2,7 @@
 device faults, the outcome; and the worker threads of multi-processor mappings.
 
 The generated module provides the tables and the reaction functions; `Program` holds
-the state list `S` and implements §2.3 step 4, the commit:
+the state list `S` and implements docs/language.md §9.3 step 4, the commit:
 
 1. shared writes: each logged write of a thread's shadow is published to the committed
    slot (and copied into the other writers' shadows); two threads writing one slot in the
