@@ -35,3 +35,29 @@ def test_every_code_has_its_section_with_an_example() -> None:
 def test_readme_names_the_two_commands() -> None:
     readme = (ROOT / "README.md").read_text()
     assert "make run" in readme and "make test" in readme
+
+
+# A section number in code names the document it is in (`docs/language.md §9.3`): a bare
+# section number alone was the numbering of a design document not in the repository.
+SOURCES = ("blocks", "codegen", "machine", "server", "tools", "bench", "tests", "web/src")
+CITED = re.compile(r"\.md[\s,]*(§ ?[\d.]+[\s,;and]*)*$|\.md §[\d.]+(, | and | or |/)$")
+OUTSIDE = re.compile(r"\.\./shared|\b(DESIGN|STYLE|TECH-NOTES)(\.md| ?§| \d)")
+
+
+def test_code_cites_only_documents_of_the_repository() -> None:
+    bare, outside = [], []
+    for top in SOURCES:
+        for path in sorted((ROOT / top).rglob("*")):
+            code = path.suffix in {".py", ".ts", ".tsx", ".c", ".h"}
+            if not code or "node_modules" in path.parts:
+                continue
+            text = path.read_text(encoding="utf-8")
+            where = str(path.relative_to(ROOT))
+            for m in re.finditer(r"§ ?\d", text):
+                before = text[max(0, m.start() - 40) : m.start()]
+                if not CITED.search(before) and not before.endswith("PDF 1.7 "):
+                    bare.append(f"{where}:{text.count(chr(10), 0, m.start()) + 1}")
+            if path.name != "test_docs.py":
+                outside += [f"{where}: {m.group(0)}" for m in OUTSIDE.finditer(text)]
+    assert bare == [], f"a section number without its document: {bare[:10]}"
+    assert outside == [], f"a document outside the repository: {outside[:10]}"
