@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from blocks import Diff, diff, loads
+from blocks import Diff, Document, diff, loads
 
 from .storage import DocumentKind, Storage
 
@@ -68,12 +68,17 @@ def rebuild(storage: Storage, kind: DocumentKind, name: str, author: str, depth:
             undo.append(Entry(comment or "edit", r - 1, r))
             redo.clear()
 
+    documents: dict[int, Document] = {}  # consecutive entries share a revision: read once
+
+    def document(revision: int) -> Document:
+        if revision not in documents:
+            documents[revision] = loads(storage.get_revision(kind, name, revision).document)
+        return documents[revision]
+
     def with_diffs(entries: list[Entry]) -> list[tuple[Entry, Diff]]:
         out = []
         for e in entries[-depth:]:
-            before = loads(storage.get_revision(kind, name, e.before).document)
-            after = loads(storage.get_revision(kind, name, e.after).document)
-            d = diff(before, after)
+            d = diff(document(e.before), document(e.after))
             if d:  # an edit that changed nothing is not in the editor's history either
                 out.append((e, d))
         return out

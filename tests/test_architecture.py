@@ -64,14 +64,8 @@ def _parse(path: Path) -> ast.Module:
 
 
 def _imports(path: Path) -> set[str]:
-    tree = _parse(path)
-    found: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            found.update(a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.add(node.module.split(".")[0])
-    return found
+    """The top-level packages a file imports (absolute imports)."""
+    return {name.split(".")[0] for _line, _st, name in _imported_names(_parse(path))}
 
 
 def test_no_import_against_the_arrow() -> None:
@@ -185,25 +179,14 @@ def test_every_test_exception_is_needed() -> None:
         pytest.fail("TESTS_OF in tests/test_architecture.py:\n  " + "\n  ".join(stale), False)
 
 
-def _modules_imported(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    found: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.add(node.module)
-            found.update(f"{node.module}.{a.name}" for a in node.names)
-    return found
-
-
 def test_the_machine_is_used_through_its_front_door() -> None:
     # Outside machine/, only `machine` itself (its __all__) is imported, never a module
     # behind it; the machine's own tests included, like everybody else.
     offenders = []
     for top in ("blocks", "codegen", "server", "tests", "tools", "bench"):
         for path in (ROOT / top).rglob("*.py"):
-            bad = {m for m in _modules_imported(path) if m.startswith("machine._")}
+            names = {name for _line, _st, name in _imported_names(_parse(path))}
+            bad = {m for m in names if m.startswith("machine._")}
             if bad:
                 offenders.append(f"{path.relative_to(ROOT)} imports {sorted(bad)}")
     assert offenders == []

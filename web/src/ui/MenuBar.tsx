@@ -113,7 +113,7 @@ export function useMenus(d: Dialogs): [string, MenuItem[]][] {
       { separator: true, label: "" },
       { label: "Zoom in", keys: ["mod+="], shortcut: "Ctrl+=", run: zoom((a) => void a.zoomIn()) },
       { label: "Zoom out", keys: ["mod+-"], shortcut: "Ctrl+-", run: zoom((a) => void a.zoomOut()) },
-      { label: "Fit", keys: ["shift+f"], shortcut: "Shift+F", run: zoom((a) => void a.fitView({ padding: 0.15 })) },
+      { label: "Fit", keys: ["shift+f"], shortcut: "Shift+F", run: zoom((a) => void a.fitView()) },
     ]],
     ["Program", [
       { label: "Check", keys: ["f7"], shortcut: "F7", run: () => void editor.recheck(), disabled: !hasDoc, testid: "menu-check" },
