@@ -17,7 +17,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from . import errors
+from . import auth, errors, guard
 from .apidocs import mount_api_docs
 from .events import EventStreams
 from .jobs import Job, JobManager
@@ -91,9 +91,12 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.include_router(codegen.router)
     app.include_router(runs.router)
     app.include_router(view3d.router)
-    # Outermost last: the size limit sees the request first, the last resort catches all.
+    auth.install(app, settings, store)  # /api/auth, and credentials on every route if on
+    # Outermost last: the guard (Host, Origin) sees the request first, then the size limit;
+    # the last resort catches all.
     app.add_middleware(errors.LastResort)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
+    guard.install(app, settings)
     mount_api_docs(app)
     mount_editor(app)  # last: the editor at /, after every API route
     return app

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 import blocks
 
+from .cli_auth import register as register_auth
 from .cli_run import register as register_run
 from .cli_serve import register
 
@@ -63,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_check)
     register(sub)
     register_run(sub)
+    register_auth(sub)
     return parser
 
 

@@ -1,6 +1,7 @@
 """The `serve` and `export` subcommands of `dualflow` (wired in by `register`).
 
     dualflow serve [--host H] [--port P] [--view3d-port P] [--db URL] [--no-seed]
+                   [--auth] [--allow-host NAME ...]
     dualflow export NAME [--rev N] [--out FILE] [--db URL] [--library]
 
 `export` reads the database file directly: no server needs to run. Also runnable as
@@ -10,6 +11,7 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import logging
 import sys
 from collections.abc import Sequence
@@ -33,11 +35,22 @@ def serve(args: argparse.Namespace) -> int:
             database=args.db,
             view3d_port=args.view3d_port,
             view3d_at_startup=True,
+            auth=True if args.auth else None,
+            allowed_hosts=args.allow_host or None,
         )
         if args.no_seed:
             settings = Settings(**{**settings.model_dump(), "examples_dir": None})
     except ValueError as exc:
         print(f"dualflow serve: invalid settings: {exc}", file=sys.stderr)
+        return 2
+    if not settings.auth and not loopback(settings.host):
+        print(
+            f"dualflow serve: refusing to serve on {settings.host}, which is not a loopback "
+            "address, without authentication: anyone who reaches it could read and change "
+            "every program. Add users (dualflow user add NAME) and start with --auth "
+            "(or DUALFLOW_AUTH=true); docs/security.md",
+            file=sys.stderr,
+        )
         return 2
     logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(name)s: %(message)s")
     try:
@@ -45,6 +58,13 @@ def serve(args: argparse.Namespace) -> int:
     except (ValueError, StorageError, OSError) as exc:
         print(
             f"dualflow serve: cannot open the database {settings.database!r}: {exc}",
+            file=sys.stderr,
+        )
+        return 2
+    if settings.auth and app.state.storage.count_users() == 0:
+        print(
+            "dualflow serve: authentication is on but the database has no user: add one "
+            "with dualflow user add NAME (docs/security.md)",
             file=sys.stderr,
         )
         return 2
@@ -57,6 +77,16 @@ def serve(args: argparse.Namespace) -> int:
     )
     server_for(app, host=settings.host, port=settings.port).run()
     return 0
+
+
+def loopback(host: str) -> bool:
+    """Whether binding `host` keeps the server on this machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False  # a name: whatever it resolves to may not be
 
 
 def export(args: argparse.Namespace) -> int:
@@ -138,6 +168,19 @@ def register(subparsers: Any) -> None:
         help=f"SQLite file or sqlite:///path URL (default {DEFAULT_DATABASE}, or $DUALFLOW_DB)",
     )
     p.add_argument("--no-seed", action="store_true", help="do not seed a fresh database")
+    p.add_argument(
+        "--auth",
+        action="store_true",
+        help="require a login or an API token on every route (needed off loopback; "
+        "dualflow user add, dualflow token new; docs/security.md)",
+    )
+    p.add_argument(
+        "--allow-host",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="one more Host name the server answers to (name or name:port; repeatable)",
+    )
     p.set_defaults(func=serve)
 
     p = subparsers.add_parser(

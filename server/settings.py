@@ -12,12 +12,20 @@
     max_event_replay    1000: revisions one stream replays on resumption; more: `reset`
     event_poll_s        0.2: how often a stream looks for new revisions in the database
     event_heartbeat_s   15: a comment on an idle stream this often (proxies keep it open)
+    allowed_hosts   []: more Host names the server answers to, besides the bound address,
+                    localhost, 127.0.0.1 and [::1] (each with the port); `name` or
+                    `name:port` (docs/security.md)
+    auth            False: user accounts and tokens required on every API route; required
+                    when `host` is not a loopback address (docs/security.md)
+    session_hours   12: how long a login in the editor lasts
+    secure_cookie   False: the session cookie only over https (behind a TLS proxy)
 
 `Settings(...)` is the defaults and what it is given, nothing else. `Settings.from_env`
 adds the environment (pydantic-settings): each setting that has a variable names it as its
 validation alias, DUALFLOW_HOST, DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES,
 DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREAMS,
-DUALFLOW_MAX_EVENT_REPLAY (docs/api.md "Storage and settings"); the timings and
+DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_ALLOWED_HOSTS (a JSON list), DUALFLOW_AUTH,
+DUALFLOW_SECURE_COOKIE (docs/api.md "Storage and settings"); the timings and
 `view3d_at_startup` have none (the timings are for tests). A bad value from the
 environment is a `ValidationError` (a `ValueError`) that names the variable.
 """
@@ -76,6 +84,13 @@ class Settings(BaseSettings):
     ] = 1000
     event_poll_s: Annotated[float, Field(gt=0, le=10)] = 0.2
     event_heartbeat_s: Annotated[float, Field(gt=0, le=300)] = 15.0
+    allowed_hosts: Annotated[
+        list[Annotated[str, Field(min_length=1, max_length=255)]],
+        _variable("DUALFLOW_ALLOWED_HOSTS"),
+    ] = []
+    auth: Annotated[bool, _variable("DUALFLOW_AUTH")] = False
+    session_hours: Annotated[float, Field(gt=0, le=24 * 365)] = 12.0
+    secure_cookie: Annotated[bool, _variable("DUALFLOW_SECURE_COOKIE")] = False
 
     @field_validator("examples_dir", mode="before")
     @classmethod

@@ -25,6 +25,7 @@ from typing import Any, Literal, Protocol, runtime_checkable
 
 DocumentKind = Literal["program", "library"]
 ChangeKind = Literal["create", "operations", "import", "restore", "seed"]
+CredentialKind = Literal["token", "session"]
 
 
 class StorageError(Exception):
@@ -152,6 +153,26 @@ class Storage(Protocol):
 
     def get_meta(self, key: str) -> str | None: ...
 
+    # accounts (server/auth.py): users with password hashes, tokens and sessions
+    def set_user(self, name: str, password_hash: str) -> bool: ...
+
+    def user_password(self, name: str) -> str | None: ...
+
+    def count_users(self) -> int: ...
+
+    def add_credential(
+        self,
+        secret: str,
+        kind: CredentialKind,
+        user: str,
+        label: str | None,
+        expires_at: str | None,
+    ) -> None: ...
+
+    def credential_user(self, secret: str, kind: CredentialKind, now: str) -> str | None: ...
+
+    def delete_credential(self, secret: str) -> None: ...
+
     def set_meta(self, key: str, value: str) -> None: ...
 
     def close(self) -> None: ...
@@ -217,6 +238,21 @@ CREATE TABLE IF NOT EXISTS revisions (
     document      TEXT NOT NULL,
     PRIMARY KEY (kind, name, revision),
     FOREIGN KEY (kind, name) REFERENCES documents (kind, name)
+);
+-- accounts (server/auth.py, docs/security.md): added to older databases on open, as every
+-- table here (IF NOT EXISTS). `password` is an argon2id hash, `secret` a SHA-256 digest
+CREATE TABLE IF NOT EXISTS users (
+    name       TEXT PRIMARY KEY,
+    password   TEXT NOT NULL,
+    created_at TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS credentials (
+    secret     TEXT PRIMARY KEY,
+    kind       TEXT NOT NULL CHECK (kind IN ('token', 'session')),
+    user       TEXT NOT NULL REFERENCES users (name) ON DELETE CASCADE,
+    label      TEXT,
+    created_at TEXT NOT NULL,
+    expires_at TEXT
 );
 """
 
@@ -494,3 +530,54 @@ class SqliteStorage:
                 " ON CONFLICT (key) DO UPDATE SET value = excluded.value",
                 (key, value),
             )
+
+    # -- accounts ----------------------------------------------------------------------
+
+    def set_user(self, name: str, password_hash: str) -> bool:
+        """Add a user or replace its password hash; whether the user is new."""
+        with self._write() as con:
+            new = con.execute("SELECT 1 FROM users WHERE name = ?", (name,)).fetchone() is None
+            con.execute(
+                "INSERT INTO users (name, password, created_at) VALUES (?, ?, ?)"
+                " ON CONFLICT (name) DO UPDATE SET password = excluded.password",
+                (name, password_hash, _now()),
+            )
+        return new
+
+    def user_password(self, name: str) -> str | None:
+        with self._read() as con:
+            row = con.execute("SELECT password FROM users WHERE name = ?", (name,)).fetchone()
+        return None if row is None else str(row[0])
+
+    def count_users(self) -> int:
+        with self._read() as con:
+            return int(con.execute("SELECT count(*) FROM users").fetchone()[0])
+
+    def add_credential(
+        self,
+        secret: str,
+        kind: CredentialKind,
+        user: str,
+        label: str | None,
+        expires_at: str | None,
+    ) -> None:
+        with self._write() as con:
+            con.execute(
+                "INSERT INTO credentials (secret, kind, user, label, created_at, expires_at)"
+                " VALUES (?, ?, ?, ?, ?, ?)",
+                (secret, kind, user, label, _now(), expires_at),
+            )
+
+    def credential_user(self, secret: str, kind: CredentialKind, now: str) -> str | None:
+        """The user of an unexpired credential (`now` and `expires_at` are ISO UTC)."""
+        with self._read() as con:
+            row = con.execute(
+                "SELECT user FROM credentials WHERE secret = ? AND kind = ?"
+                " AND (expires_at IS NULL OR expires_at > ?)",
+                (secret, kind, now),
+            ).fetchone()
+        return None if row is None else str(row[0])
+
+    def delete_credential(self, secret: str) -> None:
+        with self._write() as con:
+            con.execute("DELETE FROM credentials WHERE secret = ?", (secret,))

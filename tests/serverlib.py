@@ -29,7 +29,12 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def settings(tmp_path: Path, **overrides: Any) -> Settings:
-    values: dict[str, Any] = {"database": str(tmp_path / "dualflow.db"), "examples_dir": None}
+    # allowed_hosts: TestClient sends `Host: testserver` (server/guard.py refuses others)
+    values: dict[str, Any] = {
+        "database": str(tmp_path / "dualflow.db"),
+        "examples_dir": None,
+        "allowed_hosts": ["testserver"],
+    }
     values.update(overrides)
     return Settings(**values)
 

@@ -34,6 +34,7 @@ from blocks import (
 )
 
 from .. import history
+from ..auth import revision_author
 from ..errors import ERROR_RESPONSES, ApiError
 from ..events import EventStreams, StreamStart, TooManyStreams, document_events, stream_start
 from ..ports import PortsCache
@@ -291,7 +292,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         meta = storage.create(
             kind,
             doc.name,
-            NewRevision(text, change, author=body.author, comment=body.comment),
+            NewRevision(text, change, author=revision_author(body.author), comment=body.comment),
         )
         return _write_result(kind, meta, doc, text, loader, storage, ports)
 
@@ -363,7 +364,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         ] = 50,
     ) -> HistoryResult:
         try:
-            stacks = history.rebuild(storage, kind, name, author, depth)
+            stacks = history.rebuild(storage, kind, name, revision_author(author), depth)
         except NotFound:
             if _shipped(kind, name) is not None:
                 return HistoryResult(undo=[], redo=[])
@@ -404,7 +405,11 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             name,
             base,
             NewRevision(
-                text, "operations", operations=ops, author=body.author, comment=body.comment
+                text,
+                "operations",
+                operations=ops,
+                author=revision_author(body.author),
+                comment=body.comment,
             ),
         )
         return OperationsResult(
@@ -429,7 +434,10 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         doc = _validated(kind, body.document, name)
         text = dumps(doc)
         meta = storage.commit(
-            kind, name, base, NewRevision(text, "import", author=body.author, comment=body.comment)
+            kind,
+            name,
+            base,
+            NewRevision(text, "import", author=revision_author(body.author), comment=body.comment),
         )
         return _write_result(kind, meta, doc, text, loader, storage, ports)
 
@@ -455,7 +463,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             NewRevision(
                 old.document,
                 "restore",
-                author=body.author,
+                author=revision_author(body.author),
                 comment=body.comment,
                 restored_from=revision,
             ),

@@ -209,4 +209,4 @@ async def viser_socket(ws: WebSocket) -> None:
 
     view = view_of(ws)
     port: int = await run_in_threadpool(lambda: view.port)
-    await proxy(ws, port)
+    await proxy(ws, port, view.secret)

@@ -7,7 +7,10 @@ The client derives its websocket URL from the page's (http→ws, trailing `/` dr
 the page at /viser/ connects to /viser on the same host and port as the editor: no second
 port to open, no cross-origin iframe. The client asks for the subprotocol
 `viser-v{version}`; the proxy accepts only that one (viser would close anything else with
-1002) and copies frames both ways until either side closes.
+1002) and copies frames both ways until either side closes. It adds the view's secret
+to its own handshake with viser, which serves no connection without it (scene.py); the
+app's guard and authentication have checked the browser's handshake before
+(docs/security.md).
 """
 
 from __future__ import annotations
@@ -32,8 +35,10 @@ def client_index() -> Path:
     return Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
 
 
-async def proxy(ws: WebSocket, port: int) -> None:
+async def proxy(ws: WebSocket, port: int, secret: str) -> None:
     import websockets
+
+    from .scene import PROXY_HEADER
 
     sub = subprotocol()
     if sub not in ws.scope.get("subprotocols", []):
@@ -43,6 +48,7 @@ async def proxy(ws: WebSocket, port: int) -> None:
         upstream = await websockets.connect(
             f"ws://127.0.0.1:{port}",
             subprotocols=[websockets.Subprotocol(sub)],
+            additional_headers={PROXY_HEADER: secret},
             max_size=None,
             open_timeout=5,
             ping_interval=None,

@@ -183,20 +183,49 @@ class MachineScene:
         self._applied[key] = value
 
 
-def start_server(host: str = "127.0.0.1", port: int = 0) -> Any:
+PROXY_HEADER = "X-Dualflow-Proxy"
+
+
+def start_server(host: str = "127.0.0.1", port: int = 0, secret: str | None = None) -> Any:
     """A viser.ViserServer without its console panel (it prints even with verbose=False);
-    the caller stops it (`stop_server`)."""
+    the caller stops it (`stop_server`). Its websocket serves only connections whose
+    handshake carries `X-Dualflow-Proxy: secret` (the app's proxy adds it; a browser
+    cannot): any other is closed (1008) before the scene is sent (docs/security.md
+    "The 3D view"). Without a `secret` a random one no one knows."""
     import contextlib
     import io
+    import secrets
 
     import viser
 
     with contextlib.redirect_stdout(io.StringIO()):
         server = viser.ViserServer(host=host, port=port, verbose=False)
+    _require_secret(server, secret or secrets.token_urlsafe(32))
     # viser's own control panel starts minimised (replayed to every client that connects):
     # the scene is the point of the view, and the run panel has its own controls.
     server.gui.main_panel.minimize()
     return server
+
+
+def _require_secret(server: Any, secret: str) -> None:
+    """viser (pinned, pyproject.toml) has no hook on its handshake; its websocket server
+    runs its connect callbacks, in order and awaited, after it registered the raw
+    connection and before it sends anything. The first callback closes a connection
+    without the secret; the rest then finds it closed and ends (test_view3d_units.py)."""
+    import hmac
+
+    ws_server = server._websock_server
+    expected = secret.encode()
+
+    async def check(client: Any) -> None:
+        connection = ws_server._live_connections.get(client.client_id)
+        if connection is None:
+            return
+        given = connection.request.headers.get(PROXY_HEADER, "") if connection.request else ""
+        if not hmac.compare_digest(given.encode(), expected):
+            await connection.close(1008, "only through the Dualflow server's /viser proxy")
+
+    ws_server._client_connect_cb.insert(0, check)
 
 
 def stop_server(server: Any) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import math
+import secrets
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -50,6 +51,8 @@ class View3D:
     ) -> None:
         self.host = host
         self.requested_port = port
+        # the proxy's secret: viser's websocket serves no one else (scene.start_server)
+        self.secret = secrets.token_urlsafe(32)
         self.targets_for = targets_for or (lambda job: {})
         self.min_interval = 1.0 / max_rate_hz
         self.traces = TraceCache()
@@ -86,7 +89,7 @@ class View3D:
         with self._lock:
             if self._server is None:
                 self._stopping.clear()
-                self._server = start_server(self.host, self.requested_port)
+                self._server = start_server(self.host, self.requested_port, self.secret)
                 self.scene = MachineScene(self._server)
                 self._build("default", geometry_from_scenario(_default_scenario()))
                 self._worker = threading.Thread(
