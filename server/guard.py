@@ -110,7 +110,9 @@ async def deny(scope: Scope, receive: Receive, send: Send, status: int, body: by
         headers.append((b"www-authenticate", b'Bearer realm="dualflow"'))
     if scope["type"] == "http":
         await send({"type": "http.response.start", "status": status, "headers": headers})
-        await send({"type": "http.response.body", "body": body})
+        await send(
+            {"type": "http.response.body", "body": b"" if scope["method"] == "HEAD" else body}
+        )
         return
     message = await receive()  # websocket.connect
     assert message["type"] == "websocket.connect"

@@ -98,7 +98,14 @@ def free_port() -> int:
 class ServerProcess:
     """`python -m server.cli_serve serve` on a free port, as a child process."""
 
-    def __init__(self, db: Path, *, seed: bool = False, log: Path | None = None) -> None:
+    def __init__(
+        self,
+        db: Path,
+        *,
+        seed: bool = False,
+        log: Path | None = None,
+        extra: tuple[str, ...] = (),
+    ) -> None:
         self.db = db
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
@@ -117,6 +124,7 @@ class ServerProcess:
         ]
         if not seed:
             args.append("--no-seed")
+        args.extend(extra)  # e.g. --auth (then /api/health answers 401: the server is up)
         self._log_file = self.log.open("ab")
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self.proc = subprocess.Popen(
@@ -130,7 +138,7 @@ class ServerProcess:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"server exited: {self.log.read_text(errors='replace')}")
             try:
-                if httpx.get(f"{self.url}/api/health", timeout=1.0).status_code == 200:
+                if httpx.get(f"{self.url}/api/health", timeout=1.0).status_code in (200, 401):
                     return
             except httpx.HTTPError:
                 pass
