@@ -42,8 +42,8 @@ class Live:
 @contextmanager
 def live_app(tmp_path: Path, **overrides: Any) -> Iterator[Live]:
     """The app on a real uvicorn server in a thread; stopped as `dualflow serve` stops."""
-    app = create_app(settings(tmp_path, **overrides))
-    port = free_port()
+    port = free_port()  # the app's own port: its Host check (server/guard.py) names it
+    app = create_app(settings(tmp_path, port=port, **overrides))
     server = server_for(app, host="127.0.0.1", port=port)
     thread = threading.Thread(target=server.run, name="uvicorn-test", daemon=True)
     thread.start()

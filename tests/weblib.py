@@ -94,10 +94,16 @@ def free_port() -> int:
 
 
 class LiveServer:
-    """The app served by uvicorn in a thread, on its own temporary database."""
+    """The app served by uvicorn in a thread, on its own temporary database. With
+    `auth=True` the server requires credentials (docs/security.md): it has one user, USER
+    with PASSWORD, whose API token `http()` sends; a page logs in with `login(page)`."""
 
-    def __init__(self, directory: Path) -> None:
+    USER = "tester"
+    PASSWORD = "browser-tests-pw"
+
+    def __init__(self, directory: Path, *, auth: bool = False) -> None:
         from server.app import create_app
+        from server.auth import add_user, new_token
         from server.serving import server_for
         from server.settings import Settings
 
@@ -107,8 +113,13 @@ class LiveServer:
             port=self.port,
             examples_dir=str(ROOT / "examples"),
             view3d_port=0,  # any free port: never collide with a running `make run`
+            auth=auth,
         )
         self.app = create_app(settings)
+        self.token: str | None = None
+        if auth:
+            add_user(self.app.state.storage, self.USER, self.PASSWORD)
+            self.token = new_token(self.app.state.storage, self.USER, "browser tests")
         # server.serving: open event streams (every editor page follows its program) are
         # told to end before uvicorn waits for its connections to close
         self.server = server_for(self.app, host="127.0.0.1", port=self.port)
@@ -132,7 +143,20 @@ class LiveServer:
         self.thread.join(timeout=10)
 
     def http(self) -> httpx.Client:
-        return httpx.Client(base_url=self.url, timeout=30)
+        headers = {"Authorization": f"Bearer {self.token}"} if self.token else {}
+        return httpx.Client(base_url=self.url, timeout=30, headers=headers)
+
+    def login(self, page: Any, path: str = "/") -> None:
+        """Open `path`, meet the login page, log in through it; the page loads again with
+        the session cookie and shows the editor."""
+        from playwright.sync_api import expect
+
+        page.set_default_timeout(TIMEOUT_MS)
+        page.goto(self.url + path)
+        page.get_by_test_id("login-user").fill(self.USER)
+        page.get_by_test_id("login-password").fill(self.PASSWORD)
+        page.get_by_test_id("login-submit").click()
+        expect(page.get_by_test_id("login")).to_have_count(0)
 
     def import_copy(self, example: str, name: str) -> dict[str, Any]:
         """Store a copy of an example program under another name (tests stay apart)."""
@@ -157,6 +181,15 @@ def live_server() -> Iterator[LiveServer]:
         yield server
 
 
+@pytest.fixture(scope="session")
+def live_server_auth() -> Iterator[LiveServer]:
+    """A second live server with authentication on (a module that uses it runs logged
+    in); the other browser tests keep the plain one and pay nothing for it."""
+    require_browser()
+    with tempfile.TemporaryDirectory() as tmp, LiveServer(Path(tmp), auth=True) as server:
+        yield server
+
+
 # --------------------------------------------------------------------------------------
 # Gestures
 
@@ -165,7 +198,10 @@ def open_program(page: Any, server: LiveServer, name: str) -> None:
     from playwright.sync_api import expect
 
     page.set_default_timeout(TIMEOUT_MS)
-    page.goto(f"{server.url}/edit/{name}")
+    if server.token and not any(c["name"] == "dualflow_session" for c in page.context.cookies()):
+        server.login(page, f"/edit/{name}")
+    else:
+        page.goto(f"{server.url}/edit/{name}")
     expect(page.get_by_test_id("revision")).to_contain_text(f"{name} · revision")
     expect(page.locator(".react-flow__node").first).to_be_visible()
 

@@ -1,14 +1,15 @@
 import "@xyflow/react/dist/style.css";
 import "./ui/styles.css";
-import { StrictMode } from "react";
+import { StrictMode, useEffect, useState } from "react";
 import { createRoot } from "react-dom/client";
-import { httpApi } from "./api/client";
+import { httpApi, onNeedLogin, whoAmI } from "./api/client";
 import { Editor } from "./engine/editor";
 import { elkGraph, positionsOf } from "./engine/layout";
 import { selectTool } from "./engine/tools";
 import { App } from "./ui/App";
 import { Ctx } from "./ui/context";
 import { elkInWorker } from "./ui/elk";
+import { Login } from "./ui/Login";
 
 const editor = new Editor(httpApi());
 const tool = selectTool(editor);
@@ -28,10 +29,31 @@ if (m) {
   editor.open(decodeURIComponent(m[1]!)).catch((e: unknown) => editor.store.say(`cannot open: ${e instanceof Error ? e.message : String(e)}`, "error"));
 }
 
-createRoot(document.getElementById("root")!).render(
-  <StrictMode>
+// A server with authentication answers 401 until the page is logged in: then the login
+// page replaces the editor, and a login loads the page again (docs/security.md). Asking
+// who is logged in runs beside the editor's first requests, never before them.
+let loginNeeded = false;
+onNeedLogin(() => {
+  loginNeeded = true;
+});
+whoAmI().catch(() => undefined);
+
+function Root() {
+  const [login, setLogin] = useState(loginNeeded);
+  useEffect(() => {
+    if (loginNeeded) setLogin(true);
+    return onNeedLogin(() => setLogin(true));
+  }, []);
+  if (login) return <Login onDone={() => window.location.reload()} />;
+  return (
     <Ctx.Provider value={{ editor, tool, layout }}>
       <App />
     </Ctx.Provider>
+  );
+}
+
+createRoot(document.getElementById("root")!).render(
+  <StrictMode>
+    <Root />
   </StrictMode>,
 );

@@ -87,6 +87,7 @@ async function call<T>(method: string, url: string, body?: unknown, keepFloats?:
   const data: unknown = text ? JSON.parse(text) : null;
   if (!response.ok) {
     const err = (data as { error?: ErrorInfo } | null)?.error;
+    if (response.status === 401 && err?.code === "unauthenticated") needLogin();
     throw new ApiError(
       response.status,
       err ?? { code: "http_error", message: `${method} ${url}: ${response.status}`, details: [] },
@@ -94,6 +95,29 @@ async function call<T>(method: string, url: string, body?: unknown, keepFloats?:
   }
   return keepFloats ? keepFloats(data as T, text) : (data as T);
 }
+
+// ---- authentication (docs/security.md): a 401 from any call shows the login page
+
+const loginListeners = new Set<() => void>();
+
+/** Call `on` when the server asks for credentials (not logged in, session expired). */
+export function onNeedLogin(on: () => void): () => void {
+  loginListeners.add(on);
+  return () => loginListeners.delete(on);
+}
+
+function needLogin() {
+  for (const on of loginListeners) on();
+}
+
+export type Me = Schemas["Me"];
+
+/** Who is logged in; a 401 (auth on, not logged in) calls the login listeners. */
+export const whoAmI = (base = ""): Promise<Me> => call("GET", `${base}/api/auth/me`);
+/** Log in: the server sets the session cookie (HttpOnly, SameSite=Strict). */
+export const login = (user: string, password: string, base = ""): Promise<Me> =>
+  call("POST", `${base}/api/auth/login`, { user, password });
+export const logout = (base = ""): Promise<Me> => call("POST", `${base}/api/auth/logout`);
 
 const withExactDiff = (data: OperationsResult, text: string): OperationsResult => ({
   ...data,
