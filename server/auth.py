@@ -35,6 +35,7 @@ from .errors import ERROR_RESPONSES, ApiError
 from .guard import deny, error_body
 from .settings import Settings
 from .storage import Storage
+from .wire import ErrorBody
 
 COOKIE = "dualflow_session"
 USER_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
@@ -198,7 +199,14 @@ class Me(BaseModel):
     auth: bool = Field(description="whether this server requires authentication")
 
 
-router = APIRouter(prefix="/api/auth", tags=["auth"], responses=ERROR_RESPONSES)
+router = APIRouter(
+    prefix="/api/auth",
+    tags=["auth"],
+    responses={
+        **ERROR_RESPONSES,
+        401: {"model": ErrorBody, "description": "Wrong user name or password, or no login"},
+    },
+)
 
 
 @router.post("/login", operation_id="login", summary="Log in: sets the session cookie")

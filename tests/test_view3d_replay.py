@@ -244,10 +244,14 @@ def test_replay_at_three_instants_matches_the_trace(
         assert view.scene is not None
         _assert_scene_is_trace(_positions(view), view.scene.handles[OBJECT].position, tr, k)
     assert view.traces.loads <= loads + 1  # the trace is read once
-    # what a client is sent: directly over viser's websocket ...
+    # what a client is sent: directly over viser's websocket (with the proxy's secret,
+    # which viser requires: docs/security.md) ...
     with connect(
-        f"ws://127.0.0.1:{view.port}", subprotocols=["viser-v1.1.1"], open_timeout=10
-    ) as ws:  # type: ignore[list-item]
+        f"ws://127.0.0.1:{view.port}",
+        subprotocols=["viser-v1.1.1"],  # type: ignore[list-item]
+        open_timeout=10,
+        additional_headers={"X-Dualflow-Proxy": view.secret},
+    ) as ws:
         ws.send(CAMERA)
         nodes = _scene_over_websocket(lambda: ws.recv(timeout=5))
         deadline = time.monotonic() + 5
