@@ -160,13 +160,13 @@ class RequireAuth:
         self.storage = storage
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] not in ("http", "websocket"):
-            await self.app(scope, receive, send)
+        if scope["type"] not in ("http", "websocket") or not protected(scope["path"]):
+            await self.app(scope, receive, send)  # the login, the editor's static files
             return
         from starlette.concurrency import run_in_threadpool
 
         user = await run_in_threadpool(user_of, self.storage, scope)
-        if user is None and protected(scope["path"]):
+        if user is None:
             body = error_body(
                 401,
                 "unauthenticated",

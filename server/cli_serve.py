@@ -26,6 +26,7 @@ from .storage import NotFound, StorageError, open_storage, sqlite_path
 
 def serve(args: argparse.Namespace) -> int:
     from .app import create_app
+    from .guard import allowed_hosts
     from .serving import server_for
 
     try:
@@ -70,6 +71,12 @@ def serve(args: argparse.Namespace) -> int:
         return 2
     print(f"Dualflow serving on {settings.url} (API /api, docs /docs)", flush=True)
     print(f"database: {settings.database}", flush=True)
+    print(
+        "answers to Host: "
+        + ", ".join(sorted(allowed_hosts(settings)))
+        + (" (login or API token required)" if settings.auth else ""),
+        flush=True,
+    )
     print(
         f"3D view: {settings.url}/viser/ (viser on 127.0.0.1, port {settings.view3d_port}"
         " or the next free one; GET /api/view3d tells)",

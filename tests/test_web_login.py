@@ -54,7 +54,24 @@ def test_log_in_and_edit(page: Any, live_server_auth: Any) -> None:
     authors = [r["author"] for r in revisions[-2:]]
     assert all(re.fullmatch(rf"{server.USER}/editor-[a-z0-9]+", a) for a in authors), authors
     assert [r["comment"] for r in revisions[-2:]][1].startswith("undo ")
-    # without the cookie the same page meets the login page again
+    # the 3D view's websocket through the proxy: the session cookie opens it
+    assert _viser_socket(page) == "message"
+    # without the cookie the same page meets the login page again, and the socket is refused
     page.context.clear_cookies()
+    assert _viser_socket(page) == "error"
     page.reload()
     expect(page.get_by_test_id("login")).to_be_visible()
+
+
+def _viser_socket(page: Any) -> str:
+    """Open the page's websocket to /viser: "message" when the scene's first frame
+    arrives, "error" when the handshake is refused."""
+    from server.view3d.proxy import subprotocol
+
+    script = """(sub) => new Promise((done) => {
+      const ws = new WebSocket(`ws://${location.host}/viser`, [sub]);
+      ws.onmessage = () => { ws.close(); done("message"); };
+      ws.onerror = () => done("error");
+      ws.onclose = (e) => done(`close ${e.code}`);
+    })"""
+    return str(page.evaluate(script, subprotocol()))
