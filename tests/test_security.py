@@ -5,7 +5,6 @@ Routes are iterated from the app itself, so a route added later is covered too."
 
 from __future__ import annotations
 
-import asyncio
 import re
 import subprocess
 import sys
@@ -161,26 +160,25 @@ def test_a_live_server_refuses_foreign_hosts_and_origins(live: ServerProcess) ->
 
 
 def _ws(url: str, **kw: Any) -> tuple[str, int, int | None]:
-    """Connect, read for a moment: ("open"|"closed", messages read, close code)."""
+    """Connect, read for a moment: ("open"|"closed", messages read, close code). The sync
+    client: a browser test in the same process may hold an asyncio loop."""
     import websockets
+    from websockets.sync.client import connect
 
     from server.view3d.proxy import subprotocol
 
-    async def go() -> tuple[str, int, int | None]:
-        async with websockets.connect(
-            url, subprotocols=[websockets.Subprotocol(subprotocol())], max_size=None, **kw
-        ) as c:
-            n = 0
-            try:
-                while True:
-                    await asyncio.wait_for(c.recv(), 2)
-                    n += 1
-            except websockets.ConnectionClosed:
-                return "closed", n, c.close_code
-            except TimeoutError:
-                return "open", n, None
-
-    return asyncio.run(go())
+    with connect(
+        url, subprotocols=[websockets.Subprotocol(subprotocol())], max_size=None, **kw
+    ) as c:
+        n = 0
+        try:
+            while True:
+                c.recv(timeout=2)
+                n += 1
+        except websockets.ConnectionClosed:
+            return "closed", n, c.close_code
+        except TimeoutError:
+            return "open", n, None
 
 
 def _upgrade(port: int, host: str, origin: str) -> bytes:
