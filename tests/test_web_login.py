@@ -38,6 +38,7 @@ def test_log_in_and_edit(page: Any, live_server_auth: Any) -> None:
     assert cookie["httpOnly"] and cookie["sameSite"] == "Strict"
     assert page.evaluate("document.cookie") == ""  # the page's script never sees it
     open_program(page, server, "PnPLoggedIn")  # logged in: straight to the editor
+    expect(page.get_by_test_id("user")).to_contain_text(server.USER)
     start = revision_of(page)
     doc = store_doc(page)
     (conn, *_) = doc["body"]["dataflow"]["connections"]
@@ -56,11 +57,12 @@ def test_log_in_and_edit(page: Any, live_server_auth: Any) -> None:
     assert [r["comment"] for r in revisions[-2:]][1].startswith("undo ")
     # the 3D view's websocket through the proxy: the session cookie opens it
     assert _viser_socket(page) == "message"
-    # without the cookie the same page meets the login page again, and the socket is refused
-    page.context.clear_cookies()
-    assert _viser_socket(page) == "error"
-    page.reload()
+    # logging out ends the session: the page meets the login page again, and the socket
+    # is refused
+    page.get_by_test_id("logout").click()
     expect(page.get_by_test_id("login")).to_be_visible()
+    assert not [c for c in page.context.cookies() if c["name"] == "dualflow_session"]
+    assert _viser_socket(page) == "error"
 
 
 def _viser_socket(page: Any) -> str:

@@ -1,8 +1,8 @@
 // The login page of a server with authentication (docs/security.md): shown instead of
 // the editor when the server answers 401. The session cookie the login sets is HttpOnly
 // (the page never sees it); after a login the page loads again, logged in.
-import { useState, type FormEvent } from "react";
-import { login } from "../api/client";
+import { useEffect, useState, type FormEvent } from "react";
+import { login, logout, whoAmI } from "../api/client";
 
 export function Login({ onDone }: { onDone: () => void }) {
   const [user, setUser] = useState("");
@@ -46,5 +46,35 @@ export function Login({ onDone }: { onDone: () => void }) {
         )}
       </form>
     </div>
+  );
+}
+
+/** The logged-in user and a way out, in the menu bar; nothing when auth is off. */
+export function UserBadge() {
+  const [user, setUser] = useState<string | null>(null);
+  useEffect(() => {
+    let live = true;
+    whoAmI()
+      .then((me) => live && setUser(me.user ?? null))
+      .catch(() => undefined);
+    return () => {
+      live = false;
+    };
+  }, []);
+  if (!user) return null;
+  return (
+    <span className="user" data-testid="user">
+      {user}
+      <button
+        data-testid="logout"
+        onClick={() => {
+          logout()
+            .catch(() => undefined)
+            .finally(() => window.location.reload());
+        }}
+      >
+        log out
+      </button>
+    </span>
   );
 }

@@ -4,6 +4,7 @@ import { links } from "../api/client";
 import { STANDARD_FLOW, type PaletteItem } from "../engine/palette";
 import { useEditor, useVersion } from "./context";
 import { viewApis } from "./FlowView";
+import { UserBadge } from "./Login";
 import { viewCentre } from "./Palette";
 
 export interface MenuItem {
@@ -177,6 +178,7 @@ export function MenuBar({ menus }: { menus: [string, MenuItem[]][] }) {
           )}
         </div>
       ))}
+      <UserBadge />
     </nav>
   );
 }
