@@ -1,7 +1,8 @@
 """Resolved data types and their values, public (defined in `_types.py`; the language's
 types are docs/language.md §2): the type classes (`Type` is their union), the predefined
 scalars, the limits of INTEGER and STRING, and the functions other packages use on them
-(defaults, coercion of document values, leaf paths of structured types, formatting).
+(defaults, coercion of document values, leaf paths of structured types, formatting,
+`compatible`: whether a value of one type may be connected to another).
 
     from blocks import types as ty
     ty.default_value(ty.ArrayType(None, 3, ty.REAL))   # [0.0, 0.0, 0.0]
@@ -30,6 +31,7 @@ from ._types import (
     Value,
     base_of,
     coerce_value,
+    compatible,
     default_value,
     field_type,
     format_real,
@@ -62,6 +64,7 @@ __all__ = [
     "Value",
     "base_of",
     "coerce_value",
+    "compatible",
     "default_value",
     "field_type",
     "format_real",

@@ -55,6 +55,7 @@ TESTS_OF: dict[str, tuple[str, ...]] = {
     # expression text by the lowering's own expression compiler.
     "test_codegen_c.py": ("codegen.sch2seq",),
     "test_plant_c.py": ("codegen.backends.c._build",),  # the C plant, built alone
+    "test_type_table.py": ("blocks._check._typetable",),  # its bounds
 }
 
 
@@ -316,7 +317,7 @@ PUBLIC_NAMES = {
     "blocks.build": "Drawing Editing endpoint program",
     "blocks.types": """BOOLEAN CHAR INTEGER INT_MAX INT_MIN PREDEFINED REAL STRING
         STRING_CAPACITY ArrayType EnumType FieldSpec RecordType RedefinedType ScalarType
-        SubrangeType Type Value base_of coerce_value default_value field_type format_real
+        SubrangeType Type Value base_of coerce_value compatible default_value field_type format_real
         format_type format_value is_open leaf_paths redefine subpath_type""",
     "blocks.expr": """Binary Call Expr ExprError ExprRuntimeError ExprSyntaxError ExprTypeError
         Field Index Literal Name Now Symbol TypedExpr Unary evaluate format_expr free_names

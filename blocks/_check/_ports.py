@@ -1,6 +1,7 @@
 """What the language's rules make of one document's ports, as a table for the browser
 editor: the out-ports of every control-flow node (blocks/_rules.py) and the length of
-every instance's open arrays (`Context.open_length`). The server sends it with every
+every instance's open arrays (`Context.open_length`), and the types of the texts the
+document writes (blocks/_check/_typetable.py). The server sends it with every
 document it answers (docs/api.md, "Ports"), so that the editor draws and connects from
 the same rules as the checker instead of deriving them again in TypeScript.
 """
@@ -14,6 +15,7 @@ from .._rules import PortRole
 from .._workspace import LibraryLoader, Workspace, package_libraries, parts
 from ._context import Context
 from ._flow import out_ports
+from ._typetable import DocumentTypes, document_types
 
 
 class FlowOutPort(BaseModel):
@@ -31,7 +33,7 @@ class DocumentPorts(BaseModel):
     included): each control-flow node's out-ports in order, null when they cannot be
     known (an action whose instance or function does not resolve: the checker says why);
     each function instance's open-array length where it is known (its `array_length`,
-    or inferred from its connections)."""
+    or inferred from its connections); the types of the texts it writes or uses."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -42,6 +44,10 @@ class DocumentPorts(BaseModel):
     open_lengths: dict[str, dict[str, int]] = Field(
         description="data-flow view id -> instance id -> the length its open arrays"
         " take (docs/language.md §2.3); absent: not known (or no open arrays)."
+    )
+    types: DocumentTypes = Field(
+        description="Type texts -> keys, and per key its structure and the keys it flows"
+        " into, as the checker resolves and matches them (docs/api.md, Types)."
     )
 
 
@@ -69,5 +75,4 @@ def document_ports(
                     view[inst.id] = n
         if view:
             lengths[part.dataflow.id] = view
-    return DocumentPorts(out_ports=flows, open_lengths=lengths)
-
+    return DocumentPorts(out_ports=flows, open_lengths=lengths, types=document_types(ctx))
