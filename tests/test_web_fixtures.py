@@ -81,10 +81,34 @@ def _compression_real(doc: Doc) -> Doc:
     return doc
 
 
+def _expanded(doc: Doc) -> Doc:
+    # The constant feeding MoveP1's goal, expanded into one connection per element (what
+    # compress joins back).
+    mp1 = _id(doc, "MoveP1")
+    df = doc["body"]["dataflow"]
+    conn = next(
+        c
+        for c in df["connections"]
+        if any(k["node"] == mp1 and k["path"][:1] == ["goal"] for k in c["sinks"])
+    )
+    df["connections"] = [c for c in df["connections"] if c["id"] != conn["id"]]
+    src = conn["source"]["node"]
+    for i in range(2):
+        df["connections"].append(
+            {
+                "id": f"e{i}",
+                "source": {"node": src, "path": [i]},
+                "sinks": [{"node": mp1, "path": ["goal", i]}],
+            }
+        )
+    return doc
+
+
 VARIANTS: dict[str, Callable[[Doc], Doc]] = {
     "SubportExpansion": _expansion,
     "SubportCompression": _compression,
     "SubportCompressionReal": _compression_real,
+    "SubportExpanded": _expanded,
 }
 
 

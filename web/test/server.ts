@@ -48,9 +48,10 @@ export function answer(name: string): { document: Document; ports: DocumentPorts
 
 /** The ports table the server sent with `doc`. A document it never answered (a test's own
  * variation whose ports do not matter) gets an empty table: the editor then knows no
- * out-ports and no open-array lengths, as with a server that could resolve nothing. */
+ * out-ports, no open-array lengths and no types, as with a server that could resolve
+ * nothing. */
 export function portsOf(doc: Document): DocumentPorts {
   const key = canonical(doc);
   for (const a of answers.values()) if (a.key === key) return a.ports;
-  return { out_ports: {}, open_lengths: {} };
+  return { out_ports: {}, open_lengths: {}, types: { texts: {}, types: {}, complete: true } };
 }

@@ -98,13 +98,13 @@ describe("expand and compress", () => {
       { op: "connect", source: { node: conn.source.node, path: [1] }, sinks: [{ node: mp1, path: ["goal", 1] }] },
     ]);
 
-    // the expanded form, as the server would store it, compresses back to the whole
-    const expanded = structuredClone(PNP);
-    expanded.body!.dataflow.connections = expanded.body!.dataflow.connections.filter((c) => c.id !== conn.id);
-    expanded.body!.dataflow.connections.push(
-      { id: "e0", source: { node: conn.source.node, path: [0] }, sinks: [{ node: mp1, path: ["goal", 0] }] },
-      { id: "e1", source: { node: conn.source.node, path: [1] }, sinks: [{ node: mp1, path: ["goal", 1] }] },
-    );
+    // the expanded form, as the server stored and answered it (with the types of its
+    // texts: which elements there are is the server's), compresses back to the whole
+    const expanded = answer("SubportExpanded").document;
+    expect(expanded.body!.dataflow.connections.filter((c) => c.id === "e0" || c.id === "e1")).toMatchObject([
+      { source: { node: conn.source.node, path: [0] }, sinks: [{ node: mp1, path: ["goal", 0] }] },
+      { source: { node: conn.source.node, path: [1] }, sinks: [{ node: mp1, path: ["goal", 1] }] },
+    ]);
     const sent2: Operation[][] = [];
     const e2 = new Editor(api(expanded, sent2));
     await e2.open("P");

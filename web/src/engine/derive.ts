@@ -12,7 +12,7 @@ import {
   type NodeRecord,
   type PortRecord,
 } from "./records";
-import { isStructured, typeAtPath, type Part, type Workspace, partId } from "./workspace";
+import { isStructured, typeAtPath, typeOf, type Part, type Workspace, partId } from "./workspace";
 
 export const ROW = 18;
 export const HEADER = 30;
@@ -44,7 +44,8 @@ export function instanceInterface(ws: Workspace, home: Document, node: DataFlowN
   const generic = fn.decl.generic && node.generic;
   const inputs: PortDecl[] = generic ? node.generic!.inputs : fn.decl.inputs;
   const outputs: PortDecl[] = generic ? node.generic!.outputs.map((o) => o.port) : fn.decl.outputs;
-  return { fn, inputs, outputs };
+  // where the ports' type texts are written: the instance's document, or the function's
+  return { fn, inputs, outputs, writtenIn: generic ? home : fn.home };
 }
 
 /** The out-ports of a control-flow node in order, as the server's checker gives them in
@@ -162,8 +163,10 @@ function deriveDataflow(
   part.dataflow.nodes.forEach((node) => {
     const id = nodeKey(view, node.id);
     const ports: PortRecord[] = [];
+    let writtenIn = home; // the document the ports' type texts are written in
     const add = (dir: "in" | "out", name: string, type: string | null, flow: Flow | null, bidirectional = false) => {
       const index = ports.filter((p) => p.dir === dir).length;
+      const key = typeOf(ws, home, type, writtenIn);
       ports.push({
         typeName: "port",
         id: portKey(id, `${dir}:${name}`),
@@ -174,8 +177,9 @@ function deriveDataflow(
         label: name,
         role: "data",
         type,
+        typeKey: key,
         flow,
-        structured: isStructured(ws, home, type),
+        structured: isStructured(ws, home, key),
         bidirectional,
         index,
       });
@@ -184,11 +188,13 @@ function deriveDataflow(
     if (node.kind === "instance") {
       const iface = instanceInterface(ws, home, node);
       detail = node.function;
+      writtenIn = iface?.writtenIn ?? home;
       for (const p of iface?.inputs ?? []) add("in", p.name, p.type, p.flow ?? "discrete");
       for (const p of iface?.outputs ?? []) add("out", p.name, p.type, p.flow ?? "discrete", !!p.bidirectional);
     } else if (node.kind === "device") {
       detail = node.device_type;
       const dt = ws.deviceType(home, node.device_type);
+      writtenIn = dt?.home ?? home;
       for (const f of dt?.decl.fields ?? []) {
         const d = f.direction ?? "inout";
         if (d !== "out") add("in", f.name, f.type, null);
@@ -258,7 +264,7 @@ function deriveDataflow(
       return { node: nodeKey(view, s.node), handle: `in:${typeof p[0] === "string" ? p[0] : ""}`, path: p };
     });
     const flows = [srcPort?.flow, ...c.sinks.map((s, k) => portsOf.get(s.node)?.find((p) => p.handle === sinks[k]!.handle)?.flow)];
-    const type = srcPort?.type ? typeAtPath(ws, home, srcPort.type, srcPort.name ? srcPath.slice(1) : srcPath) : null;
+    const type = srcPort ? typeAtPath(ws, home, srcPort.typeKey, srcPort.name ? srcPath.slice(1) : srcPath) : null;
     const deep = srcPath.length > 1 || c.sinks.some((s) => (s.path ?? []).length > 1);
     const rec: ConnectionRecord = {
       typeName: "connection",
@@ -305,7 +311,7 @@ function deriveControlflow(
     if (node.kind !== "start" && node.kind !== "source") {
       ports.push({
         typeName: "port", id: portKey(id, "in"), node: id, handle: "in", dir: "in", name: "", label: "",
-        role: "entry", type: null, flow: null, structured: false, bidirectional: false, index: 0,
+        role: "entry", type: null, typeKey: null, flow: null, structured: false, bidirectional: false, index: 0,
       });
     }
     let outs = outPorts(ws, home, part, node);
@@ -316,7 +322,7 @@ function deriveControlflow(
     outs.forEach((p, index) => {
       ports.push({
         typeName: "port", id: portKey(id, `out:${p.name}`), node: id, handle: `out:${p.name}`, dir: "out",
-        name: p.name, label: outLabel(node, p.name), role: "event", type: null, flow: null, structured: false,
+        name: p.name, label: outLabel(node, p.name), role: "event", type: null, typeKey: null, flow: null, structured: false,
         bidirectional: false, index, eventKind: p.kind,
       });
     });

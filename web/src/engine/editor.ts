@@ -489,7 +489,7 @@ export class Editor {
     const home = ws.home(part);
     const port = s.port(rec.source.node, rec.source.handle);
     const srcNode = s.node(rec.source.node)!;
-    const type = port?.type ? typeAtPath(ws, home, port.type, port.name ? rec.source.path.slice(1) : rec.source.path) : null;
+    const type = port ? typeAtPath(ws, home, port.typeKey, port.name ? rec.source.path.slice(1) : rec.source.path) : null;
     const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(ws, home, srcNode) : null) : [];
     if (!elements.length) return s.say("only a connection of a record or array type (of known length) expands", "error");
     const el = (e: string) => e.slice(e.indexOf("/") + 1);
@@ -525,7 +525,7 @@ export class Editor {
     const home = ws.home(part);
     const port = s.port(rec.source.node, rec.source.handle);
     const srcNode = s.node(rec.source.node)!;
-    const type = port?.type ? typeAtPath(ws, home, port.type, port.name ? parent.slice(1) : parent) : null;
+    const type = port ? typeAtPath(ws, home, port.typeKey, port.name ? parent.slice(1) : parent) : null;
     const elements = type ? parts(ws, home, type, srcNode.kind === "instance" ? openLength(ws, home, srcNode) : null) : [];
     const covered = new Set(siblings.map((c) => JSON.stringify(c.source.path.at(-1))));
     if (!elements.length || !elements.every((e) => covered.has(JSON.stringify(e.step)))) {

@@ -35,7 +35,8 @@ export interface PortRecord {
   name: string; // the port, field, event (empty: the node itself)
   label: string;
   role: PortRole;
-  type: string | null;
+  type: string | null; // as written
+  typeKey: string | null; // its key in the home document's types table (docs/api.md, "Types"); null: unknown
   flow: Flow | null; // null: takes the kind of its connection (devices, variables, …)
   structured: boolean;
   bidirectional: boolean;

@@ -1,7 +1,7 @@
 // Connection rules checked while the user drags (docs/language.md §7, docs/language.md §8): the answer carries
 // the reason a connection is refused. The server checks again; this is for the hand.
 import type { Store } from "./store";
-import { shapeOf, typesMatch, type Workspace } from "./workspace";
+import { typeEntry, typesMatch, type TypeKey, type Workspace } from "./workspace";
 import type { Document } from "./model";
 import type { NodeRecord, PortRecord } from "./records";
 
@@ -66,7 +66,7 @@ export function validateConnection(store: Store, attempt: Attempt): Verdict {
   }
   const view = store.view(a.view);
   let choices: SubPort[] | undefined;
-  if (pa.type && pb.type && !typesMatch(ws, home, pa.type, pb.type)) {
+  if (!typesMatch(ws, home, pa.typeKey, pb.typeKey)) {
     choices = subPorts(store, ws, home, a, pa, b, pb);
     if (!choices.length) return no(`types differ: ${pa.type} does not flow into ${pb.type} (no implicit conversions)`);
   }
@@ -86,14 +86,16 @@ export function validateConnection(store: Store, attempt: Attempt): Verdict {
 const fmt = (name: string, path: readonly (string | number)[]) =>
   name + path.map((s) => (typeof s === "number" ? `[${s}]` : `.${s}`)).join("");
 
-/** The elements (fields) of a structured type, one level down; an open array takes its
- * length from `open` (null: unknown, nothing offered). */
-export function parts(ws: Workspace, home: Document, type: string, open: number | null): { step: string | number; type: string }[] {
-  const shape = shapeOf(ws, home, type);
-  if (shape.kind === "record") return shape.fields.map((f) => ({ step: f.name, type: f.type }));
-  if (shape.kind === "array") {
-    const n = shape.length ?? open;
-    return n === null ? [] : Array.from({ length: Math.min(n, 64) }, (_, i) => ({ step: i, type: shape.element }));
+/** The elements (fields) of a structured type, one level down, from the server's types
+ * table (docs/api.md, "Types"); an open array takes its length from `open` (null:
+ * unknown, nothing offered). */
+export function parts(ws: Workspace, home: Document, type: TypeKey | null, open: number | null): { step: string | number; type: TypeKey }[] {
+  const e = typeEntry(ws, home, type);
+  if (e?.kind === "record") return (e.fields ?? []).map((f) => ({ step: f.name, type: f.type }));
+  if (e?.kind === "array" && e.element) {
+    const n = e.length ?? open;
+    const element = e.element;
+    return n === null || n === undefined ? [] : Array.from({ length: Math.min(n, 64) }, (_, i) => ({ step: i, type: element }));
   }
   return [];
 }
@@ -110,8 +112,8 @@ function subPorts(store: Store, ws: Workspace, home: Document, a: NodeRecord, pa
   const out: SubPort[] = [];
   const view = store.view(a.view);
   // Expansion: elements of the source that fit the sink.
-  for (const e of parts(ws, home, pa.type!, a.kind === "instance" ? openLength(ws, home, a) : null)) {
-    if (typesMatch(ws, home, e.type, pb.type!)) out.push({ side: "source", path: [e.step], label: fmt(pa.name, [e.step]) });
+  for (const e of parts(ws, home, pa.typeKey, a.kind === "instance" ? openLength(ws, home, a) : null)) {
+    if (typesMatch(ws, home, e.type, pb.typeKey)) out.push({ side: "source", path: [e.step], label: fmt(pa.name, [e.step]) });
   }
   if (out.length) return out;
   // Compression: elements of the sink that the source fits and nothing feeds yet.
@@ -121,8 +123,8 @@ function subPorts(store: Store, ws: Workspace, home: Document, a: NodeRecord, pa
     ),
   );
   if (fed.has("[]")) return [];
-  for (const e of parts(ws, home, pb.type!, b.kind === "instance" ? openLength(ws, home, b) : null)) {
-    if (typesMatch(ws, home, pa.type!, e.type) && !fed.has(JSON.stringify([e.step]))) {
+  for (const e of parts(ws, home, pb.typeKey, b.kind === "instance" ? openLength(ws, home, b) : null)) {
+    if (typesMatch(ws, home, pa.typeKey, e.type) && !fed.has(JSON.stringify([e.step]))) {
       out.push({ side: "sink", path: [e.step], label: fmt(pb.name, [e.step]) });
     }
   }

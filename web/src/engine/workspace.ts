@@ -7,7 +7,6 @@ import type {
   DeviceTypeDecl,
   Document,
   FunctionDecl,
-  TypeDecl,
 } from "./model";
 
 export type PartKind = "program" | "function" | "device_type";
@@ -27,6 +26,7 @@ export interface Part {
 export interface Resolved<T> {
   decl: T;
   library: string | null; // the library that declares it, null: the document itself
+  home: Document; // the document that declares it (where its types are written)
 }
 
 export function partsOf(doc: Document, library = ""): Part[] {
@@ -75,7 +75,7 @@ export class Workspace {
   ) {}
 
   /** What the server's checker makes of the ports of a part's home document: its
-   * control-flow nodes' out-ports, its instances' open-array lengths. */
+   * control-flow nodes' out-ports, its instances' open-array lengths, its types. */
   ports(home: Document): DocumentPorts | null {
     return this.portsOf(home) ?? null;
   }
@@ -97,29 +97,13 @@ export class Workspace {
   func(home: Document, ref: string): Resolved<FunctionDecl> | null {
     const [doc, name, library] = this.split(home, ref);
     const decl = doc?.functions.find((f) => f.name === name);
-    return decl ? { decl, library } : null;
+    return doc && decl ? { decl, library, home: doc } : null;
   }
 
   deviceType(home: Document, ref: string): Resolved<DeviceTypeDecl> | null {
     const [doc, name, library] = this.split(home, ref);
     const decl = doc?.device_types.find((d) => d.name === name);
-    return decl ? { decl, library } : null;
-  }
-
-  /** A named type: the home document's own, else an imported one (qualified or not). */
-  typeDecl(home: Document, name: string): TypeDecl | null {
-    const dot = name.indexOf(".");
-    if (dot >= 0) {
-      const lib = this.libraries.get(name.slice(0, dot));
-      return lib?.types.find((t) => t.name === name.slice(dot + 1)) ?? null;
-    }
-    const own = home.types.find((t) => t.name === name);
-    if (own) return own;
-    for (const imp of home.imports) {
-      const t = this.libraries.get(imp.library)?.types.find((x) => x.name === name);
-      if (t) return t;
-    }
-    return null;
+    return doc && decl ? { decl, library, home: doc } : null;
   }
 
   parts(): Part[] {
@@ -153,84 +137,50 @@ export class Workspace {
 export const partId = (p: Part) => (p.doc ? `lib:${p.doc}:${p.key}` : p.key);
 
 // ---- types --------------------------------------------------------------------------
+// What a type text means, its structure and what it may be connected to are the server's
+// checker's (blocks/_check/_typetable.py): the ports table of the home document carries
+// them (docs/api.md, "Types"). The editor looks them up and decides nothing itself: a
+// text the table does not hold (typed since the last answer, or beyond its bounds) is
+// unknown, neither structured nor refused (docs/editor.md, "Types").
 
-/** The structure of a type text, as far as drawing and validation need it. */
-export type TypeShape =
-  | { kind: "scalar"; name: string }
-  | { kind: "array"; length: number | null; element: string }
-  | { kind: "record"; name: string; fields: { name: string; type: string }[] }
-  | { kind: "unknown"; text: string };
+/** A type's key in its home document's table (docs/api.md, "Types"). */
+export type TypeKey = string;
+export type TypeEntry = DocumentPorts["types"]["types"][string];
 
-const ARRAY = /^ARRAY\s+(?:(\d+)\s+)?OF\s+(.+)$/i;
-const PREDEFINED = new Set(["BOOLEAN", "INTEGER", "REAL", "CHAR", "STRING"]);
+/** The key of the type `text` denotes, `text` being written in `writtenIn` (the home
+ * document itself, or the library declaring the function or device type whose port or
+ * field it is); null: not known. */
+export function typeOf(ws: Workspace, home: Document, text: string | null, writtenIn: Document = home): TypeKey | null {
+  if (text === null) return null;
+  const scope = writtenIn === home ? "" : writtenIn.name;
+  return ws.ports(home)?.types.texts[scope]?.[text] ?? null;
+}
 
-export function shapeOf(ws: Workspace, home: Document, text: string, depth = 0): TypeShape {
-  const t = text.trim();
-  const m = ARRAY.exec(t);
-  if (m) return { kind: "array", length: m[1] ? Number(m[1]) : null, element: (m[2] ?? "").trim() };
-  if (PREDEFINED.has(t)) return { kind: "scalar", name: t };
-  const decl = ws.typeDecl(home, t);
-  if (!decl || depth > 20) return { kind: "unknown", text: t };
-  switch (decl.kind) {
-    case "record":
-      return { kind: "record", name: decl.name, fields: (decl.fields ?? []).map((f) => ({ name: f.name, type: f.type })) };
-    case "array":
-      return { kind: "array", length: decl.length ?? null, element: decl.element ?? "" };
-    case "alias":
-    case "subrange":
-      return shapeOf(ws, home, decl.base ?? "", depth + 1);
-    case "enum":
-      return { kind: "scalar", name: decl.name };
-  }
-  return { kind: "unknown", text: t };
+export function typeEntry(ws: Workspace, home: Document, key: TypeKey | null): TypeEntry | null {
+  return key === null ? null : (ws.ports(home)?.types.types[key] ?? null);
 }
 
 /** The type at a path below a type (`pos`, [0] → the element type). */
-export function typeAtPath(ws: Workspace, home: Document, text: string, path: readonly (string | number)[]): string | null {
-  let cur = text;
+export function typeAtPath(ws: Workspace, home: Document, key: TypeKey | null, path: readonly (string | number)[]): TypeKey | null {
+  let cur = key;
   for (const step of path) {
-    const s = shapeOf(ws, home, cur);
-    if (typeof step === "number" && s.kind === "array") cur = s.element;
-    else if (typeof step === "string" && s.kind === "record") {
-      const f = s.fields.find((x) => x.name === step);
-      if (!f) return null;
-      cur = f.type;
-    } else return null;
+    const e = typeEntry(ws, home, cur);
+    if (typeof step === "number" && e?.kind === "array") cur = e.element ?? null;
+    else if (typeof step === "string" && e?.kind === "record") cur = e.fields?.find((f) => f.name === step)?.type ?? null;
+    else return null;
   }
   return cur;
 }
 
-export function isStructured(ws: Workspace, home: Document, text: string | null): boolean {
-  if (!text) return false;
-  const k = shapeOf(ws, home, text).kind;
+export function isStructured(ws: Workspace, home: Document, key: TypeKey | null): boolean {
+  const k = typeEntry(ws, home, key)?.kind;
   return k === "array" || k === "record";
 }
 
-/** A canonical comparison key for a type (subranges and aliases compare as their base). */
-export function typeKey(ws: Workspace, home: Document, text: string, depth = 0): string {
-  const s = shapeOf(ws, home, text);
-  switch (s.kind) {
-    case "scalar":
-      return s.name;
-    case "array":
-      return `ARRAY ${s.length ?? "*"} OF ${depth > 10 ? s.element : typeKey(ws, home, s.element, depth + 1)}`;
-    case "record":
-      return `RECORD ${s.name}`;
-    case "unknown":
-      return `?${s.text}`;
-  }
-}
-
-/** Whether a value of type `a` may flow into `b` (open arrays take any length). */
-export function typesMatch(ws: Workspace, home: Document, a: string, b: string): boolean {
-  const ka = typeKey(ws, home, a);
-  const kb = typeKey(ws, home, b);
-  if (ka.startsWith("?") || kb.startsWith("?")) return true; // unknown: the checker says why
-  if (ka === kb) return true;
-  const sa = shapeOf(ws, home, a);
-  const sb = shapeOf(ws, home, b);
-  if (sa.kind === "array" && sb.kind === "array" && (sa.length === null || sb.length === null)) {
-    return typesMatch(ws, home, sa.element, sb.element);
-  }
-  return false;
+/** Whether a value of type `a` may flow into `b`, as the table says; an unknown type
+ * (no key, or a key the table lacks) matches anything: the checker says why not. */
+export function typesMatch(ws: Workspace, home: Document, a: TypeKey | null, b: TypeKey | null): boolean {
+  const e = typeEntry(ws, home, a);
+  if (!e || b === null || !typeEntry(ws, home, b)) return true;
+  return a === b || (e.into ?? []).includes(b);
 }
