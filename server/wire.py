@@ -29,8 +29,9 @@ DocumentJSON = Annotated[
 PortsField = Annotated[
     DocumentPorts,
     Field(
-        description="The out-ports of the document's control-flow nodes and the lengths"
-        " of its instances' open arrays, as the checker resolves them (docs/api.md)."
+        description="The out-ports of the document's control-flow nodes, the lengths"
+        " of its instances' open arrays and the types of its type texts, as the checker"
+        " resolves them (docs/api.md)."
     ),
 ]
 

@@ -291,6 +291,12 @@ def test_every_document_answered_carries_its_ports(api: Any) -> None:
         action: [{"name": "done", "role": "event"}, {"name": "error", "role": "error"}],
     }
     assert r["ports"]["open_lengths"] == {}  # nothing gives M's arrays a length yet
+    # the types of the texts: the constant's, written here, and Move's ports, written in std
+    types = r["ports"]["types"]
+    assert types["texts"][""]["ARRAY 3 OF REAL"] == "ARRAY 3 OF REAL"
+    assert types["texts"]["std"]["ARRAY OF REAL"] == "ARRAY OF REAL"
+    assert "ARRAY OF REAL" in types["types"]["ARRAY 3 OF REAL"]["into"]
+    assert types["types"]["ARRAY OF REAL"]["element"] == "REAL"
     wire = {"op": "connect", "view": "df1", "source": {"node": konst, "path": []}}
     wire["sinks"] = [{"node": inst, "path": ["goal"]}]
     r = api.post(OPS_URL, json={"base_revision": 2, "operations": [wire]}).json()

@@ -141,7 +141,7 @@ export const partId = (p: Part) => (p.doc ? `lib:${p.doc}:${p.key}` : p.key);
 // checker's (blocks/_check/_typetable.py): the ports table of the home document carries
 // them (docs/api.md, "Types"). The editor looks them up and decides nothing itself: a
 // text the table does not hold (typed since the last answer, or beyond its bounds) is
-// unknown, neither structured nor refused (docs/editor.md, "Types").
+// unknown, neither structured nor refused (docs/editor.md, "How it works", types from the server).
 
 /** A type's key in its home document's table (docs/api.md, "Types"). */
 export type TypeKey = string;
