@@ -21,9 +21,11 @@ from blocks import (
     Document,
     DocumentPorts,
     Workspace,
+    check,
     document_ports,
     load,
     loads,
+    package_libraries,
 )
 from blocks import types as ty
 
@@ -256,3 +258,62 @@ def test_the_answer_of_a_huge_document_is_bounded_and_says_so() -> None:
     assert not table.complete
     assert sum(len(t) for t in table.texts.values()) <= MAX_TYPE_TEXTS
     assert len(table.types) <= MAX_TYPE_KEYS + 33  # the last text's nested types
+
+
+def test_the_checker_refuses_a_connection_exactly_when_the_table_says_no_match() -> None:
+    # The checker itself, not its helper: every fixed type of the subtle program feeds an
+    # expression instance's input of every other such type, one connection each; C005
+    # (types differ) comes for a connection exactly when the table has no match. (Open
+    # arrays are left out: an instance fixes their length, which the table, for the
+    # editor's hand, leaves open.)
+    doc, libs = _subtle()
+    _, table = _context(doc, libs)
+    own = table.types.texts[""]
+
+    def fixed_type(text: str) -> bool:
+        key = own[text]
+        return key is not None and (
+            table.types.types[key].kind != "array" or table.types.types[key].length is not None
+        )
+
+    fixed = [t for t in dict.fromkeys(_NODES) if fixed_type(t)]
+    assert len(fixed) >= 20
+    data = json.loads(json.dumps(PROGRAM))
+    data["imports"].append({"library": "std", "version": "1.0"})
+    nodes = [
+        {"id": f"v{i}", "kind": "variable", "name": f"v{i}", "type": t} for i, t in enumerate(fixed)
+    ]
+    connections = []
+    expected: dict[str, bool] = {}
+    for j, sink in enumerate(fixed):
+        inputs = [_port(f"x{i}", sink) for i in range(len(fixed))]
+        for p in inputs:
+            p["id"] = f"e{j}.{p['id']}"
+        nodes.append(
+            {
+                "id": f"e{j}",
+                "kind": "instance",
+                "name": f"E{j}",
+                "function": "std.Expr",
+                "generic": {"inputs": inputs, "outputs": []},
+            }
+        )
+        for i, source in enumerate(fixed):
+            cid = f"c{i}_{j}"
+            connections.append(
+                {
+                    "id": cid,
+                    "source": {"node": f"v{i}", "path": []},
+                    "sinks": [{"node": f"e{j}", "path": [f"x{i}"]}],
+                }
+            )
+            expected[cid] = _flows(table, own[source], own[sink])  # type: ignore[arg-type]
+    data["body"]["dataflow"] = {"id": "df1", "nodes": nodes, "connections": connections}
+    program = loads(json.dumps(data))
+
+    def loader(name: str, version: str) -> Document | None:
+        return libs.get(name) or package_libraries(name, version)
+
+    refused = {d.ref.element for d in check(program, loader) if d.code == "C005"}
+    assert {c for c, ok in expected.items() if not ok} == refused
+    assert len(refused) > len(fixed)  # not a vacuous agreement
