@@ -10,13 +10,18 @@ Two ways to build, as docs/testing.md describes:
 - `Editing` builds a program through the logical editing operations (`apply_ops`,
   docs/operations.md), gesture by gesture, as the editor would, layout boxes included
   (tools/build_pick_and_place.py, tools/build_three_axis.py).
+
+Every `Drawing` method takes an `id=` to name its element instead (the checker tests,
+tests/flowlib.py, name every element so that their assertions read `("F003", "af")`);
+ids so given do not advance the counter. `Drawing(flow_ids="ends")` names each flow
+connection after its ends, `<source>-<port>-<target>`, unless `id=` is given.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterable
-from typing import Any
+from collections.abc import Iterable, Sequence
+from typing import Any, Literal
 
 from ._model import new_program
 from ._ops import apply_ops, parse_operations
@@ -35,12 +40,14 @@ from .model import (
     DataFlowNode,
     DataFlowView,
     DeviceNode,
+    DeviceTypeDecl,
     Document,
     EndNode,
     Endpoint,
     ExternalEvent,
     FlowConnection,
     FlowPort,
+    FunctionDecl,
     GenericOutput,
     GenericSpec,
     Import,
@@ -59,30 +66,53 @@ from .model import (
     WaitNode,
 )
 
-__all__ = ["Drawing", "Editing", "endpoint", "program"]
+__all__ = ["Condition", "Drawing", "Editing", "EndpointSpec", "endpoint", "program"]
 
 # A wait condition: its text, or (text, source) where a source node may end the wait.
 Condition = str | tuple[str | None, str | None]
+# A connection's end: `(node, *path)`, or the same as text, `"node.port.1.x"`.
+EndpointSpec = tuple[Any, ...] | str
 
 
-def endpoint(t: tuple[Any, ...]) -> Endpoint:
-    """`(node, "port", 1, "x")` → node `node`, path `["port", 1, "x"]`."""
+def endpoint(t: EndpointSpec) -> Endpoint:
+    """`(node, "port", 1, "x")` → node `node`, path `["port", 1, "x"]`; the text
+    `"node.port.1.x"` is the same end (split at the dots, digits as indices: for node ids
+    without a dot)."""
+    if isinstance(t, str):
+        node, *rest = t.split(".")
+        return Endpoint(node=node, path=[int(p) if p.isdigit() else p for p in rest])
     return Endpoint(node=t[0], path=list(t[1:]))
 
 
 class Drawing:
     """The data-flow and control-flow views of one body under construction; every method
-    adds one element and returns its id."""
+    adds one element and returns its id: `id` when given, else a new one.
 
-    def __init__(self, prefix: str = "", *, dataflow: str = "df", controlflow: str = "cf") -> None:
+    `dataflow` and `controlflow` are the views' ids; `flow_ids` how a flow connection
+    without an `id` is named: `"counter"`, like every other element, or `"ends"`,
+    `<source>-<port>-<target>`."""
+
+    def __init__(
+        self,
+        prefix: str = "",
+        *,
+        dataflow: str = "df",
+        controlflow: str = "cf",
+        flow_ids: Literal["counter", "ends"] = "counter",
+    ) -> None:
         self.prefix = prefix
         self.df = DataFlowView(id=dataflow)
         self.cf = ControlFlowView(id=controlflow)
         self.attributes: list[AttributeDecl] = []
+        self.flow_ids = flow_ids
         self._n = itertools.count(1)
 
     def new_id(self, hint: str) -> str:
+        """The next id from the counter: `<prefix><hint><n>`."""
         return f"{self.prefix}{hint}{next(self._n)}"
+
+    def _id(self, given: str | None, hint: str) -> str:
+        return given if given is not None else self.new_id(hint)
 
     def _df(self, node: DataFlowNode) -> str:
         self.df.nodes.append(node)
@@ -93,33 +123,50 @@ class Drawing:
         return str(node.id)
 
     # declarations of the body's owner
-    def attr(self, name: str, type_: str, value: str) -> str:
-        i = self.new_id("at")
+    def attr(self, name: str, type_: str, value: str, *, id: str | None = None) -> str:
+        """An attribute of the body's owner (the program's, with `program`)."""
+        i = self._id(id, "at")
         self.attributes.append(AttributeDecl(id=i, name=name, type=type_, value=value))
         return i
 
     # data flow
-    def port(self, port: str) -> str:
-        return self._df(PortNode(id=self.new_id("p"), port=port))
+    def port(self, port: str, *, id: str | None = None) -> str:
+        """A port node of the composite's interface port `port`."""
+        return self._df(PortNode(id=self._id(id, "p"), port=port))
 
-    def device(self, name: str, dtype: str, **attrs: str) -> str:
-        """A device, used by the control flow (its `uses`)."""
+    def device(
+        self, name: str, dtype: str, *, id: str | None = None, used: bool = True, **attrs: str
+    ) -> str:
+        """A device of type `dtype` with attribute settings; `used` by the control flow (its
+        `uses`) unless told otherwise."""
         i = self._df(
-            DeviceNode(id=self.new_id("d"), name=name, device_type=dtype, attributes=attrs)
+            DeviceNode(id=self._id(id, "d"), name=name, device_type=dtype, attributes=attrs)
         )
-        self.cf.uses.append(i)
+        if used:
+            self.cf.uses.append(i)
         return i
 
-    def var(self, name: str, type_: str = "REAL", initial: Any = None) -> str:
-        return self._df(VariableNode(id=self.new_id("v"), name=name, type=type_, initial=initial))
+    def var(
+        self, name: str, type_: str = "REAL", initial: Any = None, *, id: str | None = None
+    ) -> str:
+        return self._df(VariableNode(id=self._id(id, "v"), name=name, type=type_, initial=initial))
 
-    def const(self, type_: str, value: Any) -> str:
-        return self._df(ConstantNode(id=self.new_id("k"), type=type_, value=value))
+    def const(self, type_: str, value: Any, *, id: str | None = None) -> str:
+        return self._df(ConstantNode(id=self._id(id, "k"), type=type_, value=value))
 
-    def inst(self, name: str, fn: str, *, generic: GenericSpec | None = None, **attrs: str) -> str:
+    def inst(
+        self,
+        name: str,
+        fn: str,
+        *,
+        id: str | None = None,
+        generic: GenericSpec | None = None,
+        **attrs: str,
+    ) -> str:
+        """An instance of function `fn` with attribute settings."""
         return self._df(
             InstanceNode(
-                id=self.new_id("i"), name=name, function=fn, attributes=attrs, generic=generic
+                id=self._id(id, "i"), name=name, function=fn, attributes=attrs, generic=generic
             )
         )
 
@@ -129,10 +176,12 @@ class Drawing:
         inputs: Iterable[tuple[str, str]],
         outputs: Iterable[tuple[str, str, str]],
         function: str = "std.Expr",
+        *,
+        id: str | None = None,
     ) -> str:
         """An expression evaluator: inputs (name, type), outputs (name, type, formula);
         its ports' ids are `<instance>.<port>`."""
-        i = self.new_id("i")
+        i = self._id(id, "i")
         spec = GenericSpec(
             inputs=[PortDecl(id=f"{i}.{n}", name=n, type=t) for n, t in inputs],
             outputs=[
@@ -142,68 +191,121 @@ class Drawing:
         )
         return self._df(InstanceNode(id=i, name=name, function=function, generic=spec))
 
-    def conn(self, src: tuple[Any, ...], *sinks: tuple[Any, ...]) -> str:
-        """A connection: each end `(node, *path)`."""
-        i = self.new_id("c")
+    def conn(self, src: EndpointSpec, *sinks: EndpointSpec, id: str | None = None) -> str:
+        """A connection: each end `(node, *path)` or `"node.path"` (`endpoint`)."""
+        i = self._id(id, "c")
         self.df.connections.append(
             Connection(id=i, source=endpoint(src), sinks=[endpoint(s) for s in sinks])
         )
         return i
 
     # control flow
-    def start(self, scope: str | None = None) -> str:
-        return self._cf(StartNode(id=self.new_id("s"), scope=scope))
+    def start(self, scope: str | None = None, *, id: str | None = None) -> str:
+        return self._cf(StartNode(id=self._id(id, "s"), scope=scope))
 
     def action(
-        self, *instances: str, scope: str | None = None, external: list[ExternalEvent] | None = None
+        self,
+        *instances: str,
+        id: str | None = None,
+        scope: str | None = None,
+        external: Iterable[ExternalEvent] = (),
     ) -> str:
+        """An action executing `instances`, aborted by its `external` events (`external`)."""
         return self._cf(
             ActionNode(
-                id=self.new_id("a"), instances=list(instances), scope=scope, external=external or []
+                id=self._id(id, "a"),
+                instances=list(instances),
+                scope=scope,
+                external=list(external),
             )
         )
 
-    def timer(self, period: str, phase: str = "0.0", scope: str | None = None) -> str:
+    def external(
+        self,
+        name: str,
+        *,
+        condition: str | None = None,
+        source: str | None = None,
+        id: str | None = None,
+    ) -> ExternalEvent:
+        """An external event for `action`: a condition, or the event of a source node (the
+        checker wants exactly one of them); it is the action's out-port `name`."""
+        return ExternalEvent(id=self._id(id, "x"), name=name, condition=condition, source=source)
+
+    def timer(
+        self, period: str, phase: str = "0.0", scope: str | None = None, *, id: str | None = None
+    ) -> str:
         trigger = TimerTrigger(period=period, phase=phase)
-        return self._cf(SourceNode(id=self.new_id("t"), scope=scope, trigger=trigger))
+        return self._cf(SourceNode(id=self._id(id, "t"), scope=scope, trigger=trigger))
 
-    def interrupt(self, condition: str, scope: str | None = None) -> str:
+    def interrupt(self, condition: str, scope: str | None = None, *, id: str | None = None) -> str:
         trigger = InterruptTrigger(condition=condition)
-        return self._cf(SourceNode(id=self.new_id("t"), scope=scope, trigger=trigger))
+        return self._cf(SourceNode(id=self._id(id, "t"), scope=scope, trigger=trigger))
 
-    def wait(self, *conditions: Condition, scope: str | None = None) -> tuple[str, list[str]]:
-        """A wait and the ids of its conditions (`<wait>.<k>`, its out-ports)."""
-        i = self.new_id("w")
+    def wait(
+        self,
+        *conditions: Condition,
+        scope: str | None = None,
+        id: str | None = None,
+        ids: Sequence[str] | None = None,
+    ) -> tuple[str, list[str]]:
+        """A wait and the ids of its conditions (its out-ports): `ids`, one a condition, or
+        `<wait>.<k>`."""
+        i = self._id(id, "w")
         pairs = [(c, None) if isinstance(c, str) else c for c in conditions]
-        cs = [WaitCondition(id=f"{i}.{k}", condition=c, source=s) for k, (c, s) in enumerate(pairs)]
+        names = _sub_ids(i, ids, range(len(pairs)))
+        cs = [
+            WaitCondition(id=n, condition=c, source=s)
+            for n, (c, s) in zip(names, pairs, strict=True)
+        ]
         self._cf(WaitNode(id=i, conditions=cs, scope=scope))
         return i, [c.id for c in cs]
 
-    def case(self, *conditions: str, scope: str | None = None) -> tuple[str, list[str]]:
-        """A case and the ids of its branches (`<case>.<k>`)."""
-        i = self.new_id("q")
-        bs = [CaseBranch(id=f"{i}.{k}", condition=c) for k, c in enumerate(conditions)]
+    def case(
+        self,
+        *conditions: str,
+        scope: str | None = None,
+        id: str | None = None,
+        ids: Sequence[str] | None = None,
+    ) -> tuple[str, list[str]]:
+        """A case and the ids of its branches: `ids`, one a condition, or `<case>.<k>`."""
+        i = self._id(id, "q")
+        names = _sub_ids(i, ids, range(len(conditions)))
+        bs = [CaseBranch(id=n, condition=c) for n, c in zip(names, conditions, strict=True)]
         self._cf(CaseNode(id=i, branches=bs, scope=scope))
         return i, [b.id for b in bs]
 
-    def parallel(self, join: str, *names: str, scope: str | None = None) -> tuple[str, list[str]]:
-        """A parallel block and the ids of its paths (`<block>.<name>`, their scopes)."""
-        i = self.new_id("par")
-        paths = [ParallelPath(id=f"{i}.{n}", name=n) for n in names]
-        self._cf(ParallelNode(id=i, join=join, paths=paths, scope=scope))  # type: ignore[arg-type]
+    def parallel(
+        self,
+        join: Literal["all", "first"],
+        *names: str,
+        scope: str | None = None,
+        id: str | None = None,
+        ids: Sequence[str] | None = None,
+    ) -> tuple[str, list[str]]:
+        """A parallel block and the ids of its paths (their scopes): `ids`, or
+        `<block>.<name>`; with `ids` and no `names` the paths have no names."""
+        i = self._id(id, "par")
+        path_names: list[str | None] = list(names) if names or ids is None else [None] * len(ids)
+        pids = _sub_ids(i, ids, path_names)
+        paths = [ParallelPath(id=p, name=n) for p, n in zip(pids, path_names, strict=True)]
+        self._cf(ParallelNode(id=i, join=join, paths=paths, scope=scope))
         return i, [p.id for p in paths]
 
-    def terminal(self, event: str, scope: str | None = None) -> str:
-        return self._cf(TerminalNode(id=self.new_id("term"), event=event, scope=scope))
+    def terminal(self, event: str, scope: str | None = None, *, id: str | None = None) -> str:
+        return self._cf(TerminalNode(id=self._id(id, "term"), event=event, scope=scope))
 
-    def end(self, scope: str | None = None) -> str:
-        return self._cf(EndNode(id=self.new_id("e"), scope=scope))
+    def end(self, scope: str | None = None, *, id: str | None = None) -> str:
+        return self._cf(EndNode(id=self._id(id, "e"), scope=scope))
 
-    def body(self, scope: str | None = None) -> str:
-        return self._cf(BodyNode(id=self.new_id("b"), scope=scope))
+    def body(self, scope: str | None = None, *, id: str | None = None) -> str:
+        return self._cf(BodyNode(id=self._id(id, "b"), scope=scope))
 
-    def flow(self, node: str, port: str, target: str) -> str:
-        i = self.new_id("f")
+    def flow(self, node: str, port: str, target: str, *, id: str | None = None) -> str:
+        """A flow connection from out-port `port` of `node` to `target`."""
+        if id is None and self.flow_ids == "ends":
+            id = f"{node}-{port}-{target}"
+        i = self._id(id, "f")
         self.cf.connections.append(
             FlowConnection(id=i, source=FlowPort(node=node, port=port), target=target)
         )
@@ -215,15 +317,34 @@ class Drawing:
         return CompositeImpl(dataflow=self.df, controlflow=self.cf)
 
 
+def _sub_ids(owner: str, given: Sequence[str] | None, keys: Iterable[Any]) -> list[str]:
+    """The ids of a node's parts (branches, conditions, paths): given, or `<owner>.<key>`."""
+    keys = list(keys)
+    if given is None:
+        return [f"{owner}.{k}" for k in keys]
+    if len(given) != len(keys):
+        raise ValueError(f"{owner}: {len(given)} ids for {len(keys)} parts")
+    return list(given)
+
+
 def program(
-    name: str, drawing: Drawing, imports: Iterable[tuple[str, str]] = (("std", "1.0"),)
+    name: str,
+    drawing: Drawing,
+    imports: Iterable[tuple[str, str]] = (("std", "1.0"),),
+    *,
+    attributes: Iterable[AttributeDecl] = (),
+    functions: Iterable[FunctionDecl] = (),
+    device_types: Iterable[DeviceTypeDecl] = (),
 ) -> Document:
-    """A program whose body and attributes are the drawing's, importing (library, version)."""
+    """A program whose body and attributes are the drawing's, importing (library, version),
+    with further `attributes` and local `functions` and `device_types`."""
     return Document(
         kind="program",
         name=name,
         imports=[Import(library=lib, version=v) for lib, v in imports],
-        attributes=drawing.attributes,
+        attributes=[*drawing.attributes, *attributes],
+        functions=list(functions),
+        device_types=list(device_types),
         body=Body(dataflow=drawing.df, controlflow=drawing.cf),
     )
 

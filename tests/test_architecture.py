@@ -313,7 +313,7 @@ PUBLIC_NAMES = {
         ParallelNode ParallelPath PortDecl PortNode PrimitiveImpl RecordField RecordTypeDecl
         SourceNode StartNode SubrangeTypeDecl TerminalNode TimerTrigger Trigger TypeDecl
         VariableNode WaitCondition WaitNode""",
-    "blocks.build": "Drawing Editing endpoint program",
+    "blocks.build": "Condition Drawing Editing EndpointSpec endpoint program",
     "blocks.types": """BOOLEAN CHAR INTEGER INT_MAX INT_MIN PREDEFINED REAL STRING
         STRING_CAPACITY ArrayType EnumType FieldSpec RecordType RedefinedType ScalarType
         SubrangeType Type Value base_of coerce_value default_value field_type format_real
