@@ -8,7 +8,9 @@ Every document is a program with these local declarations:
   control flow is `start → timer(T_h)-driven Fh … → terminal done`;
 - `Dev` (composite device type): field `pos` (REAL, in), attribute `T_dev` (0.02); its
   control flow is `start → body → end`.
-The program's own views are built with `DF` and `CF`.
+The program's own views are drawn with the one document builder, `blocks.build.Drawing`
+(docs/testing.md): `drawing()` gives an empty one, `standard_drawing()` one with the standard
+data flow, `program(drawing)` the document.
 """
 
 from __future__ import annotations
@@ -17,159 +19,26 @@ from collections.abc import Iterable, Iterator
 from types import ModuleType
 from typing import Literal
 
-from blocks import Context, Diagnostic, Workspace
+from blocks import Context, Diagnostic, Workspace, build
 from blocks import codes as checker_codes
+from blocks.build import Drawing
 from blocks.model import (
-    ActionNode,
     AttributeDecl,
-    Body,
-    BodyNode,
-    CaseBranch,
-    CaseNode,
-    CompositeImpl,
-    Connection,
-    ConstantNode,
-    ControlFlowNode,
-    ControlFlowView,
-    DataFlowNode,
-    DataFlowView,
-    DeviceNode,
     DeviceTypeDecl,
     Document,
-    EndNode,
-    Endpoint,
-    ExternalEvent,
     FieldDecl,
-    FlowConnection,
-    FlowPort,
     FunctionDecl,
-    InstanceNode,
-    InterruptTrigger,
-    ParallelNode,
-    ParallelPath,
     PortDecl,
-    PortNode,
     PrimitiveImpl,
-    SourceNode,
-    StartNode,
-    TerminalNode,
-    TimerTrigger,
-    VariableNode,
-    WaitCondition,
-    WaitNode,
 )
 
 Join = Literal["all", "first"]
 
 
-class CF:
-    """A control-flow view under construction; every method returns the new id."""
-
-    def __init__(self, view_id: str = "cf") -> None:
-        self.view = ControlFlowView(id=view_id)
-
-    def add(self, node: ControlFlowNode) -> str:
-        self.view.nodes.append(node)
-        return str(node.id)
-
-    def start(self, id: str = "start", scope: str | None = None) -> str:
-        return self.add(StartNode(id=id, scope=scope))
-
-    def act(
-        self,
-        id: str,
-        *instances: str,
-        scope: str | None = None,
-        external: Iterable[ExternalEvent] = (),
-    ) -> str:
-        return self.add(
-            ActionNode(id=id, scope=scope, instances=list(instances), external=list(external))
-        )
-
-    def case(self, id: str, branches: dict[str, str], scope: str | None = None) -> str:
-        bs = [CaseBranch(id=b, condition=c) for b, c in branches.items()]
-        return self.add(CaseNode(id=id, scope=scope, branches=bs))
-
-    def wait(self, id: str, *conditions: WaitCondition, scope: str | None = None) -> str:
-        return self.add(WaitNode(id=id, scope=scope, conditions=list(conditions)))
-
-    def par(self, id: str, *paths: str, join: Join = "all", scope: str | None = None) -> str:
-        ps = [ParallelPath(id=p) for p in paths]
-        return self.add(ParallelNode(id=id, scope=scope, paths=ps, join=join))
-
-    def timer(
-        self, id: str, period: str = "0.02", phase: str = "0.0", scope: str | None = None
-    ) -> str:
-        trig = TimerTrigger(period=period, phase=phase)
-        return self.add(SourceNode(id=id, scope=scope, trigger=trig))
-
-    def interrupt(self, id: str, condition: str, scope: str | None = None) -> str:
-        trig = InterruptTrigger(condition=condition)
-        return self.add(SourceNode(id=id, scope=scope, trigger=trig))
-
-    def term(self, id: str, event: str = "done", scope: str | None = None) -> str:
-        return self.add(TerminalNode(id=id, scope=scope, event=event))
-
-    def end(self, id: str, scope: str | None = None) -> str:
-        return self.add(EndNode(id=id, scope=scope))
-
-    def body(self, id: str = "body", scope: str | None = None) -> str:
-        return self.add(BodyNode(id=id, scope=scope))
-
-    def link(self, source: str, port: str, target: str, id: str | None = None) -> str:
-        cid = id or f"{source}-{port}-{target}"
-        self.view.connections.append(
-            FlowConnection(id=cid, source=FlowPort(node=source, port=port), target=target)
-        )
-        return cid
-
-
-def ext(name: str, condition: str | None = None, source: str | None = None) -> ExternalEvent:
-    return ExternalEvent(id=f"x-{name}", name=name, condition=condition, source=source)
-
-
-def cond(id: str, condition: str | None = None, source: str | None = None) -> WaitCondition:
-    return WaitCondition(id=id, condition=condition, source=source)
-
-
-def endpoint(text: str) -> Endpoint:
-    """`node.port.1.x` → node `node`, path `["port", 1, "x"]`."""
-    node, *rest = text.split(".")
-    return Endpoint(node=node, path=[int(p) if p.isdigit() else p for p in rest])
-
-
-class DF:
-    """A data-flow view under construction."""
-
-    def __init__(self, view_id: str = "df") -> None:
-        self.view = DataFlowView(id=view_id)
-
-    def add(self, node: DataFlowNode) -> str:
-        self.view.nodes.append(node)
-        return str(node.id)
-
-    def inst(self, id: str, function: str, name: str | None = None, **attrs: str) -> str:
-        return self.add(InstanceNode(id=id, name=name or id, function=function, attributes=attrs))
-
-    def var(self, id: str, type: str = "REAL", name: str | None = None) -> str:
-        return self.add(VariableNode(id=id, name=name or id, type=type))
-
-    def const(self, id: str, value: object, type: str = "REAL") -> str:
-        return self.add(ConstantNode(id=id, type=type, value=value))
-
-    def dev(self, id: str, device_type: str = "Dev", name: str | None = None, **attrs: str) -> str:
-        return self.add(
-            DeviceNode(id=id, name=name or id, device_type=device_type, attributes=attrs)
-        )
-
-    def port(self, id: str, port: str) -> str:
-        return self.add(PortNode(id=id, port=port))
-
-    def wire(self, id: str, source: str, *sinks: str) -> str:
-        self.view.connections.append(
-            Connection(id=id, source=endpoint(source), sinks=[endpoint(s) for s in sinks])
-        )
-        return id
+def drawing(dataflow: str = "df", controlflow: str = "cf") -> Drawing:
+    """An empty drawing (`blocks.build.Drawing`) whose flow connections are named by their
+    ends, `<source>-<port>-<target>`, as the assertions name them."""
+    return Drawing(dataflow=dataflow, controlflow=controlflow, flow_ids="ends")
 
 
 def real(name: str) -> PortDecl:
@@ -194,38 +63,37 @@ def prim(
 
 def composite_h() -> FunctionDecl:
     """`H`: a timer(T_h) drives Fh; a wait on another timer ends it after 1 s."""
-    df = DF("h-df")
-    df.inst("fh", "F", "Fh")
-    cf = CF("h-cf")
-    cf.start("h-start")
-    cf.par("h-par", "h-p1", join="first")
-    cf.start("h-s1", scope="h-p1")
-    cf.timer("h-timer", "T_h", scope="h-p1")
-    cf.act("h-act", "fh", scope="h-p1")
-    cf.wait("h-wait", cond("h-c1", condition="NOW() >= 1.0"), scope="h-p1")
-    cf.end("h-end", scope="h-p1")
-    cf.term("h-done", "done")
-    cf.link("h-start", "out", "h-par")
-    cf.link("h-timer", "event", "h-act")
-    cf.link("h-s1", "out", "h-wait")
-    cf.link("h-wait", "h-c1", "h-end")
-    cf.link("h-par", "done", "h-done")
+    dr = drawing("h-df", "h-cf")
+    dr.inst("Fh", "F", id="fh")
+    dr.start(id="h-start")
+    dr.parallel("first", id="h-par", ids=["h-p1"])
+    dr.start(id="h-s1", scope="h-p1")
+    dr.timer("T_h", id="h-timer", scope="h-p1")
+    dr.action("fh", id="h-act", scope="h-p1")
+    dr.wait("NOW() >= 1.0", id="h-wait", ids=["h-c1"], scope="h-p1")
+    dr.end(id="h-end", scope="h-p1")
+    dr.terminal("done", id="h-done")
+    dr.flow("h-start", "out", "h-par")
+    dr.flow("h-timer", "event", "h-act")
+    dr.flow("h-s1", "out", "h-wait")
+    dr.flow("h-wait", "h-c1", "h-end")
+    dr.flow("h-par", "done", "h-done")
     return FunctionDecl(
         id="fn-H",
         name="H",
         events=["done"],
         attributes=[AttributeDecl(id="a-T_h", name="T_h", type="REAL", value="0.01")],
-        implementation=CompositeImpl(dataflow=df.view, controlflow=cf.view),
+        implementation=dr.implementation(),
     )
 
 
 def device_dev() -> DeviceTypeDecl:
-    cf = CF("dev-cf")
-    cf.start("dev-start")
-    cf.body("dev-body")
-    cf.end("dev-end")
-    cf.link("dev-start", "out", "dev-body")
-    cf.link("dev-body", "out", "dev-end")
+    dr = drawing("dev-df", "dev-cf")
+    dr.start(id="dev-start")
+    dr.body(id="dev-body")
+    dr.end(id="dev-end")
+    dr.flow("dev-start", "out", "dev-body")
+    dr.flow("dev-body", "out", "dev-end")
     return DeviceTypeDecl(
         id="dt-Dev",
         name="Dev",
@@ -234,7 +102,7 @@ def device_dev() -> DeviceTypeDecl:
             FieldDecl(id="f-vec", name="vec", type="ARRAY 3 OF REAL", direction="in"),
         ],
         attributes=[AttributeDecl(id="a-T_dev", name="T_dev", type="REAL", value="0.02")],
-        implementation=CompositeImpl(dataflow=DataFlowView(id="dev-df"), controlflow=cf.view),
+        implementation=dr.implementation(),
     )
 
 
@@ -250,56 +118,53 @@ def standard_functions() -> list[FunctionDecl]:
 
 
 def program(
-    cf: CF,
-    df: DF | None = None,
+    dr: Drawing,
     *,
     attributes: Iterable[AttributeDecl] = (),
     functions: Iterable[FunctionDecl] = (),
     device_types: Iterable[DeviceTypeDecl] = (),
 ) -> Document:
-    if df is None:
-        df = standard_dataflow()
-    return Document(
-        kind="program",
-        name="Test",
-        attributes=list(attributes),
+    """The program `Test` drawn in `dr`, with the local declarations above (and more)."""
+    return build.program(
+        "Test",
+        dr,
+        imports=(),
+        attributes=attributes,
         functions=[*standard_functions(), *functions],
         device_types=[device_dev(), *device_types],
-        body=Body(dataflow=df.view, controlflow=cf.view),
     )
 
 
-def standard_dataflow() -> DF:
-    """Instances `f` (F), `g` (G), `h` (H); variable `v` (REAL), `flag` (BOOLEAN);
-    device `d` (Dev)."""
-    df = DF()
-    df.inst("f", "F")
-    df.inst("g", "G")
-    df.inst("h", "H")
-    df.var("v")
-    df.var("flag", "BOOLEAN")
-    df.dev("d")
-    return df
+def standard_drawing() -> Drawing:
+    """A `drawing` whose data flow has instances `f` (F), `g` (G), `h` (H); variables `v`
+    (REAL), `flag` (BOOLEAN); device `d` (Dev, not in the control flow's `uses`)."""
+    dr = drawing()
+    dr.inst("f", "F", id="f")
+    dr.inst("g", "G", id="g")
+    dr.inst("h", "H", id="h")
+    dr.var("v", id="v")
+    dr.var("flag", "BOOLEAN", id="flag")
+    dr.device("d", "Dev", id="d", used=False)
+    return dr
 
 
 def good_program() -> Document:
     """start → f → g; g.done → terminal done; g.failed → terminal error."""
-    df = DF()
-    df.inst("f", "F")
-    df.inst("g", "G")
-    df.var("v")
-    df.wire("w1", "f.y", "v")
-    cf = CF()
-    cf.start()
-    cf.act("af", "f")
-    cf.act("ag", "g")
-    cf.term("t-done", "done")
-    cf.term("t-err", "error")
-    cf.link("start", "out", "af")
-    cf.link("af", "done", "ag")
-    cf.link("ag", "done", "t-done")
-    cf.link("ag", "failed", "t-err")
-    return program(cf, df)
+    dr = drawing()
+    dr.inst("f", "F", id="f")
+    dr.inst("g", "G", id="g")
+    dr.var("v", id="v")
+    dr.conn("f.y", "v", id="w1")
+    dr.start(id="start")
+    dr.action("f", id="af")
+    dr.action("g", id="ag")
+    dr.terminal("done", id="t-done")
+    dr.terminal("error", id="t-err")
+    dr.flow("start", "out", "af")
+    dr.flow("af", "done", "ag")
+    dr.flow("ag", "done", "t-done")
+    dr.flow("ag", "failed", "t-err")
+    return program(dr)
 
 
 def rich_program() -> Document:
@@ -307,40 +172,39 @@ def rich_program() -> Document:
     start → h (aborted by an interrupt on `v > 1.0`) → parallel(first){
     [a 20 ms timer drives f; a wait for NOW() >= 2.0 ends the path] ∥
     [a case on `flag` runs g or ends] } → terminal done; the device `d` is used."""
-    df = standard_dataflow()
-    df.wire("w1", "f.y", "d.pos")
-    df.wire("w2", "g.z", "v")
-    df.wire("w3", "v", "f.x")
-    cf = CF()
-    cf.view.uses = ["d"]
-    cf.start()
-    cf.interrupt("irq", "v > 1.0")
-    cf.act("ah", "h", external=[ext("stop", source="irq")])
-    cf.par("p", "p1", "p2", join="first")
-    cf.start("s1", scope="p1")
-    cf.timer("tm", "0.02", scope="p1")
-    cf.act("af", "f", scope="p1")
-    cf.wait("w", cond("c1", condition="NOW() >= 2.0"), scope="p1")
-    cf.end("e1", scope="p1")
-    cf.start("s2", scope="p2")
-    cf.case("c", {"b1": "flag"}, scope="p2")
-    cf.act("ag", "g", scope="p2")
-    cf.end("e2", scope="p2")
-    cf.term("t-done", "done")
-    cf.term("t-err", "error")
-    cf.link("start", "out", "ah")
-    cf.link("ah", "done", "p")
-    cf.link("ah", "stop", "t-err")
-    cf.link("tm", "event", "af")
-    cf.link("s1", "out", "w")
-    cf.link("w", "c1", "e1")
-    cf.link("s2", "out", "c")
-    cf.link("c", "b1", "ag")
-    cf.link("c", "else", "e2")
-    cf.link("ag", "done", "e2")
-    cf.link("ag", "failed", "e2", id="ag-failed")
-    cf.link("p", "done", "t-done")
-    return program(cf, df)
+    dr = standard_drawing()
+    dr.conn("f.y", "d.pos", id="w1")
+    dr.conn("g.z", "v", id="w2")
+    dr.conn("v", "f.x", id="w3")
+    dr.cf.uses = ["d"]
+    dr.start(id="start")
+    dr.interrupt("v > 1.0", id="irq")
+    dr.action("h", id="ah", external=[dr.external("stop", source="irq")])
+    dr.parallel("first", id="p", ids=["p1", "p2"])
+    dr.start(id="s1", scope="p1")
+    dr.timer("0.02", id="tm", scope="p1")
+    dr.action("f", id="af", scope="p1")
+    dr.wait("NOW() >= 2.0", id="w", ids=["c1"], scope="p1")
+    dr.end(id="e1", scope="p1")
+    dr.start(id="s2", scope="p2")
+    dr.case("flag", id="c", ids=["b1"], scope="p2")
+    dr.action("g", id="ag", scope="p2")
+    dr.end(id="e2", scope="p2")
+    dr.terminal("done", id="t-done")
+    dr.terminal("error", id="t-err")
+    dr.flow("start", "out", "ah")
+    dr.flow("ah", "done", "p")
+    dr.flow("ah", "stop", "t-err")
+    dr.flow("tm", "event", "af")
+    dr.flow("s1", "out", "w")
+    dr.flow("w", "c1", "e1")
+    dr.flow("s2", "out", "c")
+    dr.flow("c", "b1", "ag")
+    dr.flow("c", "else", "e2")
+    dr.flow("ag", "done", "e2")
+    dr.flow("ag", "failed", "e2", id="ag-failed")
+    dr.flow("p", "done", "t-done")
+    return program(dr)
 
 
 def no_libraries(name: str, version: str) -> Document | None:

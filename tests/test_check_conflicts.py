@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from flowlib import CF, DF, Join, good_program, program, run
+from flowlib import Join, drawing, good_program, program, run
 
 from blocks import Diagnostic
 from blocks._check import _conflicts, _flow
+from blocks.build import Drawing
 from blocks.model import Document
 
 
@@ -17,63 +18,61 @@ def related(d: Diagnostic) -> list[tuple[str | None, str | None]]:
     return [(r.view, r.element) for r in d.related]
 
 
-def two_writers(sink_f: str, sink_g: str) -> DF:
+def two_writers(sink_f: str, sink_g: str) -> Drawing:
     """f.y → sink_f, g.z → sink_g; variables v, w; device d (fields pos, vec[3])."""
-    df = DF()
-    df.inst("f", "F")
-    df.inst("g", "G")
-    df.var("v")
-    df.var("w")
-    df.dev("d")
-    df.wire("wf", "f.y", sink_f)
-    df.wire("wg", "g.z", sink_g)
-    return df
+    dr = drawing()
+    dr.inst("f", "F", id="f")
+    dr.inst("g", "G", id="g")
+    dr.var("v", id="v")
+    dr.var("w", id="w")
+    dr.device("d", "Dev", id="d", used=False)
+    dr.conn("f.y", sink_f, id="wf")
+    dr.conn("g.z", sink_g, id="wg")
+    return dr
 
 
-def in_parallel(df: DF, join: Join = "all", nested: bool = False) -> Document:
+def in_parallel(dr: Drawing, join: Join = "all", nested: bool = False) -> Document:
     """start → parallel(join){ [af] ∥ [ag] } → done; with `nested`, af sits in a
     parallel block inside the first path."""
-    cf = CF()
-    cf.start()
-    cf.par("p", "p1", "p2", join=join)
-    cf.start("s1", scope="p1")
-    cf.end("e1", scope="p1")
+    dr.start(id="start")
+    dr.parallel(join, id="p", ids=["p1", "p2"])
+    dr.start(id="s1", scope="p1")
+    dr.end(id="e1", scope="p1")
     if nested:
-        cf.par("q", "q1", scope="p1")
-        cf.start("sq", scope="q1")
-        cf.act("af", "f", scope="q1")
-        cf.end("eq", scope="q1")
-        cf.link("s1", "out", "q")
-        cf.link("sq", "out", "af")
-        cf.link("af", "done", "eq")
-        cf.link("q", "done", "e1")
+        dr.parallel("all", id="q", ids=["q1"], scope="p1")
+        dr.start(id="sq", scope="q1")
+        dr.action("f", id="af", scope="q1")
+        dr.end(id="eq", scope="q1")
+        dr.flow("s1", "out", "q")
+        dr.flow("sq", "out", "af")
+        dr.flow("af", "done", "eq")
+        dr.flow("q", "done", "e1")
     else:
-        cf.act("af", "f", scope="p1")
-        cf.link("s1", "out", "af")
-        cf.link("af", "done", "e1")
-    cf.start("s2", scope="p2")
-    cf.act("ag", "g", scope="p2")
-    cf.end("e2", scope="p2")
-    cf.term("t-done")
-    cf.link("start", "out", "p")
-    cf.link("s2", "out", "ag")
-    cf.link("ag", "done", "e2")
-    cf.link("ag", "failed", "e2", id="ag-failed")
-    cf.link("p", "done", "t-done")
-    return program(cf, df)
+        dr.action("f", id="af", scope="p1")
+        dr.flow("s1", "out", "af")
+        dr.flow("af", "done", "e1")
+    dr.start(id="s2", scope="p2")
+    dr.action("g", id="ag", scope="p2")
+    dr.end(id="e2", scope="p2")
+    dr.terminal("done", id="t-done")
+    dr.flow("start", "out", "p")
+    dr.flow("s2", "out", "ag")
+    dr.flow("ag", "done", "e2")
+    dr.flow("ag", "failed", "e2", id="ag-failed")
+    dr.flow("p", "done", "t-done")
+    return program(dr)
 
 
-def in_sequence(df: DF) -> Document:
-    cf = CF()
-    cf.start()
-    cf.act("af", "f")
-    cf.act("ag", "g")
-    cf.term("t-done")
-    cf.link("start", "out", "af")
-    cf.link("af", "done", "ag")
-    cf.link("ag", "done", "t-done")
-    cf.link("ag", "failed", "t-done", id="ag-failed")
-    return program(cf, df)
+def in_sequence(dr: Drawing) -> Document:
+    dr.start(id="start")
+    dr.action("f", id="af")
+    dr.action("g", id="ag")
+    dr.terminal("done", id="t-done")
+    dr.flow("start", "out", "af")
+    dr.flow("af", "done", "ag")
+    dr.flow("ag", "done", "t-done")
+    dr.flow("ag", "failed", "t-done", id="ag-failed")
+    return program(dr)
 
 
 def test_good_program_has_no_diagnostics() -> None:
@@ -119,21 +118,20 @@ def test_writers_in_sequence_do_not_conflict() -> None:
 
 def triggered(write_f: str, write_g: str) -> Document:
     """f → g data-triggered (`wf`: f.y → g.a and write_f); `wg`: g.z → write_g."""
-    df = DF()
-    df.inst("f", "F")
-    df.inst("g", "G")
-    df.var("v")
-    df.var("w")
-    df.wire("wf", "f.y", "g.a", write_f)
-    df.wire("wg", "g.z", write_g)
-    cf = CF()
-    cf.start()
-    cf.act("afg", "f", "g")
-    cf.term("t-done")
-    cf.link("start", "out", "afg")
-    cf.link("afg", "done", "t-done")
-    cf.link("afg", "g.failed", "t-done", id="failed")
-    return program(cf, df)
+    dr = drawing()
+    dr.inst("f", "F", id="f")
+    dr.inst("g", "G", id="g")
+    dr.var("v", id="v")
+    dr.var("w", id="w")
+    dr.conn("f.y", "g.a", write_f, id="wf")
+    dr.conn("g.z", write_g, id="wg")
+    dr.start(id="start")
+    dr.action("f", "g", id="afg")
+    dr.terminal("done", id="t-done")
+    dr.flow("start", "out", "afg")
+    dr.flow("afg", "done", "t-done")
+    dr.flow("afg", "g.failed", "t-done", id="failed")
+    return program(dr)
 
 
 def test_two_instances_of_one_data_triggered_set_writing_one_variable() -> None:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from flowlib import CF, DF, composite_h, found, good_program, program, run, standard_dataflow
+from flowlib import composite_h, drawing, found, good_program, program, run, standard_drawing
 
 from blocks import Diagnostic
 from blocks._check import _timing
-from blocks.model import AttributeDecl, CompositeImpl, DeviceTypeDecl, Document
+from blocks.build import Drawing
+from blocks.model import AttributeDecl, DeviceTypeDecl, Document
 
 
 def timing(doc: Document) -> list[Diagnostic]:
@@ -17,11 +18,11 @@ def timer_program(
     period: str, phase: str = "0.0", attributes: tuple[AttributeDecl, ...] = ()
 ) -> Document:
     """A timer `tm` drives `af`."""
-    cf = good_cf()
-    cf.timer("tm", period, phase)
-    cf.act("af", "f")
-    cf.link("tm", "event", "af")
-    return program(cf, attributes=attributes)
+    dr = good_drawing()
+    dr.timer(period, phase, id="tm")
+    dr.action("f", id="af")
+    dr.flow("tm", "event", "af")
+    return program(dr, attributes=attributes)
 
 
 def attr(name: str, value: str | None, type: str = "REAL") -> AttributeDecl:
@@ -104,15 +105,14 @@ def test_tick_must_be_positive() -> None:
 def with_h(t_h_default: str | None, **settings: str) -> Document:
     h = composite_h()
     h.attributes = [attr("T_h", t_h_default)]
-    df = DF()
-    df.inst("h", "H", **settings)
-    cf = CF()
-    cf.start()
-    cf.act("ah", "h")
-    cf.term("t-done")
-    cf.link("start", "out", "ah")
-    cf.link("ah", "done", "t-done")
-    doc = program(cf, df)
+    dr = drawing()
+    dr.inst("h", "H", id="h", **settings)
+    dr.start(id="start")
+    dr.action("h", id="ah")
+    dr.terminal("done", id="t-done")
+    dr.flow("start", "out", "ah")
+    dr.flow("ah", "done", "t-done")
+    doc = program(dr)
     doc.functions = [f if f.name != "H" else h for f in doc.functions]
     return doc
 
@@ -136,41 +136,41 @@ def test_attribute_without_default_is_checked_per_instance_only() -> None:
 
 
 def test_device_settings_are_checked_on_the_device() -> None:
-    cf = CF("srv-cf")
-    cf.start("srv-start")
-    cf.par("srv-par", "srv-p1", "srv-p2", join="first")
-    cf.start("srv-s1", scope="srv-p1")
-    cf.timer("srv-timer", "T_servo", scope="srv-p1")
-    cf.act("srv-act", "pi", scope="srv-p1")
-    cf.start("srv-s2", scope="srv-p2")
-    cf.body("srv-body", scope="srv-p2")
-    cf.end("srv-e2", scope="srv-p2")
-    cf.end("srv-end")
-    cf.link("srv-start", "out", "srv-par")
-    cf.link("srv-timer", "event", "srv-act")
-    cf.link("srv-s2", "out", "srv-body")
-    cf.link("srv-body", "out", "srv-e2")
-    cf.link("srv-par", "done", "srv-end")
-    sdf = DF("srv-df")
-    sdf.inst("pi", "F")
+    srv = drawing("srv-df", "srv-cf")
+    srv.inst("pi", "F", id="pi")
+    srv.start(id="srv-start")
+    srv.parallel("first", id="srv-par", ids=["srv-p1", "srv-p2"])
+    srv.start(id="srv-s1", scope="srv-p1")
+    srv.timer("T_servo", id="srv-timer", scope="srv-p1")
+    srv.action("pi", id="srv-act", scope="srv-p1")
+    srv.start(id="srv-s2", scope="srv-p2")
+    srv.body(id="srv-body", scope="srv-p2")
+    srv.end(id="srv-e2", scope="srv-p2")
+    srv.end(id="srv-end")
+    srv.flow("srv-start", "out", "srv-par")
+    srv.flow("srv-timer", "event", "srv-act")
+    srv.flow("srv-s2", "out", "srv-body")
+    srv.flow("srv-body", "out", "srv-e2")
+    srv.flow("srv-par", "done", "srv-end")
     servo = DeviceTypeDecl(
         id="dt-Servo",
         name="Servo",
         attributes=[attr("T_servo", "0.02")],
-        implementation=CompositeImpl(dataflow=sdf.view, controlflow=cf.view),
+        implementation=srv.implementation(),
     )
-    df = standard_dataflow()
-    df.dev("xAxis", "Servo")
-    df.dev("yAxis", "Servo", T_servo="0.0125")
-    doc = program(good_cf(), df, device_types=[servo])
+    dr = good_drawing()
+    dr.device("xAxis", "Servo", id="xAxis", used=False)
+    dr.device("yAxis", "Servo", id="yAxis", used=False, T_servo="0.0125")
+    doc = program(dr, device_types=[servo])
     (d,) = timing(doc)
     assert (d.code, d.ref.view, d.ref.element) == ("S006", "df", "yAxis")
     assert [r.element for r in d.related] == ["srv-timer"]
 
 
-def good_cf() -> CF:
-    cf = CF()
-    cf.start()
-    cf.term("t-done")
-    cf.link("start", "out", "t-done")
-    return cf
+def good_drawing() -> Drawing:
+    """The standard data flow; start → terminal done."""
+    dr = standard_drawing()
+    dr.start(id="start")
+    dr.terminal("done", id="t-done")
+    dr.flow("start", "out", "t-done")
+    return dr
