@@ -88,21 +88,22 @@ class Drawing:
     """The data-flow and control-flow views of one body under construction; every method
     adds one element and returns its id: `id` when given, else a new one.
 
-    `dataflow` and `controlflow` are the views' ids; `flow_ids` how a flow connection
-    without an `id` is named: `"counter"`, like every other element, or `"ends"`,
-    `<source>-<port>-<target>`."""
+    `dataflow` and `controlflow` are the views' ids, or views that exist already (a
+    document's body, a composite's implementation) to add to; `flow_ids` how a flow
+    connection without an `id` is named: `"counter"`, like every other element, or
+    `"ends"`, `<source>-<port>-<target>`."""
 
     def __init__(
         self,
         prefix: str = "",
         *,
-        dataflow: str = "df",
-        controlflow: str = "cf",
+        dataflow: str | DataFlowView = "df",
+        controlflow: str | ControlFlowView = "cf",
         flow_ids: Literal["counter", "ends"] = "counter",
     ) -> None:
         self.prefix = prefix
-        self.df = DataFlowView(id=dataflow)
-        self.cf = ControlFlowView(id=controlflow)
+        self.df = DataFlowView(id=dataflow) if isinstance(dataflow, str) else dataflow
+        self.cf = ControlFlowView(id=controlflow) if isinstance(controlflow, str) else controlflow
         self.attributes: list[AttributeDecl] = []
         self.flow_ids = flow_ids
         self._n = itertools.count(1)
@@ -147,7 +148,7 @@ class Drawing:
         return i
 
     def var(
-        self, name: str, type_: str = "REAL", initial: Any = None, *, id: str | None = None
+        self, name: str | None, type_: str = "REAL", initial: Any = None, *, id: str | None = None
     ) -> str:
         return self._df(VariableNode(id=self._id(id, "v"), name=name, type=type_, initial=initial))
 
@@ -161,12 +162,19 @@ class Drawing:
         *,
         id: str | None = None,
         generic: GenericSpec | None = None,
+        array_length: int | None = None,
         **attrs: str,
     ) -> str:
-        """An instance of function `fn` with attribute settings."""
+        """An instance of function `fn` with attribute settings (an array of instances with
+        `array_length`)."""
         return self._df(
             InstanceNode(
-                id=self._id(id, "i"), name=name, function=fn, attributes=attrs, generic=generic
+                id=self._id(id, "i"),
+                name=name,
+                function=fn,
+                attributes=attrs,
+                generic=generic,
+                array_length=array_length,
             )
         )
 

@@ -16,8 +16,10 @@ not depend on the standard library):
   (inout, INTEGER), attribute `channel: INTEGER` (no default).
 - the record type `Pt`.
 
-The program's data-flow view is `df`, its control-flow view `cf`. Helpers add nodes and
-connections to the body (or to any data-flow view) and run one checker module.
+The program's data-flow view is `df`, its control-flow view `cf`. Nodes and connections
+are added with the one document builder, `blocks.build.Drawing` (`drawing(doc, view)`
+draws into a view of the document; `instance`, `variable`, `connect`, … are one-node
+shorthands for it), and one checker module is run.
 """
 
 from __future__ import annotations
@@ -28,30 +30,24 @@ from typing import Any, Literal
 
 from blocks import Context, Diagnostic, LibraryLoader, Workspace
 from blocks import codes as checker_codes
+from blocks.build import Drawing
 from blocks.model import (
     AttributeDecl,
     Body,
     CompositeImpl,
-    ConstantNode,
     ControlFlowView,
     DataFlowView,
-    DeviceNode,
     DeviceTypeDecl,
     Document,
-    Endpoint,
     FieldDecl,
     FunctionDecl,
     GenericOutput,
     GenericSpec,
-    InstanceNode,
     PortDecl,
-    PortNode,
     PrimitiveImpl,
     RecordField,
     RecordTypeDecl,
-    VariableNode,
 )
-from blocks.model import Connection as ConnectionModel
 
 Flow = Literal["discrete", "continuous"]
 Direction = Literal["in", "out", "inout"]
@@ -201,6 +197,16 @@ def dataflow(doc: Document, view: str | None = None) -> DataFlowView:
     raise KeyError(view)
 
 
+def drawing(doc: Document, view: str | None = None) -> Drawing:
+    """The one document builder (`blocks.build.Drawing`) drawing into the program's
+    data-flow view, or into the one with id `view`."""
+    return Drawing(dataflow=dataflow(doc, view))
+
+
+# Shorthands for one node or connection each, `(doc, id, ...)` as the tests read best;
+# `drawing` does the work.
+
+
 def instance(
     doc: Document,
     id: str,
@@ -211,17 +217,15 @@ def instance(
     attributes: dict[str, str] | None = None,
     array_length: int | None = None,
     generic: GenericSpec | None = None,
-) -> InstanceNode:
-    node = InstanceNode(
+) -> str:
+    return drawing(doc, view).inst(
+        name or id,
+        function,
         id=id,
-        name=name or id,
-        function=function,
-        attributes=attributes or {},
-        array_length=array_length,
         generic=generic,
+        array_length=array_length,
+        **(attributes or {}),
     )
-    dataflow(doc, view).nodes.append(node)
-    return node
 
 
 def generic_spec(
@@ -240,12 +244,13 @@ def device(
     *,
     view: str | None = None,
     attributes: dict[str, str] | None = None,
-) -> DeviceNode:
+) -> str:
+    """A device (not in a control flow's `uses`); an `Axis` gets `channel = 0` unless told."""
     if attributes is None and device_type == "Axis":
         attributes = {"channel": "0"}
-    node = DeviceNode(id=id, name=name or id, device_type=device_type, attributes=attributes or {})
-    dataflow(doc, view).nodes.append(node)
-    return node
+    return drawing(doc, view).device(
+        name or id, device_type, id=id, used=False, **(attributes or {})
+    )
 
 
 def variable(
@@ -256,39 +261,23 @@ def variable(
     *,
     initial: Any = None,
     view: str | None = None,
-) -> VariableNode:
-    node = VariableNode(id=id, name=name, type=type, initial=initial)
-    dataflow(doc, view).nodes.append(node)
-    return node
+) -> str:
+    return drawing(doc, view).var(name, type, initial, id=id)
 
 
 def constant(
     doc: Document, id: str, type: str = "REAL", value: Any = 0.0, *, view: str | None = None
-) -> ConstantNode:
-    node = ConstantNode(id=id, type=type, value=value)
-    dataflow(doc, view).nodes.append(node)
-    return node
+) -> str:
+    return drawing(doc, view).const(type, value, id=id)
 
 
-def port_node(doc: Document, id: str, port_name: str, *, view: str) -> PortNode:
-    node = PortNode(id=id, port=port_name)
-    dataflow(doc, view).nodes.append(node)
-    return node
+def port_node(doc: Document, id: str, port_name: str, *, view: str) -> str:
+    return drawing(doc, view).port(port_name, id=id)
 
 
-def endpoint(text: str) -> Endpoint:
-    """`"inst.pos.x"` → node `inst`, path `["pos", "x"]`; digits are indices
-    (`"m.goal.0"` → `["goal", 0]`)."""
-    node, *path = text.split(".")
-    return Endpoint(node=node, path=[int(p) if p.isdigit() else p for p in path])
-
-
-def connect(
-    doc: Document, id: str, source: str, *sinks: str, view: str | None = None
-) -> ConnectionModel:
-    conn = ConnectionModel(id=id, source=endpoint(source), sinks=[endpoint(s) for s in sinks])
-    dataflow(doc, view).connections.append(conn)
-    return conn
+def connect(doc: Document, id: str, source: str, *sinks: str, view: str | None = None) -> str:
+    """A connection; its ends `"inst.pos.x"` (`blocks.build.endpoint`: digits are indices)."""
+    return drawing(doc, view).conn(source, *sinks, id=id)
 
 
 def loader_for(*libraries: Document) -> LibraryLoader:
