@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from blocks import Context, Workspace, new_program, parts
-from blocks.model import AttributeDecl, FunctionDecl, InstanceNode, PrimitiveImpl
+from blocks.build import Drawing
+from blocks.model import AttributeDecl, FunctionDecl, PrimitiveImpl
 
 
 def _attr(name: str, value: str | None, mode: str = "global") -> AttributeDecl:
@@ -26,9 +27,7 @@ def _program() -> Context:
         )
     ]
     assert doc.body is not None
-    doc.body.dataflow.nodes.append(
-        InstanceNode(id="i1", name="S", function="Scale", attributes={"k": "speed * 10.0"})
-    )
+    Drawing(dataflow=doc.body.dataflow).inst("S", "Scale", id="i1", k="speed * 10.0")
     return Context(Workspace(doc))
 
 

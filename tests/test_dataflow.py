@@ -4,21 +4,19 @@ from __future__ import annotations
 
 from blocks import execution_order, triggered_sets
 from blocks._graph import cycles
-from blocks.model import Connection, DataFlowView, Endpoint, InstanceNode, VariableNode
+from blocks.build import Drawing
+from blocks.model import DataFlowView
 
 
 def _view(*wires: tuple[str, str]) -> DataFlowView:
-    nodes = [InstanceNode(id=i, name=i.upper(), function="F") for i in "abcd"]
-    nodes.append(VariableNode(id="v", type="REAL"))
-    conns = [
-        Connection(
-            id=f"c{k}",
-            source=Endpoint(node=s, path=[] if s == "v" else ["y"]),
-            sinks=[Endpoint(node=t, path=[] if t == "v" else ["u"])],
-        )
-        for k, (s, t) in enumerate(wires)
-    ]
-    return DataFlowView(id="df", nodes=nodes, connections=conns)
+    """Instances a…d of F (input `u`, output `y`), a variable `v`, and the wires given."""
+    dr = Drawing()
+    for i in "abcd":
+        dr.inst(i.upper(), "F", id=i)
+    dr.var(None, "REAL", id="v")
+    for k, (s, t) in enumerate(wires):
+        dr.conn((s,) if s == "v" else (s, "y"), (t,) if t == "v" else (t, "u"), id=f"c{k}")
+    return dr.df
 
 
 def test_direct_connections_join_sets_and_a_variable_breaks_them() -> None:

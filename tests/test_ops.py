@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from blocks import dumps, views_consistent
+from blocks import build, dumps, views_consistent
 from blocks._diff import AddRecord, Diff, DiffError, RemoveRecord, ReplaceValue, apply_diff, invert
 from blocks._diff import diff as diff_of
 from blocks._ops import (
@@ -36,14 +36,9 @@ REAL = {"type": "REAL"}
 
 
 def empty_program() -> Document:
-    return Document(
-        kind="program",
-        name="P",
-        body=Body(
-            dataflow=DataFlowView(id="df"),
-            controlflow=ControlFlowView(id="cf", nodes=[StartNode(id="s")]),
-        ),
-    )
+    dr = build.Drawing()
+    dr.start(id="s")
+    return build.program("P", dr, imports=())
 
 
 def run(doc: Document, *ops: dict[str, Any]) -> OpResult:

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
-from blocks import Part, dumps, parts, views_consistent
+from blocks import Part, build, dumps, parts, views_consistent
 from blocks._diff import Diff, apply_diff, apply_json, invert
 from blocks._diff import diff as json_diff
 from blocks._ops import (
@@ -27,13 +27,10 @@ from blocks.model import (
     ActionNode,
     Body,
     CaseNode,
-    ControlFlowView,
-    DataFlowView,
     DeviceNode,
     Document,
     InstanceNode,
     ParallelNode,
-    StartNode,
     VariableNode,
 )
 
@@ -59,14 +56,9 @@ SETTINGS = settings(
 
 
 def start_document() -> Document:
-    doc = Document(
-        kind="program",
-        name="P",
-        body=Body(
-            dataflow=DataFlowView(id="df"),
-            controlflow=ControlFlowView(id="cf", nodes=[StartNode(id="s")]),
-        ),
-    )
+    dr = build.Drawing()
+    dr.start(id="s")
+    doc = build.program("P", dr, imports=())
     port = {"type": "REAL"}
     ops = parse_operations(
         [

@@ -6,20 +6,17 @@ from collections.abc import Callable
 
 import pytest
 
-from blocks import Diagnostic, apply_ops, parse_operations
+from blocks import Diagnostic, apply_ops, build, parse_operations
 from blocks._check._views import CODES, views_consistent
 from blocks.model import (
     ActionNode,
-    Body,
     Connection,
     ControlFlowView,
-    DataFlowView,
     Document,
     EndNode,
     Endpoint,
     FlowConnection,
     FlowPort,
-    StartNode,
 )
 
 REAL = {"type": "REAL"}
@@ -28,14 +25,9 @@ REAL = {"type": "REAL"}
 def program() -> Document:
     """F, G instances (i1, i2 by name), a variable, a device, each instance in its action,
     no flow connections."""
-    doc = Document(
-        kind="program",
-        name="P",
-        body=Body(
-            dataflow=DataFlowView(id="df"),
-            controlflow=ControlFlowView(id="cf", nodes=[StartNode(id="s")]),
-        ),
-    )
+    dr = build.Drawing()
+    dr.start(id="s")
+    doc = build.program("P", dr, imports=())
     ops = parse_operations(
         [
             {
