@@ -19,7 +19,7 @@ Conventions (the same in every back end):
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal, get_args
 
 from blocks import SourceRef
@@ -35,6 +35,7 @@ RUNNING, ENDED, ERROR = 0, -1, -2
 class Const:
     value: Any
     scalar: Scalar
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -42,21 +43,27 @@ class Slot:
     """Read S[index]."""
 
     index: int
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
 class Local:
     name: str
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
 class Tick:
     """The current tick k (an integer)."""
 
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
+
 
 @dataclass(frozen=True)
 class Now:
     """NOW() = k * tick, REAL."""
+
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -68,6 +75,7 @@ class Table:
     index: Expr
     length: int
     site: int
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 UnOp = Literal["neg", "not"]
@@ -84,6 +92,7 @@ class Un:
     arg: Expr
     kind: str  # the operand's scalar kind (REAL, INTEGER, BOOLEAN)
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -100,6 +109,7 @@ class Bin:
     b: Expr
     kind: str
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -115,6 +125,7 @@ class Call:
     args: tuple[Expr, ...]
     kind: str  # the result's scalar kind
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -124,6 +135,7 @@ class Select:
     cond: Expr
     a: Expr
     b: Expr
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -134,6 +146,7 @@ class CheckIndex:
     index: Expr
     length: int
     site: int
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 Expr = Const | Slot | Local | Tick | Now | Table | Un | Bin | Call | Select | CheckIndex
@@ -171,6 +184,7 @@ class Assign:
     value: Expr
     check: Scalar | None = None
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -178,6 +192,7 @@ class If:
     cond: Expr
     then: list[Stmt]
     orelse: list[Stmt] = field(default_factory=list)
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -201,6 +216,7 @@ class Prim:
     events: list[str]
     site: int
     sites: dict[str, int] = field(default_factory=dict)  # code → site, for the body's errors
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -211,6 +227,7 @@ class Attempt:
     body: list[Stmt]
     error: str
     handler: list[Stmt]
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -218,6 +235,7 @@ class Raise:
     """Fail with error site `site` (inside an Attempt)."""
 
     site: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -226,6 +244,7 @@ class Log:
     commit publishes it (and detects write conflicts)."""
 
     entry: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 RequestKind = Literal["fork", "start", "abort", "end", "forward"]
@@ -245,6 +264,7 @@ class Request:
 
     kind: RequestKind
     args: tuple[Expr, ...]
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -252,11 +272,13 @@ class EventMark:
     """A control-flow transition was taken (event site `event`): logged in the trace."""
 
     event: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Return:
     value: Expr
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -266,6 +288,7 @@ class CallStmt:
     dst: str | None
     function: str
     args: tuple[Expr, ...] = ()
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -278,26 +301,31 @@ class Dispatch:
     pc: int
     cases: list[tuple[int, str, list[Stmt]]]  # (pc, label, body)
     result: str
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Goto:
     pc: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Stay:
     pc: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Leave:
     code: Expr
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Comment:
     text: str
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 Stmt = (
@@ -516,6 +544,110 @@ def walk(body: list[Stmt]) -> Iterator[Stmt]:
         elif isinstance(s, Dispatch):
             for _pc, _label, case in s.cases:
                 yield from walk(case)
+
+
+def sub_exprs(e: Expr) -> tuple[Expr, ...]:
+    """The operands of an expression (its direct subexpressions), in evaluation order."""
+    if isinstance(e, Table | CheckIndex):
+        return (e.index,)
+    if isinstance(e, Un):
+        return (e.arg,)
+    if isinstance(e, Bin):
+        return (e.a, e.b)
+    if isinstance(e, Call):
+        return e.args
+    if isinstance(e, Select):
+        return (e.cond, e.a, e.b)
+    return ()
+
+
+def stmt_exprs(s: Stmt) -> list[Expr]:
+    """The expressions a statement holds itself (not those of the statements nested in
+    it): an Assign's value and table index, an If's condition, a Prim's inputs, ..."""
+    if isinstance(s, Assign):
+        return [s.value, s.dst.index] if isinstance(s.dst, LTable) else [s.value]
+    if isinstance(s, If):
+        return [s.cond]
+    if isinstance(s, Prim):
+        return [e for es in s.inputs.values() for e in es]
+    if isinstance(s, Request | CallStmt):
+        return list(s.args)
+    if isinstance(s, Return):
+        return [s.value]
+    if isinstance(s, Leave):
+        return [s.code]
+    return []
+
+
+def walk_expr(e: Expr) -> Iterator[Expr]:
+    """An expression and every subexpression of it, an operator before its operands."""
+    yield e
+    for x in sub_exprs(e):
+        yield from walk_expr(x)
+
+
+def stamp_expr(e: Expr, ref: SourceRef | None) -> Expr:
+    """`e` with `ref` on every node of it that has none (a copy where something changes:
+    expressions are immutable and may be shared, so a stamp never alters another use)."""
+    changes: dict[str, Any] = {}
+    if e.ref is None and ref is not None:
+        changes["ref"] = ref
+    if isinstance(e, Table | CheckIndex):
+        x = stamp_expr(e.index, ref)
+        if x is not e.index:
+            changes["index"] = x
+    elif isinstance(e, Un):
+        x = stamp_expr(e.arg, ref)
+        if x is not e.arg:
+            changes["arg"] = x
+    elif isinstance(e, Bin | Select):
+        names = ("a", "b") if isinstance(e, Bin) else ("cond", "a", "b")
+        for name in names:
+            old = getattr(e, name)
+            x = stamp_expr(old, ref)
+            if x is not old:
+                changes[name] = x
+    elif isinstance(e, Call):
+        args = tuple(stamp_expr(x, ref) for x in e.args)
+        if any(x is not y for x, y in zip(args, e.args, strict=True)):
+            changes["args"] = args
+    return replace(e, **changes) if changes else e
+
+
+def stamp(body: list[Stmt], ref: SourceRef | None) -> list[Stmt]:
+    """Give every statement of `body` that has no source reference yet the reference
+    `ref`, and every expression and nested statement without one the reference of the
+    statement holding it; returns `body`. The lowering stamps what it makes for a diagram
+    element with that element's reference, innermost element first, so what an inner
+    element stamped stays (docs/codegen.md, source locations). Statements are changed in
+    place, expressions replaced by stamped copies (they are immutable and may be shared)."""
+    for s in body:
+        if s.ref is None:
+            s.ref = ref
+        r = s.ref
+        if isinstance(s, Assign):
+            s.value = stamp_expr(s.value, r)
+            if isinstance(s.dst, LTable):
+                s.dst = replace(s.dst, index=stamp_expr(s.dst.index, r))
+        elif isinstance(s, If):
+            s.cond = stamp_expr(s.cond, r)
+            stamp(s.then, r)
+            stamp(s.orelse, r)
+        elif isinstance(s, Prim):
+            s.inputs = {p: [stamp_expr(e, r) for e in es] for p, es in s.inputs.items()}
+        elif isinstance(s, Request | CallStmt):
+            s.args = tuple(stamp_expr(e, r) for e in s.args)
+        elif isinstance(s, Return):
+            s.value = stamp_expr(s.value, r)
+        elif isinstance(s, Leave):
+            s.code = stamp_expr(s.code, r)
+        elif isinstance(s, Attempt):
+            stamp(s.body, r)
+            stamp(s.handler, r)
+        elif isinstance(s, Dispatch):
+            for _pc, _label, case in s.cases:
+                stamp(case, r)
+    return body
 
 
 # ---------------------------------------------------------------------------- printer

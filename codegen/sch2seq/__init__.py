@@ -62,6 +62,9 @@ class _Lower(Accesses, Slots, Threads, Scopes, Transitions, Dispatching, Actions
             self.gen_scope(ss.scope)
         for t in self.thr.threads:
             self.gen_thread(t)
+        for f in self.functions.values():
+            # what no element claimed is the machinery of its function: its scope or thread
+            self.at(f.ref, f.body)
         threads = [self.thread_decl(t) for t in self.thr.threads]
         hal = self.gen_hal()
         channels: dict[str, int] = {}
@@ -74,10 +77,9 @@ class _Lower(Accesses, Slots, Threads, Scopes, Transitions, Dispatching, Actions
         conflicts: dict[int, int] = {}
         for c in self.commit:
             if c.committed not in conflicts:
-                name = self.slots[c.committed].name
-                conflicts[c.committed] = self.site(
-                    "write_conflict", name, self.slots[c.committed].ref
-                )
+                name, ref = self.slots[c.committed].name, self.slots[c.committed].ref
+                assert ref is not None  # a data slot: its datum's reference
+                conflicts[c.committed] = self.site("write_conflict", name, ref)
         return SeqProgram(
             name=self.res.name,
             document=self.res.document,

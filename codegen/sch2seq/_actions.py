@@ -25,7 +25,7 @@ from ..ir.seq import (
 )
 from ..ir.thr import Scope
 from ._expressions import _Compiler
-from ._state import C, LowerState, _ident
+from ._state import C, LowerState, _ident, port_ref
 
 
 class Actions(LowerState):
@@ -44,8 +44,9 @@ class Actions(LowerState):
             body.append(Assign(LLocal("q"), C(0)))
         for idx, c in enumerate(insts):
             ev_local = "q" if single else f"q{idx}"
-            body.append(Comment(f"{c.path}: {c.decl}"))
-            body += self._instance(c, t, ev_local)
+            body += self.at(
+                c.ref, [Comment(f"{c.path}: {c.decl}"), *self._instance(c, t, ev_local)]
+            )
             if not single:
                 # the set's event: the first member ending with another event than its first
                 for ei, e in enumerate(c.events):
@@ -177,8 +178,20 @@ class Actions(LowerState):
 
     # ---- conditions ------------------------------------------------------------------
 
-    def cond(self, part: ResPart, typed: ex.TypedExpr, thread: int, s: Scope) -> Expr:
-        vals = _Compiler(self, part, thread).leaves(typed)
+    def cond(
+        self,
+        part: ResPart,
+        typed: ex.TypedExpr,
+        thread: int,
+        s: Scope,
+        n: ResNode,
+        port: str | None,
+    ) -> Expr:
+        """The condition of node n (of its out-port `port`: a branch, a wait condition, an
+        external event; None: an interrupt's trigger). Its error sites and expressions
+        carry that node's reference."""
+        ref = port_ref(n.ref, port) if port else n.ref
+        vals = _Compiler(self, part, thread, ref=ref, element=f"{part.path}:{n.id}").leaves(typed)
         if len(vals) != 1:
-            raise CodegenError("a condition must be one BOOLEAN", part.ref)
+            raise CodegenError("a condition must be one BOOLEAN", ref)
         return vals[0]

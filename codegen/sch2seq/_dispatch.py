@@ -45,7 +45,7 @@ class Dispatching(LowerState):
                 body = self.enter(s, a, part, n)
             else:
                 body = self.resume(s, a, part, n)
-            cases.append((st.pc, st.label, body))
+            cases.append((st.pc, st.label, self.at(n.ref, body)))
         return Dispatch(self.a_pc[a.id], cases, "r")
 
     def enter(self, s: Scope, a: Activity, part: ResPart, n: ResNode) -> list[Stmt]:
@@ -63,7 +63,8 @@ class Dispatching(LowerState):
         if kind == "case":
             chosen: list[Stmt] = self.take(s, a, part, n, "else")
             for bid, cond, _text in reversed(n.branches):
-                chosen = [If(self.cond(part, cond, t, s), self.take(s, a, part, n, bid), chosen)]
+                test = self.cond(part, cond, t, s, n, bid)
+                chosen = [If(test, self.take(s, a, part, n, bid), chosen)]
             return self._guarded(s, a, part, n, chosen)
         if kind == "wait":
             return self._wait(s, a, part, n, entering=True)
@@ -105,7 +106,7 @@ class Dispatching(LowerState):
         chosen: list[Stmt] = [Stay(a.resume[n.id])]
         for cid, cond, src, _text in reversed(n.conditions):
             if cond is not None:
-                test = self.cond(part, cond, t, s)
+                test = self.cond(part, cond, t, s, n, cid)
             else:
                 if entering:
                     continue  # an event is never seen on entry (docs/codegen.md)
@@ -156,7 +157,7 @@ class Dispatching(LowerState):
         externals: list[Stmt] = []
         for e in reversed(n.external):
             if e.condition is not None:
-                test = self.cond(part, e.condition, s.thread, s)
+                test = self.cond(part, e.condition, s.thread, s, n, e.name)
             else:
                 assert e.source is not None
                 test = Slot(self.fired[(s.id, e.source)])
@@ -211,6 +212,7 @@ class Dispatching(LowerState):
             v = self.read(cp.src, t, self.res.datums[cp.dst[0].datum].leaves[cp.dst[0].leaf][1])
             for d in cp.dst:
                 copy += self.write(d, t, v, site)
+        self.at(comp.ref, copy)  # the copies of the instance's ports
         if not copy:
             return []
         return self._guarded(s, a, part, n, copy)

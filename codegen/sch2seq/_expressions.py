@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from blocks import SourceRef
 from blocks import expr as ex
 from blocks import types as ty
 
 from .._common import CodegenError, scalar_of
 from ..ir.res import Const as RConst
 from ..ir.res import ResPart, Src
-from ..ir.seq import Bin, Call, CheckIndex, Const, Expr, Now, Table, Un
+from ..ir.seq import Bin, Call, CheckIndex, Const, Expr, Now, Table, Un, stamp_expr
 from ._state import INT
 
 if TYPE_CHECKING:
@@ -27,19 +28,32 @@ class _Compiler:
         thread: int,
         env: dict[str, list[Expr]] | None = None,
         types: dict[str, ty.Type] | None = None,
+        ref: SourceRef | None = None,
+        element: str | None = None,
     ) -> None:
         self.low = low
         self.part = part
         self.thread = thread
         self.env = env  # generic formulas: input name → leaf locals
         self.types = types or {}
+        # the diagram element the expression belongs to (default: the instance `part`)
+        self.ref = ref if ref is not None else part.ref
+        self.element = element if element is not None else part.path
 
     def site(self, code: str, typed: ex.TypedExpr) -> int:
         span = typed.expr.span
-        return self.low.site(code, f"{self.part.path}@{span[0]}-{span[1]}", self.part.ref, "")
+        return self.low.site(code, f"{self.element}@{span[0]}-{span[1]}", self.ref, "")
+
+    def _at(self, typed: ex.TypedExpr, e: Expr) -> Expr:
+        """`e`, compiled from `typed`: its nodes get the element's reference with the
+        span of the subexpression they come from (operands are stamped first)."""
+        return stamp_expr(e, self.ref.model_copy(update={"span": typed.expr.span}))
 
     def leaves(self, typed: ex.TypedExpr) -> list[Expr]:
         """The value of an expression as leaf expressions (one for a scalar)."""
+        return [self._at(typed, e) for e in self._leaves(typed)]
+
+    def _leaves(self, typed: ex.TypedExpr) -> list[Expr]:
         if typed.value is not None:
             t = typed.type
             from .._common import leaf_values, leaves
@@ -53,6 +67,9 @@ class _Compiler:
 
     def select(self, typed: ex.TypedExpr) -> list[Expr]:
         """A name with selectors: static leaves, or table lookups for a run-time index."""
+        return [self._at(typed, e) for e in self._select(typed)]
+
+    def _select(self, typed: ex.TypedExpr) -> list[Expr]:
         # Walk down to the root name, collecting the steps.
         steps: list[tuple[str, object]] = []
         node = typed
@@ -72,7 +89,7 @@ class _Compiler:
         else:
             b = self.part.names.get(name)
             if b is None:
-                raise CodegenError(f"name {name!r} has no storage here", self.part.ref)
+                raise CodegenError(f"name {name!r} has no storage here", self.ref)
             base_type = b.type
             srcs = b.srcs
             base_leaves = [
@@ -104,7 +121,7 @@ class _Compiler:
                 if idx_typed.value is not None:
                     i = int(idx_typed.value)
                     if not 0 <= i < bt.length:
-                        raise CodegenError(f"index {i} outside 0..{bt.length - 1}", self.part.ref)
+                        raise CodegenError(f"index {i} outside 0..{bt.length - 1}", self.ref)
                     offset += i * stride
                 else:
                     dyn.append((self.scalar(idx_typed), stride, bt.length, idx_typed))
@@ -115,7 +132,7 @@ class _Compiler:
         if srcs is None:
             raise CodegenError(
                 "a run-time index into an input of an expression evaluator is not supported",
-                self.part.ref,
+                self.ref,
             )
         slots = [self.low.read_slot(sv, self.thread) for sv in srcs]
         tab = self.low.table(slots)
@@ -133,6 +150,9 @@ class _Compiler:
         return out
 
     def scalar(self, typed: ex.TypedExpr) -> Expr:
+        return self._at(typed, self._scalar(typed))
+
+    def _scalar(self, typed: ex.TypedExpr) -> Expr:
         if typed.value is not None:
             vals = self.leaves(typed)
             return vals[0]
@@ -147,7 +167,7 @@ class _Compiler:
         if isinstance(e, ex.Name | ex.Field | ex.Index):
             vals = self.select(typed)
             if len(vals) != 1:
-                raise CodegenError("a structured value where a scalar is expected", self.part.ref)
+                raise CodegenError("a structured value where a scalar is expected", self.ref)
             return vals[0]
         if isinstance(e, ex.Unary):
             a = self.scalar(typed.args[0])
@@ -186,7 +206,7 @@ class _Compiler:
             elif f in ("TRUNC",) or (f == "ABS" and kind == "INTEGER"):
                 site = self.site("overflow", typed)
             return Call(f, args, kind, site)
-        raise CodegenError(f"cannot compile {ex.format_expr(e)}", self.part.ref)
+        raise CodegenError(f"cannot compile {ex.format_expr(e)}", self.ref)
 
 
 def _operand_kind(t: ty.Type) -> str:

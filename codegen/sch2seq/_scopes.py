@@ -26,6 +26,7 @@ from ..ir.seq import (
     Stmt,
     Tick,
     Un,
+    stamp_expr,
 )
 from ..ir.thr import Scope
 from ._state import BOOL, INT, C, LowerState
@@ -50,26 +51,32 @@ class Scopes(LowerState):
         arm: list[Stmt] = []
         for tid in ss.timers:
             n = flow.nodes[tid]
-            arm.append(Assign(LSlot(self.due[(sid, tid)]), self._first_due(n)))
-            arm.append(Assign(LSlot(self.fired[(sid, tid)]), Const(False, BOOL)))
-            arm.append(
-                If(
-                    Bin("lt", Slot(self.due[(sid, tid)]), Slot(nw), "INTEGER"),
-                    [Assign(LSlot(nw), Slot(self.due[(sid, tid)]))],
-                )
+            arm += self.at(
+                n.ref,
+                [
+                    Assign(LSlot(self.due[(sid, tid)]), self._first_due(n)),
+                    Assign(LSlot(self.fired[(sid, tid)]), Const(False, BOOL)),
+                    If(
+                        Bin("lt", Slot(self.due[(sid, tid)]), Slot(nw), "INTEGER"),
+                        [Assign(LSlot(nw), Slot(self.due[(sid, tid)]))],
+                    ),
+                ],
             )
         for iid in ss.interrupts:
             n = flow.nodes[iid]
             assert n.interrupt is not None
-            cond = self.cond(part, n.interrupt, t, s)
-            arm.append(
-                Attempt(
-                    [Assign(LSlot(self.prev[(sid, iid)]), cond)],
-                    "e",
-                    [Assign(LSlot(self.prev[(sid, iid)]), Const(False, BOOL))],
-                )
+            cond = self.cond(part, n.interrupt, t, s, n, None)
+            arm += self.at(
+                n.ref,
+                [
+                    Attempt(
+                        [Assign(LSlot(self.prev[(sid, iid)]), cond)],
+                        "e",
+                        [Assign(LSlot(self.prev[(sid, iid)]), Const(False, BOOL))],
+                    ),
+                    Assign(LSlot(self.fired[(sid, iid)]), Const(False, BOOL)),
+                ],
             )
-            arm.append(Assign(LSlot(self.fired[(sid, iid)]), Const(False, BOOL)))
         for a in acts:
             pc = a.enter[a.entry] if (a.kind == "main" and a.entry is not None) else 0
             arm.append(Assign(LSlot(self.a_pc[a.id]), C(pc)))
@@ -84,7 +91,7 @@ class Scopes(LowerState):
         for a in acts:
             pcs = Slot(self.a_pc[a.id])
             for node, rpc in a.resume.items():
-                stmts = self.abort_node(s, a, flow.nodes[node])
+                stmts = self.at(flow.nodes[node].ref, self.abort_node(s, a, flow.nodes[node]))
                 if stmts:
                     abort.append(If(Bin("eq", pcs, C(rpc), "INTEGER"), stmts))
             abort.append(Assign(LSlot(self.a_pc[a.id]), C(0)))
@@ -132,12 +139,15 @@ class Scopes(LowerState):
             ]
             if driven is not None and driven.entry is not None:
                 on_fire.append(self.start_source(s, driven, part, tid))
-            fire.append(
-                If(
-                    Bin("ge", Tick(), Slot(due), "INTEGER"),
-                    on_fire,
-                    [Assign(LSlot(fired), Const(False, BOOL))],
-                )
+            fire += self.at(
+                n.ref,
+                [
+                    If(
+                        Bin("ge", Tick(), Slot(due), "INTEGER"),
+                        on_fire,
+                        [Assign(LSlot(fired), Const(False, BOOL))],
+                    )
+                ],
             )
         for iid in ss.interrupts:
             n = flow.nodes[iid]
@@ -149,22 +159,21 @@ class Scopes(LowerState):
                 if driven is not None and driven.entry
                 else []
             )
-            fire.append(
+            trigger: list[Stmt] = [
                 Attempt(
-                    [Assign(LLocal("c"), self.cond(part, n.interrupt, t, s))],
+                    [Assign(LLocal("c"), self.cond(part, n.interrupt, t, s, n, None))],
                     "e",
                     [Assign(LLocal("c"), Const(False, BOOL))],
-                )
-            )
-            fire.append(
+                ),
                 Assign(
                     LSlot(fired),
                     Bin("and", Local("c"), Un("not", Slot(prev), "BOOLEAN"), "BOOLEAN"),
-                )
-            )
-            fire.append(Assign(LSlot(prev), Local("c")))
+                ),
+                Assign(LSlot(prev), Local("c")),
+            ]
             if on_fire:
-                fire.append(If(Slot(fired), on_fire))
+                trigger.append(If(Slot(fired), on_fire))
+            fire += self.at(n.ref, trigger)
         if fire:
             body.append(If(Bin("eq", Local("mode"), C(0), "INTEGER"), fire))
         for a in [*acts[1:], acts[0]]:  # source activities first, then the main one
@@ -183,13 +192,15 @@ class Scopes(LowerState):
         # next wake-up: timers and polling states
         for tid in ss.timers:
             due = self.due[(sid, tid)]
-            body.append(
-                If(Bin("lt", Slot(due), Slot(nw), "INTEGER"), [Assign(LSlot(nw), Slot(due))])
+            body += self.at(
+                flow.nodes[tid].ref,
+                [If(Bin("lt", Slot(due), Slot(nw), "INTEGER"), [Assign(LSlot(nw), Slot(due))])],
             )
         poll_conds: list[Expr] = []
         for a in acts:
             for node in a.polls:
-                poll_conds.append(Bin("eq", Slot(self.a_pc[a.id]), C(a.resume[node]), "INTEGER"))
+                at_node = Bin("eq", Slot(self.a_pc[a.id]), C(a.resume[node]), "INTEGER")
+                poll_conds.append(stamp_expr(at_node, flow.nodes[node].ref))
         if ss.interrupts:
             poll_conds = [Const(True, BOOL)]
         if poll_conds:
@@ -220,16 +231,16 @@ class Scopes(LowerState):
     def start_source(self, s: Scope, a: Activity, part: ResPart, source: str) -> Stmt:
         """A source fired: start its activity, or raise an overrun if it still runs."""
         assert a.entry is not None
+        assert part.flow is not None
         pc = Slot(self.a_pc[a.id])
-        site = self.site(
-            "overrun", f"{part.path}:{a.entry}", part.flow.nodes[a.entry].ref if part.flow else None
-        )  # type: ignore[union-attr]
-        over: list[Stmt] = self.set_err(s.thread, C(site))
+        entry = part.flow.nodes[a.entry]
+        site = self.site("overrun", f"{part.path}:{a.entry}", entry.ref)
+        over: list[Stmt] = self.at(entry.ref, self.set_err(s.thread, C(site)))
         # the running action ends with error: at its current state
         for node, rpc in a.resume.items():
-            n = part.flow.nodes[node]  # type: ignore[union-attr]
+            n = part.flow.nodes[node]
             stmts = [*self.abort_node(s, a, n), *self.error_at(s, a, part, n, in_dispatch=False)]
-            over.append(If(Bin("eq", pc, C(rpc), "INTEGER"), stmts))
+            over.append(If(Bin("eq", pc, C(rpc), "INTEGER"), self.at(n.ref, stmts)))
         return If(
             Bin("ne", pc, C(0), "INTEGER"),
             over,

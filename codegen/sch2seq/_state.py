@@ -21,6 +21,8 @@ from ..ir.seq import (
     Function,
     PartDecl,
     SlotDecl,
+    Stmt,
+    stamp,
 )
 from ..ir.thr import Scope, ThrProgram
 
@@ -107,7 +109,9 @@ class LowerState:
         self.slots.append(SlotDecl(i, name, scalar, init, role, **kw))  # type: ignore[arg-type]
         return i
 
-    def site(self, code: str, element: str, ref: SourceRef | None, message: str = "") -> int:
+    def site(self, code: str, element: str, ref: SourceRef, message: str = "") -> int:
+        """The error site of `code` at `element` (one per pair): `ref` is the diagram
+        element a run-time error there names (docs/codegen.md, source locations)."""
         key = (code, element)
         got = self.error_ids.get(key)
         if got is None:
@@ -136,6 +140,20 @@ class LowerState:
 
     def part_of(self, scope: Scope) -> ResPart:
         return self.res.parts[scope.part]
+
+    # ---- source locations (docs/codegen.md, source locations) --------------------------
+
+    def at(self, ref: SourceRef | None, stmts: list[Stmt]) -> list[Stmt]:
+        """`stmts`, made for the diagram element at `ref`: every statement and expression
+        in them that no inner element has claimed gets `ref`. Each part of the lowering
+        calls it where it lowers one element (an instance, a node, a transition, a timer,
+        an interrupt); `_Lower.run` stamps what is left with its function's reference."""
+        return stamp(stmts, ref)
+
+
+def port_ref(ref: SourceRef, port: str) -> SourceRef:
+    """The reference of one out-port of an element (a transition leaves by it)."""
+    return ref.model_copy(update={"port": port})
 
 
 def _ident(name: str) -> str:

@@ -27,7 +27,7 @@ from ..ir.seq import (
     Tick,
 )
 from ..ir.thr import Scope
-from ._state import C, LowerState
+from ._state import C, LowerState, port_ref
 
 
 class Transitions(LowerState):
@@ -36,7 +36,10 @@ class Transitions(LowerState):
     # ---- errors and transitions ------------------------------------------------------
 
     def take(self, s: Scope, a: Activity, part: ResPart, n: ResNode, port: str) -> list[Stmt]:
-        """Leave node n by out-port `port`."""
+        """Leave node n by out-port `port` (the statements carry that port's reference)."""
+        return self.at(port_ref(n.ref, port), self._take(s, a, part, n, port))
+
+    def _take(self, s: Scope, a: Activity, part: ResPart, n: ResNode, port: str) -> list[Stmt]:
         target = n.out.get(port)
         if target is not None:
             ev = self.event(part, n.id, port, n.ref)
@@ -87,24 +90,14 @@ class Transitions(LowerState):
         self, s: Scope, a: Activity, part: ResPart, n: ResNode, *, in_dispatch: bool = True
     ) -> list[Stmt]:
         """Node n ends with `error` (the thread's error slots hold it)."""
-        stmts = (
-            self.take(s, a, part, n, "error") if "error" in n.out else self.unhandled(s, a, part)
+        stmts = self.at(
+            n.ref,
+            self.take(s, a, part, n, "error") if "error" in n.out else self.unhandled(s, a, part),
         )
         if in_dispatch:
             return stmts
         # outside the dispatch loop: set the pc, or return the result
-        out: list[Stmt] = []
-        for st in stmts:
-            if isinstance(st, Goto):
-                out.append(Assign(LSlot(self.a_pc[a.id]), C(st.pc)))
-            elif isinstance(st, Leave):
-                out.append(Assign(LSlot(self.a_pc[a.id]), C(0)))
-                if not (isinstance(st.code, Const) and st.code.value == 0):
-                    out.append(CallStmt(None, f"abort_S{s.id}", (Tick(),)))
-                    out.append(Return(st.code))
-            else:
-                out.append(st)
-        return out
+        return self._outside(s, a, stmts)
 
     def raise_code(self, s: Scope, main: Activity) -> list[Stmt]:
         """mode 2: an asynchronous error (device fault, forwarded error, write conflict)
@@ -128,7 +121,7 @@ class Transitions(LowerState):
                     *self.abort_node(s, main, n),
                     *self.error_at(s, main, part, n, in_dispatch=False),
                 ]
-            chain = [If(Bin("eq", pc, C(rpc), "INTEGER"), stmts, chain)]
+            chain = [If(Bin("eq", pc, C(rpc), "INTEGER"), self.at(n.ref, stmts), chain)]
         return chain
 
     def call_done(
@@ -144,6 +137,7 @@ class Transitions(LowerState):
             v = self.read(cp.src, t)
             for d in cp.dst:
                 copy += self.write(d, t, v, err_site)
+        self.at(comp.ref, copy)  # the copies of the instance's ports
         cases: list[Stmt] = []
         error_case = self.error_at(s, a, part, n, in_dispatch=in_dispatch)
         per_event: list[Stmt] = []
@@ -159,18 +153,18 @@ class Transitions(LowerState):
                 Attempt(copy, "e", [*self.set_err(t, Local("e")), Assign(LLocal("r"), C(ERROR))])
             )
         cases.append(If(Bin("eq", Local("r"), C(ERROR), "INTEGER"), error_case, per_event))
-        return cases
+        return self.at(n.ref, cases)
 
     def _outside(self, s: Scope, a: Activity, stmts: list[Stmt]) -> list[Stmt]:
         out: list[Stmt] = []
         for st in stmts:
             if isinstance(st, Goto):
-                out.append(Assign(LSlot(self.a_pc[a.id]), C(st.pc)))
+                out.append(Assign(LSlot(self.a_pc[a.id]), C(st.pc), ref=st.ref))
             elif isinstance(st, Leave):
-                out.append(Assign(LSlot(self.a_pc[a.id]), C(0)))
+                out.append(Assign(LSlot(self.a_pc[a.id]), C(0), ref=st.ref))
                 if not (isinstance(st.code, Const) and st.code.value == 0):
-                    out.append(CallStmt(None, f"abort_S{s.id}", (Tick(),)))
-                    out.append(Return(st.code))
+                    out.append(CallStmt(None, f"abort_S{s.id}", (Tick(),), ref=st.ref))
+                    out.append(Return(st.code, ref=st.ref))
             else:
                 out.append(st)
         return out
