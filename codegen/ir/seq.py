@@ -759,7 +759,10 @@ def stmt_lines(s: Stmt, ind: str, prog: SeqProgram | None = None) -> list[str]:
     raise TypeError(s)
 
 
-def print_seq(prog: SeqProgram) -> str:
+def print_seq(prog: SeqProgram, refs: bool = True) -> str:
+    """The program as text (`dualflow gen --dump lower`). `refs`: each function's
+    reference under its head, and `  @ref` after a statement whose source reference
+    differs from the one in force before it (docs/codegen.md, source locations)."""
     out = [f"sequential program {prog.name}  tick {prog.tick:g} s  root T{prog.root}", ""]
     out.append(f"slots ({len(prog.slots)}):")
     for s in prog.slots:
@@ -820,6 +823,47 @@ def print_seq(prog: SeqProgram) -> str:
         if f.locals:
             head += "  locals " + ", ".join(f"{n}:{s.kind}" for n, s in f.locals.items())
         out.append(head + (f"  # {f.comment}" if f.comment else ""))
+        if refs:
+            out.append(f"  @{ref_text(f.ref)}")
+        lines: list[str] = []
         for s in f.body:
-            out += stmt_lines(s, "  ", prog)
+            lines += stmt_lines(s, "  ", prog)
+        out += _with_refs(lines, f.body, ref_text(f.ref)) if refs else lines
     return "\n".join(out) + "\n"
+
+
+def _with_refs(lines: list[str], body: list[Stmt], current: str) -> list[str]:
+    """The printed lines of `body` with `  @ref` after the first line of each statement
+    whose reference differs from the one in force before it (in reading order)."""
+    firsts: dict[int, str] = {}
+    row = 0
+
+    def visit(stmts: list[Stmt], ind: str) -> None:
+        nonlocal row, current
+        for s in stmts:
+            text = ref_text(s.ref)
+            if text != current:
+                firsts[row] = text
+                current = text
+            row += 1  # the statement's own first line
+            if isinstance(s, If):
+                visit(s.then, ind + "  ")
+                if s.orelse:
+                    row += 1  # else:
+                    visit(s.orelse, ind + "  ")
+            elif isinstance(s, Attempt):
+                visit(s.body, ind + "  ")
+                row += 1  # on error
+                visit(s.handler, ind + "  ")
+            elif isinstance(s, Dispatch):
+                for _pc, _label, case in s.cases:
+                    row += 1  # pc N:
+                    visit(case, ind + "    ")
+            elif isinstance(s, Prim):
+                row += 2  # in, out
+            else:
+                row += len(stmt_lines(s, ind)) - 1
+
+    visit(body, "  ")
+    assert row == len(lines)
+    return [f"{line}  @{firsts[i]}" if i in firsts else line for i, line in enumerate(lines)]

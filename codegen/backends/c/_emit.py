@@ -165,6 +165,7 @@ class _Fn:
     )  # (pc var, result, end label, pc slot)
     labels: int = 0
     returns: str = "int64_t"
+    ref: str = ""  # the source reference the last provenance comment named
 
     def temp(self, ty: str) -> str:
         name = f"t{len(self.temps)}"
@@ -517,6 +518,11 @@ class CEmitter:
 
     def stmts(self, body: list[Stmt], fn: _Fn, out: list[str], ind: str) -> None:
         for s in body:
+            if self.provenance and ref_text(s.ref) != fn.ref:
+                # the statement's diagram element, when not the one named last
+                # (docs/codegen.md, source locations)
+                fn.ref = ref_text(s.ref)
+                out.append(f"{ind}/* {comment(fn.ref)} */")
             self.stmt(s, fn, out, ind)
 
     def store(self, dst: LValue, code: str, ty: str, fn: _Fn, out: list[str], ind: str) -> None:
@@ -698,6 +704,7 @@ class CEmitter:
         thread = f.thread
         task = self.thread_task.get(thread, 0)
         fn = _Fn(f.name, thread, task, locs, cnames)
+        fn.ref = ref_text(f.ref)  # named in the function's head comment
         body: list[str] = []
         self.stmts(f.body, fn, body, "    ")
         if not (f.body and isinstance(f.body[-1], Return)):
@@ -741,11 +748,20 @@ def _param(name: str) -> str:
     return "k" if name == "k" else "a_" + _ident(name)
 
 
+_COMMENT_RE = re.compile(r"/\*.*?\*/")
+
+
+def _without_comments(line: str) -> str:
+    """A generated line without its comments (provenance comments hold user text, which
+    must not make a name look used)."""
+    return _COMMENT_RE.sub("", line) if "/*" in line else line
+
+
 def _uses(lines: list[str], token: str) -> bool:
     if token.isidentifier():
         pat = re.compile(rf"\b{re.escape(token)}\b")
-        return any(pat.search(line) for line in lines)
-    return any(token in line for line in lines)
+        return any(pat.search(_without_comments(line)) for line in lines)
+    return any(token in _without_comments(line) for line in lines)
 
 
 def _terminates(body: list[Stmt]) -> bool:
@@ -762,7 +778,7 @@ def _terminates(body: list[Stmt]) -> bool:
 
 def _reads(lines: list[str], name: str) -> bool:
     pat = re.compile(rf"\b{re.escape(name)}\b(?!\s*=[^=])")
-    return any(pat.search(line) for line in lines)
+    return any(pat.search(_without_comments(line)) for line in lines)
 
 
 def _bound(sc: Scalar, v: Any, ty: str) -> str:

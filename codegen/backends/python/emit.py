@@ -87,6 +87,7 @@ class _Ctx:
     pc_slot: int = -1
     tmp: int = 0
     lines: list[str] = field(default_factory=list)
+    ref: str = ""  # the source reference the last provenance comment named
 
 
 class PythonEmitter:
@@ -190,7 +191,17 @@ class PythonEmitter:
 
     def stmts(self, body: list[Stmt], ind: str, out: list[str], ctx: _Ctx) -> None:
         for s in body:
+            self.provenance_note(s, ind, out, ctx)
             self.stmt(s, ind, out, ctx)
+
+    def provenance_note(self, s: Stmt, ind: str, out: list[str], ctx: _Ctx) -> None:
+        """A comment naming the statement's diagram element when it is not the one named
+        last (docs/codegen.md, source locations)."""
+        if self.provenance:
+            text = ref_text(s.ref)
+            if text != ctx.ref:
+                out.append(f"{ind}# {comment(text)}")
+                ctx.ref = text
 
     def stmt(self, s: Stmt, ind: str, out: list[str], ctx: _Ctx) -> None:
         prog = self.prog
@@ -208,6 +219,7 @@ class PythonEmitter:
             orelse = s.orelse
             while len(orelse) == 1 and isinstance(orelse[0], If):
                 nested = orelse[0]
+                self.provenance_note(nested, ind, out, ctx)
                 out.append(f"{ind}elif {self.expr(nested.cond)}:")
                 self.stmts(nested.then, ind + "    ", out, ctx) if nested.then else out.append(
                     f"{ind}    pass"
@@ -412,6 +424,7 @@ class PythonEmitter:
                 out.append(f"        # {doc}")
             if self.provenance and f.ref is not None:
                 out.append(f"        # {comment(ref_text(f.ref))}")
+                ctx.ref = ref_text(f.ref)
             if "r" in f.locals:
                 out.append("        r = 0")
             if "ev" in f.locals:
