@@ -37,7 +37,7 @@ class _Compiler:
         self.env = env  # generic formulas: input name → leaf locals
         self.types = types or {}
         # the diagram element the expression belongs to (default: the instance `part`)
-        self.ref = ref if ref is not None else part.ref
+        self.ref: SourceRef | None = ref if ref is not None else part.ref
         self.element = element if element is not None else part.path
 
     def site(self, code: str, typed: ex.TypedExpr) -> int:
@@ -47,6 +47,8 @@ class _Compiler:
     def _at(self, typed: ex.TypedExpr, e: Expr) -> Expr:
         """`e`, compiled from `typed`: its nodes get the element's reference with the
         span of the subexpression they come from (operands are stamped first)."""
+        if self.ref is None:
+            return e
         return stamp_expr(e, self.ref.model_copy(update={"span": typed.expr.span}))
 
     def leaves(self, typed: ex.TypedExpr) -> list[Expr]:
