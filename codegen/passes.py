@@ -26,7 +26,7 @@ from .doc2res import doc2res
 from .ir.map import MappedProgram, print_map
 from .ir.res import print_res
 from .ir.sch import print_sch
-from .ir.seq import print_seq
+from .ir.seq import check_locals, print_seq
 from .ir.thr import print_thr
 from .res2thr import res2thr
 from .sch2seq import sch2seq
@@ -119,7 +119,9 @@ def compile_program(
     res = run(p["resolve"], lambda: doc2res(doc, loader, overrides))
     thr = run(p["threads"], lambda: res2thr(res))
     sch = run(p["schedule"], lambda: thr2sch(thr))
-    seq = run(p["lower"], lambda: sch2seq(sch))
+    # the IR is complete (every local declared): checked here, at its source, since a back
+    # end would fail later with less to say (one walk, a few milliseconds)
+    seq = run(p["lower"], lambda: check_locals(sch2seq(sch)))
     mapped = run(p["map"], lambda: seq2map(seq, mapping, language, measured))
     mapped.overrides = dict(overrides or {})
     files = run(p["emit"], lambda: be.files(mapped, provenance))

@@ -4,15 +4,19 @@ every IR element keeps its diagram source reference."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
-from codegenlib import PICK, cli
+from codegenlib import PICK, ROOT, cli
 
 import blocks
-from codegen import CheckFailed, CodegenError, compile_program
+from codegen import CheckFailed, CodegenError, SeqProgram, backend, compile_program
 from codegen.doc2res import doc2res
+from codegen.ir.seq import CONTROL, Attempt, CallStmt, Dispatch, Prim, check_locals, walk
 from codegen.passes import PASSES
 from codegen.res2thr import res2thr
 from codegen.sch2seq import sch2seq
+from codegen.seq2map import seq2map
 from codegen.thr2sch import thr2sch
 
 
@@ -130,3 +134,54 @@ def test_gen_dumps_an_ir_from_the_command_line(tmp_path: pytest.TempPathFactory)
     assert res.returncode == 0, res.stderr
     assert "==== after threads ====" in res.stdout and "==== after lower ====" in res.stdout
     assert "schedulability" in res.stdout
+
+
+# ---------------------------------------------------------------------------- complete IR
+
+GOOD = [
+    p
+    for p in sorted([*ROOT.glob("examples/*.json"), *ROOT.glob("tests/programs/*.json")])
+    if not p.name.endswith(".expect.json")
+]
+
+
+def _lowered(path: Path) -> SeqProgram:
+    return sch2seq(thr2sch(res2thr(doc2res(blocks.load(path)))))
+
+
+@pytest.mark.parametrize("path", GOOD, ids=lambda p: p.stem)
+def test_the_lowering_declares_every_local_with_its_type(path: Path) -> None:
+    """The sequential IR is complete (codegen/ir/seq.py `Function.locals`): every local a
+    function reads or writes is a param or declared, and declared with the type it holds:
+    a primitive's outputs their port leaf's Scalar, result codes, error sites and event
+    indices CONTROL."""
+    seq = _lowered(path)
+    assert check_locals(seq) is seq
+    for f in seq.functions.values():
+        for s in walk(f.body):
+            if isinstance(s, Prim):
+                for port, names in s.outputs.items():
+                    assert [f.locals[n] for n in names] == s.scalars[port], (f.name, port)
+                assert f.locals[s.event] == CONTROL, (f.name, s.event)
+            for name in (
+                [s.error] if isinstance(s, Attempt)
+                else [s.result] if isinstance(s, Dispatch)
+                else [s.dst] if isinstance(s, CallStmt) and s.dst
+                else []
+            ):  # fmt: skip
+                assert f.locals[name] == CONTROL, (f.name, name)
+        assert set(f.locals).isdisjoint(f.params), f.name
+
+
+def test_an_undeclared_local_is_an_error_naming_function_and_local() -> None:
+    """check_locals rejects what the lowering forgot, and the back ends infer nothing: the
+    C back end, handed the same program, refuses the undeclared local too."""
+    seq = _lowered(PICK)
+    f = next(f for f in seq.functions.values() if any(isinstance(s, Prim) for s in walk(f.body)))
+    prim = next(s for s in walk(f.body) if isinstance(s, Prim))
+    name = next(n for names in prim.outputs.values() for n in names)
+    del f.locals[name]
+    with pytest.raises(CodegenError, match=rf"local '{name}' of {f.name} is neither"):
+        check_locals(seq)
+    with pytest.raises(CodegenError, match=rf"local '{name}' of {f.name} is not declared"):
+        backend("c").files(seq2map(seq, "sequential", "c"), True)

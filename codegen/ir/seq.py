@@ -24,9 +24,15 @@ from typing import Any, Literal, get_args
 
 from blocks import SourceRef
 
-from .._common import Scalar, format_value, ref_text
+from .._common import CodegenError, Scalar, format_value, ref_text
 
 RUNNING, ENDED, ERROR = 0, -1, -2
+
+# The type of a function's control locals (result codes, error sites, event indices): an
+# INTEGER that a back end may hold as wide as the INTEGER slots of CONTROL_ROLES (the C
+# back end: int64_t). A data local (a leaf of an instance's port) has its leaf's Scalar.
+# Its name is no language type's name, so it never equals a data leaf's Scalar.
+CONTROL = Scalar("INTEGER", "(control)")
 
 # ---------------------------------------------------------------------------- expressions
 
@@ -362,8 +368,12 @@ class SlotDecl:
 
 @dataclass
 class Function:
+    """`locals` declares every local the body reads or writes (params aside), in the
+    order the lowering created them, each with its type: CONTROL, or a data leaf's
+    Scalar. `check_locals` checks it; the back ends declare their locals from it."""
+
     name: str
-    params: list[str]  # all INTEGER: the tick `k`, flags
+    params: list[str]  # all INTEGER (held as CONTROL): the tick `k`, flags
     locals: dict[str, Scalar]
     body: list[Stmt]
     comment: str = ""
@@ -516,6 +526,70 @@ def walk(body: list[Stmt]) -> Iterator[Stmt]:
         elif isinstance(s, Dispatch):
             for _pc, _label, case in s.cases:
                 yield from walk(case)
+
+
+def expr_locals(e: Expr) -> Iterator[str]:
+    """The locals an expression reads, in evaluation order."""
+    if isinstance(e, Local):
+        yield e.name
+    elif isinstance(e, Table | CheckIndex):
+        yield from expr_locals(e.index)
+    elif isinstance(e, Un):
+        yield from expr_locals(e.arg)
+    elif isinstance(e, Bin):
+        yield from expr_locals(e.a)
+        yield from expr_locals(e.b)
+    elif isinstance(e, Call):
+        for a in e.args:
+            yield from expr_locals(a)
+    elif isinstance(e, Select):
+        yield from expr_locals(e.cond)
+        yield from expr_locals(e.a)
+        yield from expr_locals(e.b)
+
+
+def stmt_locals(s: Stmt) -> Iterator[str]:
+    """The locals one statement reads or writes itself (not those of the bodies it holds)."""
+    exprs: list[Expr] = []
+    if isinstance(s, Assign):
+        if isinstance(s.dst, LLocal):
+            yield s.dst.name
+        elif isinstance(s.dst, LTable):
+            exprs.append(s.dst.index)
+        exprs.append(s.value)
+    elif isinstance(s, If):
+        exprs.append(s.cond)
+    elif isinstance(s, Prim):
+        exprs += [e for es in s.inputs.values() for e in es]
+        yield from (n for names in s.outputs.values() for n in names)
+        yield s.event
+    elif isinstance(s, Attempt):
+        yield s.error
+    elif isinstance(s, Request | CallStmt):
+        exprs += s.args
+        if isinstance(s, CallStmt) and s.dst:
+            yield s.dst
+    elif isinstance(s, Return | Leave):
+        exprs.append(s.value if isinstance(s, Return) else s.code)
+    elif isinstance(s, Dispatch):
+        yield s.result
+    for e in exprs:
+        yield from expr_locals(e)
+
+
+def check_locals(prog: SeqProgram) -> SeqProgram:
+    """The IR is complete: every local a function reads or writes is one of its params or
+    declared in its `locals` (raises CodegenError naming the function and the local).
+    Returns the program (the pass driver runs it after the lowering)."""
+    for f in prog.functions.values():
+        known = set(f.params) | set(f.locals)
+        for s in walk(f.body):
+            for name in stmt_locals(s):
+                if name not in known:
+                    raise CodegenError(
+                        f"the local {name!r} of {f.name} is neither a param nor declared", f.ref
+                    )
+    return prog
 
 
 # ---------------------------------------------------------------------------- printer

@@ -25,7 +25,7 @@ from ..ir.seq import (
 )
 from ..ir.thr import Scope
 from ._expressions import _Compiler
-from ._state import C, LowerState, _ident
+from ._state import CTL, C, LowerState, _ident
 
 
 class Actions(LowerState):
@@ -41,11 +41,12 @@ class Actions(LowerState):
         insts = [self.res.parts[p] for p in n.instances]
         single = len(insts) == 1
         if not single:
-            body.append(Assign(LLocal("q"), C(0)))
+            body.append(Assign(LLocal(self.local("q", CTL)), C(0)))
         for idx, c in enumerate(insts):
             ev_local = "q" if single else f"q{idx}"
             body.append(Comment(f"{c.path}: {c.decl}"))
             body += self._instance(c, t, ev_local)
+            self.local(ev_local, CTL)  # after the instance's port locals
             if not single:
                 # the set's event: the first member ending with another event than its first
                 for ei, e in enumerate(c.events):
@@ -103,7 +104,8 @@ class Actions(LowerState):
                     for i, src in enumerate(io.srcs):
                         out.append(
                             Assign(
-                                LLocal(f"{prefix}_{pname}_{i}"), self.read(src, t, io.scalars[i])
+                                LLocal(self.local(f"{prefix}_{pname}_{i}", io.scalars[i])),
+                                self.read(src, t, io.scalars[i]),
                             )
                         )
             env = {
@@ -116,7 +118,7 @@ class Actions(LowerState):
                 io = c.ports[pname]
                 vals = _Compiler(self, c, t, env=env, types=c.input_types).leaves(typed)
                 for i, v in enumerate(vals):
-                    local = f"{prefix}_{pname}_{i}"
+                    local = self.local(f"{prefix}_{pname}_{i}", io.scalars[i])
                     results.append((LLocal(local), v, io.scalars[i]))
             for lv, v, sc in results:
                 out.append(
@@ -139,7 +141,9 @@ class Actions(LowerState):
             if io.direction == "input":
                 inputs[pname] = [self.read(s, t, io.scalars[i]) for i, s in enumerate(io.srcs)]
             else:
-                outputs[pname] = [f"{prefix}_{pname}_{i}" for i in range(len(io.scalars))]
+                outputs[pname] = [
+                    self.local(f"{prefix}_{pname}_{i}", sc) for i, sc in enumerate(io.scalars)
+                ]
                 if io.bidirectional:
                     inputs[pname] = [
                         self.read(ds[0] if ds else None, t, io.scalars[i])

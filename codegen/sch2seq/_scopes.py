@@ -28,7 +28,7 @@ from ..ir.seq import (
     Un,
 )
 from ..ir.thr import Scope
-from ._state import BOOL, INT, C, LowerState
+from ._state import BOOL, CTL, C, LowerState
 
 
 class Scopes(LowerState):
@@ -77,7 +77,13 @@ class Scopes(LowerState):
         if pdecl is not None and s.caller is not None:
             arm.append(Assign(LSlot(pdecl.result), C(0)))
         self.functions[f"arm_S{sid}"] = Function(
-            f"arm_S{sid}", ["k"], {"e": INT, "c": BOOL, "ev": INT}, arm, f"arm {s.name}", s.ref, t
+            f"arm_S{sid}",
+            ["k"],
+            self.take_locals({"e": CTL, "c": BOOL, "ev": CTL}),
+            arm,
+            f"arm {s.name}",
+            s.ref,
+            t,
         )
         # abort: everything running in the scope
         abort: list[Stmt] = []
@@ -89,7 +95,7 @@ class Scopes(LowerState):
                     abort.append(If(Bin("eq", pcs, C(rpc), "INTEGER"), stmts))
             abort.append(Assign(LSlot(self.a_pc[a.id]), C(0)))
         self.functions[f"abort_S{sid}"] = Function(
-            f"abort_S{sid}", ["k"], {}, abort, f"abort {s.name}", s.ref, t
+            f"abort_S{sid}", ["k"], self.take_locals({}), abort, f"abort {s.name}", s.ref, t
         )
         # react
         body: list[Stmt] = []
@@ -202,7 +208,7 @@ class Scopes(LowerState):
         self.functions[f"react_S{sid}"] = Function(
             f"react_S{sid}",
             ["k", "mode"],
-            {"r": INT, "e": INT, "ev": INT, "c": BOOL},
+            self.take_locals({"r": CTL, "e": CTL, "ev": CTL, "c": BOOL}),
             body,
             f"scope {s.name} [{s.scope or 'top'}] of {part.decl}",
             s.ref,

@@ -9,10 +9,11 @@ from dataclasses import dataclass, field
 from blocks import SourceRef
 from blocks import types as ty
 
-from .._common import Scalar
+from .._common import CodegenError, Scalar
 from ..ir.res import Loc, ResPart, ResProgram
 from ..ir.sch import SchProgram
 from ..ir.seq import (
+    CONTROL,
     BlockDecl,
     CommitEntry,
     Const,
@@ -25,6 +26,7 @@ from ..ir.seq import (
 from ..ir.thr import Scope, ThrProgram
 
 INT = Scalar("INTEGER")
+CTL = CONTROL  # the type of control locals (result codes, error sites, event indices)
 BOOL = Scalar("BOOLEAN")
 REAL = Scalar("REAL")
 HAL = -1  # the target's HAL, as an accessor
@@ -59,6 +61,7 @@ class LowerState:
     events: list[EventSite]
     event_ids: dict[tuple[str, str], int]
     functions: dict[str, Function]
+    fn_locals: dict[str, Scalar]  # the locals created for the function being built
     commit: list[CommitEntry]
     states: dict[int, dict[int, str]]
     # data: accesses (_access.py) and slots (_slots.py)
@@ -93,6 +96,7 @@ class LowerState:
         self.events = []
         self.event_ids = {}
         self.functions = {}
+        self.fn_locals = {}
         self.commit = []
         self.access = {}
         self.committed = {}
@@ -106,6 +110,21 @@ class LowerState:
         i = len(self.slots)
         self.slots.append(SlotDecl(i, name, scalar, init, role, **kw))  # type: ignore[arg-type]
         return i
+
+    def local(self, name: str, scalar: Scalar) -> str:
+        """Declare a local of the function being built (its body is built before the
+        next function's): `take_locals` hands it to the Function."""
+        got = self.fn_locals.setdefault(name, scalar)
+        if got != scalar:
+            raise CodegenError(f"the local {name!r} declared as {got.kind} and {scalar.kind}")
+        return name
+
+    def take_locals(self, fixed: dict[str, Scalar]) -> dict[str, Scalar]:
+        """The locals of the function just built: `fixed` and those declared by `local`
+        since the previous function."""
+        out = {**fixed, **self.fn_locals}
+        self.fn_locals = {}
+        return out
 
     def site(self, code: str, element: str, ref: SourceRef | None, message: str = "") -> int:
         key = (code, element)

@@ -24,7 +24,7 @@ from ..ir.seq import (
     Tick,
 )
 from ..ir.thr import Thread
-from ._state import HAL, INT, C, LowerState, _Access
+from ._state import CTL, HAL, C, LowerState, _Access
 
 
 class Threads(LowerState):
@@ -128,7 +128,13 @@ class Threads(LowerState):
             ),
         ]
         self.functions[f"react_T{t.id}"] = Function(
-            f"react_T{t.id}", ["k"], {"r": INT}, body, f"thread {t.path}", t.ref, t.id
+            f"react_T{t.id}",
+            ["k"],
+            self.take_locals({"r": CTL}),
+            body,
+            f"thread {t.path}",
+            t.ref,
+            t.id,
         )
         sbody: list[Stmt] = [
             Assign(LSlot(self.t_nw[t.id]), C(NEVER)),
@@ -142,7 +148,7 @@ class Threads(LowerState):
         self.functions[f"start_T{t.id}"] = Function(
             f"start_T{t.id}",
             ["k"],
-            {},
+            self.take_locals({}),
             sbody,
             f"start thread {t.path} (at the commit of tick k)",
             t.ref,

@@ -26,6 +26,7 @@ from typing import Any
 
 from ..._common import NEVER, CodegenError, Scalar, ref_text
 from ...ir.seq import (
+    CONTROL,
     CONTROL_ROLES,
     Assign,
     Attempt,
@@ -61,6 +62,7 @@ from ...ir.seq import (
     Table,
     Tick,
     Un,
+    stmt_locals,
     walk,
 )
 from . import _prims
@@ -145,10 +147,6 @@ def scalar_type(sc: Scalar) -> str:
     return {"REAL": "d", "BOOLEAN": "b", "CHAR": "c", "STRING": "s"}.get(sc.kind, "i")
 
 
-class _Fail(Exception):
-    pass
-
-
 @dataclass
 class _Fn:
     """What the emitter knows while it writes one function."""
@@ -229,7 +227,7 @@ class CEmitter:
         if isinstance(e, Local):
             got = fn.locals.get(e.name)
             if got is None:
-                raise _Fail(e.name)
+                raise CodegenError(f"the local {e.name!r} of {fn.name} is not declared")
             return got
         if isinstance(e, Tick):
             return "l"
@@ -263,42 +261,12 @@ class CEmitter:
             return {"REAL": "d", "INTEGER": "i", "BOOLEAN": "b", "CHAR": "c"}.get(e.kind, "i")
         raise TypeError(e)
 
-    def infer_locals(self, f: Function) -> dict[str, str]:
+    def local_types(self, f: Function) -> dict[str, str]:
+        """The C types of a function's params and locals, from the IR's declarations:
+        params and CONTROL locals int64_t, data locals their leaf's type."""
         out: dict[str, str] = dict.fromkeys(f.params, "l")
         for name, sc in f.locals.items():
-            out[name] = "l" if sc.kind == "INTEGER" else scalar_type(sc)
-        pending: list[tuple[str, Expr]] = []
-
-        for s in walk(f.body):
-            if isinstance(s, Assign) and isinstance(s.dst, LLocal):
-                pending.append((s.dst.name, s.value))
-            elif isinstance(s, Prim):
-                for port, names in s.outputs.items():
-                    for i, n in enumerate(names):
-                        out.setdefault(n, scalar_type(s.scalars[port][i]))
-                out.setdefault(s.event, "l")
-            elif isinstance(s, Attempt):
-                out.setdefault(s.error, "l")
-            elif isinstance(s, Dispatch):
-                out.setdefault(s.result, "l")
-            elif isinstance(s, CallStmt) and s.dst:
-                out.setdefault(s.dst, "l")
-        probe = _Fn(f.name, -1, 0, out, {})
-        for _ in range(len(pending) + 1):
-            changed = False
-            for name, value in pending:
-                if name in out:
-                    continue
-                try:
-                    out[name] = self.ty(value, probe)
-                    changed = True
-                except _Fail:
-                    pass
-            if not changed:
-                break
-        missing = [n for n, _v in pending if n not in out]
-        if missing:
-            raise CodegenError(f"cannot type the local {missing[0]!r} of {f.name}")
+            out[name] = "l" if sc == CONTROL else scalar_type(sc)
         return out
 
     # ---- expressions -------------------------------------------------------------------
@@ -684,7 +652,10 @@ class CEmitter:
     # ---- functions ---------------------------------------------------------------------
 
     def function(self, f: Function) -> list[str]:
-        locs = self.infer_locals(f)
+        locs = self.local_types(f)
+        for name in (n for s in walk(f.body) for n in stmt_locals(s)):
+            if name not in locs:
+                raise CodegenError(f"the local {name!r} of {f.name} is not declared", f.ref)
         cnames: dict[str, str] = {p: _param(p) for p in f.params}
         used: set[str] = set(cnames.values())
         for name in locs:
