@@ -4,6 +4,8 @@ every IR element keeps its diagram source reference."""
 
 from __future__ import annotations
 
+import ast
+import json
 from pathlib import Path
 
 import pytest
@@ -11,6 +13,7 @@ from codegenlib import PICK, ROOT, cli
 
 import blocks
 from codegen import CheckFailed, CodegenError, SeqProgram, backend, compile_program
+from codegen.backends.tables import tables
 from codegen.doc2res import doc2res
 from codegen.ir.seq import CONTROL, Attempt, CallStmt, Dispatch, Prim, check_locals, walk
 from codegen.passes import PASSES
@@ -185,3 +188,37 @@ def test_an_undeclared_local_is_an_error_naming_function_and_local() -> None:
         check_locals(seq)
     with pytest.raises(CodegenError, match=rf"local '{name}' of {f.name} is not declared"):
         backend("c").files(seq2map(seq, "sequential", "c"), True)
+
+
+def test_both_back_ends_write_the_declaration_tables_of_one_module(pick: blocks.Document) -> None:
+    """codegen/backends/tables.py computes the tables' rows once: the Python program holds
+    them as they are, the C output's program.json takes its sites from them, and the C
+    tables have as many rows."""
+    py = compile_program(pick, language="python", mapping="multi")
+    tb = tables(py.mapped.seq, py.mapped)
+    module = ast.parse(py.files[backend("python").main])
+    held = {
+        t.id: ast.literal_eval(n.value)
+        for n in module.body
+        if isinstance(n, ast.Assign)
+        for t in n.targets
+        if isinstance(t, ast.Name)
+    }
+    for name, rows in [
+        ("THREADS", tb.threads),
+        ("BLOCKS", tb.blocks),
+        ("PARTS", tb.parts),
+        ("HAL", tb.hal),
+        ("TASKS", tb.tasks),
+    ]:
+        assert held[name] == [r.fields for r in rows], name
+    assert held["ERRORS"] == [(e["code"], e["element"], e["ref"]) for e in tb.errors]
+    assert held["EVENTS"] == [(e["element"], e["port"], e["thread"]) for e in tb.events]
+    assert {e["thread"] for e in tb.events} - {-1} and len(tb.commit) > 0
+    c = compile_program(pick, language="c", mapping="multi")
+    meta = json.loads(c.files["program.json"])
+    assert meta["errors"] == [[e["code"], e["element"], e["ref"]] for e in tb.errors]
+    assert meta["events"] == [[e["element"], e["port"], e["thread"]] for e in tb.events]
+    source = c.files["program.c"]
+    for table, rows in [("THREADS", tb.threads), ("COMMIT", tb.commit), ("HAL", tb.hal)]:
+        assert f" {table}[{len(rows)}] = {{" in source, table

@@ -65,6 +65,8 @@ from ...ir.seq import (
     stmt_locals,
     walk,
 )
+from ..tables import Tables, thread_tasks
+from ..tables import tables as declaration_tables
 from . import _prims
 
 # C scalar types of values: d double, i int32_t (INTEGER, enumeration data), l int64_t
@@ -179,7 +181,7 @@ class CEmitter:
         self.seq = seq
         self.mapping = mapping
         self.provenance = provenance
-        self.thread_task = {t: task.id for task in mapping.tasks for t in task.threads}
+        self.thread_task = thread_tasks(mapping)
         # typed arrays: IR slot -> (type code, index in its array)
         self.layout: list[tuple[str, int]] = []
         counts = dict.fromkeys(ARRAY, 0)
@@ -778,20 +780,20 @@ class _Sizes:
     ntasks: int
     nthreads: int
     targets: dict[int, int]  # committed slot → its index among the commit targets
+    tables: Tables  # the declaration tables' rows
 
 
 def emit_module(em: CEmitter) -> tuple[str, str]:
     """program.h and program.c of a mapped program."""
     seq, mapping = em.seq, em.mapping
-    targets: dict[int, int] = {}
-    for e in seq.commit:
-        targets.setdefault(e.committed, len(targets))
+    tb = declaration_tables(seq, mapping)
     z = _Sizes(
         n={ty: max(1, em.counts[ty]) for ty in ARRAY},
         sbytes=max(1, em.str_off[-1]),
         ntasks=len(mapping.tasks),
         nthreads=len(seq.threads),
-        targets=targets,
+        targets=tb.targets,
+        tables=tb,
     )
     c, strings = _state(em, z)
     c += _code(em)
@@ -961,120 +963,101 @@ def _code(em: CEmitter) -> list[str]:
 
 def _declarations(em: CEmitter, z: _Sizes) -> tuple[list[str], int]:
     """The declaration tables the runtime reads (threads, blocks, parts, commit, HAL,
-    errors, events, tasks, traced channels); the number of traced channels."""
-    seq, mapping = em.seq, em.mapping
+    errors, events, tasks: codegen/backends/tables.py gives their rows), as C structs
+    with slots as typed-array indices; the traced channels and their number."""
+    tb = z.tables
     c: list[str] = []
-    # thread table
-    for t in seq.threads:
-        c += _array("int", f"DESC{t.id}", [str(x) for x in t.descendants], 16)
-    rows = []
-    for t in seq.threads:
-        err = ", ".join(str(em.layout[x][1]) for x in t.err)
-        mail = ", ".join(str(em.layout[x][1]) for x in t.mail)
-        rows.append(
-            f"    {{{c_string(t.path)}, {THREAD_KINDS[t.kind]}, {t.rate[0]}, {t.rate[1]}, "
-            f"{em.layout[t.status][1]}, {em.layout[t.wake][1]}, {em.layout[t.nextwake][1]}, "
-            f"{{{err}}}, {{{mail}}}, {t.block}, {t.part}, {t.starter}, {t.user}, {t.flow_part}, "
-            f"{em.thread_task[t.id]}, {len(t.descendants)}, DESC{t.id}}},"
-            + (f" /* T{t.id} {comment(ref_text(t.ref))} */" if em.provenance else "")
-        )
-    c.append(f"static const df_thread_decl THREADS[{max(1, len(rows))}] = {{")
-    c += rows
-    c.append("};")
-    # blocks, parts
-    for b in seq.blocks:
-        c += _array("int", f"BPATHS{b.id}", [str(x) for x in b.paths], 16)
-    c.append(f"static const df_block_decl BLOCKS[{max(1, len(seq.blocks))}] = {{")
-    for b in seq.blocks:
-        err = ", ".join(str(em.layout[x][1]) for x in b.err)
-        c.append(
-            f"    {{{1 if b.join == 'first' else 0}, {len(b.paths)}, BPATHS{b.id}, {b.owner}, "
-            f"{em.layout[b.status][1]}, {em.layout[b.count][1]}, {{{err}}}}},"
-            + (f" /* {comment(b.name)} */" if em.provenance else "")
-        )
-    if not seq.blocks:
-        c.append("    {0, 0, 0, 0, 0, 0, {0, 0, 0}},")
-    c.append("};")
-    for p in seq.parts:
-        c += _array("int", f"PTHREADS{p.id}", [str(x) for x in p.threads], 16)
-    c.append(f"static const df_part_decl PARTS[{max(1, len(seq.parts))}] = {{")
-    for p in seq.parts:
-        err = ", ".join(str(em.layout[x][1]) for x in p.err)
-        c.append(
-            f"    {{{em.layout[p.result][1]}, {{{err}}}, {len(p.threads)}, PTHREADS{p.id}, "
-            f"{p.waiter}}}," + (f" /* {comment(p.path)} */" if em.provenance else "")
-        )
-    if not seq.parts:
-        c.append("    {0, {0, 0, 0}, 0, 0, 0},")
-    c.append("};")
 
-    # commit entries
-    def ref(index: int) -> str:
-        ty, i = em.layout[index]
+    def idx(slot: int) -> str:
+        return str(em.layout[slot][1])
+
+    def ref(slot: int) -> str:
+        ty, i = em.layout[slot]
         return f"{{{KIND_CODE[ty]}, {i}}}"
 
-    for e in seq.commit:
-        c.append(
-            f"static const df_ref OTHERS{e.id}[{max(1, len(e.others))}] = {{"
-            + (", ".join(ref(o) for o in e.others) if e.others else "{0, 0}")
-            + "};"
-        )
-    c.append(f"static const df_commit_decl COMMIT[{max(1, len(seq.commit))}] = {{")
-    for e in seq.commit:
-        site = seq.conflicts.get(e.committed, -1)
-        c.append(
-            f"    {{{e.thread}, {ref(e.shadow)}, {ref(e.committed)}, {len(e.others)}, "
-            f"OTHERS{e.id}, "
-            f"{z.targets[e.committed]}, {site}}},"
-            + (f" /* {comment(seq.slots[e.committed].name)} */" if em.provenance else "")
-        )
-    if not seq.commit:
-        c.append("    {0, {0, 0}, {0, 0}, 0, 0, 0, -1},")
-    c.append("};")
+    def note(text: str) -> str:
+        return f" /* {comment(text)} */" if em.provenance else ""
+
+    def table(ctype: str, name: str, rows: list[str], empty: str) -> None:
+        c.append(f"static const {ctype} {name}[{max(1, len(rows))}] = {{")
+        c.extend(rows or ([f"    {empty},"] if empty else []))
+        c.append("};")
+
+    # thread table
+    for t in tb.threads:
+        c += _array("int", f"DESC{t['id']}", [str(x) for x in t["descendants"]], 16)
+    rows = [
+        f"    {{{c_string(t['path'])}, {THREAD_KINDS[t['kind']]}, {t['rate'][0]}, "
+        f"{t['rate'][1]}, {idx(t['status'])}, {idx(t['wake'])}, {idx(t['nextwake'])}, "
+        f"{{{', '.join(map(idx, t['err']))}}}, {{{', '.join(map(idx, t['mail']))}}}, "
+        f"{t['block']}, {t['part']}, {t['starter']}, {t['user']}, {t['flow_part']}, "
+        f"{t['task']}, {len(t['descendants'])}, DESC{t['id']}}}," + note(f"T{t['id']} {t.about}")
+        for t in tb.threads
+    ]
+    table("df_thread_decl", "THREADS", rows, "")
+    # blocks, parts
+    for b in tb.blocks:
+        c += _array("int", f"BPATHS{b['id']}", [str(x) for x in b["paths"]], 16)
+    rows = [
+        f"    {{{1 if b['join'] == 'first' else 0}, {len(b['paths'])}, BPATHS{b['id']}, "
+        f"{b['owner']}, {idx(b['status'])}, {idx(b['count'])}, "
+        f"{{{', '.join(map(idx, b['err']))}}}}}," + note(b.about)
+        for b in tb.blocks
+    ]
+    table("df_block_decl", "BLOCKS", rows, "{0, 0, 0, 0, 0, 0, {0, 0, 0}}")
+    for p in tb.parts:
+        c += _array("int", f"PTHREADS{p['id']}", [str(x) for x in p["threads"]], 16)
+    rows = [
+        f"    {{{idx(p['result'])}, {{{', '.join(map(idx, p['err']))}}}, {len(p['threads'])}, "
+        f"PTHREADS{p['id']}, {p['waiter']}}}," + note(p.about)
+        for p in tb.parts
+    ]
+    table("df_part_decl", "PARTS", rows, "{0, {0, 0, 0}, 0, 0, 0}")
+    # commit entries
+    for e in tb.commit:
+        others = ", ".join(map(ref, e["others"])) if e["others"] else "{0, 0}"
+        c.append(f"static const df_ref OTHERS{e['id']}[{max(1, len(e['others']))}] = {{{others}}};")
+    rows = [
+        f"    {{{e['thread']}, {ref(e['shadow'])}, {ref(e['committed'])}, {len(e['others'])}, "
+        f"OTHERS{e['id']}, {e['target']}, {e['conflict']}}}," + note(e.about)
+        for e in tb.commit
+    ]
+    table("df_commit_decl", "COMMIT", rows, "{0, {0, 0}, {0, 0}, 0, 0, 0, -1}")
     # HAL bindings
     kinds = {"std.PositionSensor": 0, "std.LRSensor": 1, "std.Actuator": 2}
-    for i, hb in enumerate(seq.hal):
-        sts = sorted(hb.sites.items())
+    for i, hb in enumerate(tb.hal):
+        sts = sorted(hb["sites"].items())
         c += _array("int", f"HSTATUS{i}", [str(s) for s, _x in sts] or ["0"])
         c += _array("int", f"HSITE{i}", [str(x) for _s, x in sts] or ["0"])
-    c.append(f"static const df_hal_decl HAL[{max(1, len(seq.hal))}] = {{")
-    for i, hb in enumerate(seq.hal):
-        if hb.symbol not in kinds:
-            raise CodegenError(f"the C back end has no HAL channel for {hb.symbol}")
-        c.append(
-            f"    {{{kinds[hb.symbol]}, {hb.channel}, {1 if hb.field == 'right' else 0}, "
-            f"{ref(hb.slot)}, "
-            f"{hb.site}, {hb.user}, {len(hb.sites)}, HSTATUS{i}, HSITE{i}}},"
-            + (f" /* {comment(hb.device + '.' + hb.field)} */" if em.provenance else "")
-        )
-    if not seq.hal:
-        c.append("    {0, 0, 0, {0, 0}, 0, 0, 0, 0, 0},")
-    c.append("};")
-    if len(seq.hal) > 64:
+    for hb in tb.hal:
+        if hb["symbol"] not in kinds:
+            raise CodegenError(f"the C back end has no HAL channel for {hb['symbol']}")
+    rows = [
+        f"    {{{kinds[hb['symbol']]}, {hb['channel']}, {1 if hb['field'] == 'right' else 0}, "
+        f"{ref(hb['slot'])}, {hb['site']}, {hb['user']}, {len(hb['sites'])}, HSTATUS{i}, "
+        f"HSITE{i}}}," + note(hb.about)
+        for i, hb in enumerate(tb.hal)
+    ]
+    table("df_hal_decl", "HAL", rows, "{0, 0, 0, {0, 0}, 0, 0, 0, 0, 0}")
+    if len(tb.hal) > 64:
         raise CodegenError("the C runtime takes at most 64 HAL bindings")
     # error and event sites
-    c.append(f"static const df_error_decl ERRORS[{max(1, len(seq.errors))}] = {{")
-    for e in seq.errors:
-        c.append(f"    {{{c_string(e.code)}, {c_string(e.element)}, {c_string(ref_text(e.ref))}}},")
-    if not seq.errors:
-        c.append('    {"", "", ""},')
-    c.append("};")
-    event_thread = _event_threads(seq)
-    c.append(f"static const df_event_decl EVENTS[{max(1, len(seq.events))}] = {{")
-    for ev in seq.events:
-        c.append(
-            f"    {{{c_string(ev.element)}, {c_string(ev.port)}, {event_thread.get(ev.id, -1)}}},"
-        )
-    if not seq.events:
-        c.append('    {"", "", -1},')
-    c.append("};")
-    c.append(f"static const df_task_decl TASKS[{max(1, z.ntasks)}] = {{")
-    for task in mapping.tasks:
-        c.append(
-            f"    {{{c_string(task.name)}, {task.period}, {task.phase}, {task.priority}, "
-            f"{task.processor}, {em.layout[task.wake][1]}}},"
-        )
-    c.append("};")
+    rows = [
+        f"    {{{c_string(e['code'])}, {c_string(e['element'])}, {c_string(e['ref'])}}},"
+        for e in tb.errors
+    ]
+    table("df_error_decl", "ERRORS", rows, '{"", "", ""}')
+    rows = [
+        f"    {{{c_string(ev['element'])}, {c_string(ev['port'])}, {ev['thread']}}},"
+        for ev in tb.events
+    ]
+    table("df_event_decl", "EVENTS", rows, '{"", "", -1}')
+    rows = [
+        f"    {{{c_string(t['name'])}, {t['period']}, {t['phase']}, {t['priority']}, "
+        f"{t['processor']}, {idx(t['wake'])}}},"
+        for t in tb.tasks
+    ]
+    table("df_task_decl", "TASKS", rows, "")
     # traced channels
     names, refs, kinds_t = trace_channels(em)
     c.append(f"static const df_ref TRACE[{max(1, len(refs))}] = {{")
@@ -1305,15 +1288,6 @@ def hal_functions(em: CEmitter) -> list[str]:
         ]
     c += ["    return 0;", "}", ""]
     return c
-
-
-def _event_threads(seq: SeqProgram) -> dict[int, int]:
-    out: dict[int, int] = {}
-    for f in seq.functions.values():
-        for s in walk(f.body):
-            if isinstance(s, EventMark):
-                out.setdefault(s.event, f.thread)
-    return out
 
 
 def trace_channels(em: CEmitter) -> tuple[list[str], list[str], list[int]]:

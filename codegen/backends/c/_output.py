@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..._common import ref_text
 from ...ir.seq import SeqProgram
+from ..tables import ERROR_COLUMNS, EVENT_COLUMNS, error_rows, event_rows
 from . import _build
 from ._emit import CEmitter, emit_module
 
@@ -160,18 +160,14 @@ def program_meta(seq: SeqProgram, mapping: Any) -> dict[str, Any]:
     outcome (error and event sites, thread paths, state labels), as data."""
     from machine import CHANNEL_NAMES
 
-    owner: dict[int, int] = {}
-    from ._emit import _event_threads
-
-    owner = _event_threads(seq)
     return {
         "name": seq.name,
         "document": seq.document,
         "mapping": mapping.name,
         "tick": seq.tick,
         "processors": mapping.processors,
-        "errors": [[e.code, e.element, ref_text(e.ref)] for e in seq.errors],
-        "events": [[ev.element, ev.port, owner.get(ev.id, -1)] for ev in seq.events],
+        "errors": [[e[c] for c in ERROR_COLUMNS] for e in error_rows(seq)],
+        "events": [[ev[c] for c in EVENT_COLUMNS] for ev in event_rows(seq)],
         "threads": [t.path for t in seq.threads],
         "states": {
             seq.slots[k].name: {str(pc): lab for pc, lab in v.items()}

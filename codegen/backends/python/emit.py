@@ -54,8 +54,8 @@ from ...ir.seq import (
     Table,
     Tick,
     Un,
-    walk,
 )
+from ..tables import Row, tables, thread_tasks
 from .prims import BODIES
 
 
@@ -94,7 +94,7 @@ class PythonEmitter:
         self.prog = prog
         self.mapping = mapping
         self.provenance = provenance
-        self.thread_task = {t: task.id for task in mapping.tasks for t in task.threads}
+        self.thread_task = thread_tasks(mapping)
         self.function_thread: dict[str, int] = {}
         for f in prog.functions.values():
             self.function_thread[f.name] = self._thread_of_function(f.name)
@@ -352,28 +352,24 @@ class PythonEmitter:
             out.append(f"    {literal(v)},")
         out.append("]")
         out.append(f"TABLES = {[list(t) for t in prog.tables]!r}")
-        out += _records(
-            "THREADS",
-            [
-                _fields(t, THREAD_FIELDS, task=self.thread_task[t.id])
-                for t in prog.threads
-            ],
-            [f"  # {comment(ref_text(t.ref))}" if self.provenance else "" for t in prog.threads],
-        )
-        out += _records("BLOCKS", [_fields(b, BLOCK_FIELDS) for b in prog.blocks])
-        out += _records("PARTS", [_fields(p, PART_FIELDS) for p in prog.parts])
+        tb = tables(prog, mapping)
+        notes = [f"  # {comment(r.about)}" if self.provenance else "" for r in tb.threads]
+        out += _records("THREADS", tb.threads, notes)
+        out += _records("BLOCKS", tb.blocks)
+        out += _records("PARTS", tb.parts)
         out.append("COMMIT = [  # (thread, shadow, committed, other shadows)")
-        for c in prog.commit:
-            out.append(f"    ({c.thread}, {c.shadow}, {c.committed}, {tuple(c.others)!r}),")
+        for c in tb.commit:
+            others = tuple(c["others"])
+            out.append(f"    ({c['thread']}, {c['shadow']}, {c['committed']}, {others!r}),")
         out.append("]")
-        out += _records("HAL", [_fields(h, HAL_FIELDS) for h in prog.hal])
+        out += _records("HAL", tb.hal)
         out.append("ERRORS = [  # (code, element, source reference)")
-        for e in prog.errors:
-            out.append(f"    ({e.code!r}, {e.element!r}, {ref_text(e.ref)!r}),")
+        for e in tb.errors:
+            out.append(f"    ({e['code']!r}, {e['element']!r}, {e['ref']!r}),")
         out.append("]")
         out.append("EVENTS = [  # (element, port, thread)")
-        for ev in prog.events:
-            out.append(f"    ({ev.element!r}, {ev.port!r}, {self.event_thread.get(ev.id, -1)}),")
+        for ev in tb.events:
+            out.append(f"    ({ev['element']!r}, {ev['port']!r}, {ev['thread']}),")
         out.append("]")
         out.append(f"CONFLICTS = {prog.conflicts!r}")
         out.append(f"STATES = {{{', '.join(f'{k}: {v!r}' for k, v in prog.states.items())}}}")
@@ -381,10 +377,7 @@ class PythonEmitter:
         for name, slot in prog.channels.items():
             out.append(f"    {name!r}: {slot},")
         out.append("}")
-        out += _records(
-            "TASKS",
-            [_fields(t, TASK_FIELDS, wake=self.task_wake[t.id]) for t in mapping.tasks],
-        )
+        out += _records("TASKS", tb.tasks)
         out.append(f"MAPPING = {mapping.name!r}")
         out.append(f"PROCESSORS = {mapping.processors}")
         return out
@@ -617,43 +610,16 @@ def _prepare(self: PythonEmitter) -> None:
             continue
         owner[name] = prog.functions[name].thread
     self.function_owner = owner
-    self.event_thread = {}
-    for name, f in prog.functions.items():
-        for ev in _events(f.body):
-            self.event_thread.setdefault(ev, owner[name])
     self.task_wake = {task.id: task.wake for task in self.mapping.tasks}
 
 
-# The declaration tables as the runtime reads them: each record a dict of these fields of
-# the IR's declaration, in this order (tuples as lists).
-THREAD_FIELDS = (
-    "id", "path", "kind", "rate", "status", "wake", "nextwake", "err", "mail", "block",
-    "part", "starter", "user", "flow_part", "descendants", "pcs",
-)  # fmt: skip
-BLOCK_FIELDS = ("id", "name", "join", "paths", "owner", "status", "count", "err")
-PART_FIELDS = ("id", "path", "result", "err", "threads", "waiter")
-HAL_FIELDS = ("symbol", "channel", "field", "slot", "device", "site", "user", "readers", "sites")
-TASK_FIELDS = ("id", "name", "period", "phase", "priority", "processor", "threads")
-
-
-def _fields(record: Any, names: tuple[str, ...], **extra: Any) -> dict[str, Any]:
-    out = {}
-    for n in names:
-        v = getattr(record, n)
-        out[n] = list(v) if isinstance(v, tuple) else v
-    return {**out, **extra}
-
-
-def _records(name: str, rows: list[dict[str, Any]], notes: list[str] | None = None) -> list[str]:
+def _records(name: str, rows: list[Row], notes: list[str] | None = None) -> list[str]:
+    """A table as the runtime reads it: each record a dict of the row's fields."""
     out = [f"{name} = ["]
     for k, d in enumerate(rows):
-        out.append(f"    {d!r},{notes[k] if notes else ''}")
+        out.append(f"    {d.fields!r},{notes[k] if notes else ''}")
     out.append("]")
     return out
-
-
-def _events(body: list[Stmt]) -> list[int]:
-    return [s.event for s in walk(body) if isinstance(s, EventMark)]
 
 
 PythonEmitter.prepare = _prepare  # type: ignore[attr-defined]
