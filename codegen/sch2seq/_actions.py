@@ -25,7 +25,7 @@ from ..ir.seq import (
 )
 from ..ir.thr import Scope
 from ._expressions import _Compiler
-from ._state import CTL, C, LowerState, _ident
+from ._state import C, LowerState, _ident
 
 
 class Actions(LowerState):
@@ -41,12 +41,11 @@ class Actions(LowerState):
         insts = [self.res.parts[p] for p in n.instances]
         single = len(insts) == 1
         if not single:
-            body.append(Assign(LLocal(self.local("q", CTL)), C(0)))
+            body.append(Assign(LLocal(self.control_local("q")), C(0)))
         for idx, c in enumerate(insts):
             ev_local = "q" if single else f"q{idx}"
             body.append(Comment(f"{c.path}: {c.decl}"))
             body += self._instance(c, t, ev_local)
-            self.local(ev_local, CTL)  # after the instance's port locals
             if not single:
                 # the set's event: the first member ending with another event than its first
                 for ei, e in enumerate(c.events):
@@ -130,7 +129,7 @@ class Actions(LowerState):
                 for i, dsts in enumerate(io.dsts):
                     for d in dsts:
                         out += self.write(d, t, Local(f"{prefix}_{pname}_{i}"), store_site)
-            out.append(Assign(LLocal(ev_local), C(0)))
+            out.append(Assign(LLocal(self.control_local(ev_local)), C(0)))
             return out
         # a primitive: its body lives with the back end, under its symbol
         inputs: dict[str, list[Expr]] = {}
@@ -165,7 +164,7 @@ class Actions(LowerState):
                 inputs,
                 outputs,
                 scalars,
-                ev_local,
+                self.control_local(ev_local),  # after the port locals
                 c.events,
                 site,
                 sites,

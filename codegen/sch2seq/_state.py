@@ -111,21 +111,6 @@ class LowerState:
         self.slots.append(SlotDecl(i, name, scalar, init, role, **kw))  # type: ignore[arg-type]
         return i
 
-    def local(self, name: str, scalar: Scalar) -> str:
-        """Declare a local of the function being built (its body is built before the
-        next function's): `take_locals` hands it to the Function."""
-        got = self.fn_locals.setdefault(name, scalar)
-        if got != scalar:
-            raise CodegenError(f"the local {name!r} declared as {got.kind} and {scalar.kind}")
-        return name
-
-    def take_locals(self, fixed: dict[str, Scalar]) -> dict[str, Scalar]:
-        """The locals of the function just built: `fixed` and those declared by `local`
-        since the previous function."""
-        out = {**fixed, **self.fn_locals}
-        self.fn_locals = {}
-        return out
-
     def site(self, code: str, element: str, ref: SourceRef | None, message: str = "") -> int:
         key = (code, element)
         got = self.error_ids.get(key)
@@ -143,6 +128,25 @@ class LowerState:
             self.events.append(EventSite(got, key[0], port, ref))
             self.event_ids[key] = got
         return got
+
+    def local(self, name: str, scalar: Scalar) -> str:
+        """Declare a local of the function being built (its body is built before the
+        next function's): `take_locals` hands it to the Function."""
+        got = self.fn_locals.setdefault(name, scalar)
+        if got != scalar:
+            raise CodegenError(f"the local {name!r} declared as {got.kind} and {scalar.kind}")
+        return name
+
+    def take_locals(self, fixed: dict[str, Scalar]) -> dict[str, Scalar]:
+        """The locals of the function just built: `fixed` and those declared by `local`
+        since the previous function."""
+        out = {**fixed, **self.fn_locals}
+        self.fn_locals = {}
+        return out
+
+    def control_local(self, name: str) -> str:
+        """Declare a control local (an event index, a result code): CONTROL."""
+        return self.local(name, CONTROL)
 
     def table(self, slots: list[int]) -> int:
         key = tuple(slots)
