@@ -510,6 +510,70 @@ class SeqProgram:
     notes: list[str] = field(default_factory=list)
 
 
+def expr_locals(e: Expr) -> Iterator[str]:
+    """The locals an expression reads, in evaluation order."""
+    if isinstance(e, Local):
+        yield e.name
+    elif isinstance(e, Table | CheckIndex):
+        yield from expr_locals(e.index)
+    elif isinstance(e, Un):
+        yield from expr_locals(e.arg)
+    elif isinstance(e, Bin):
+        yield from expr_locals(e.a)
+        yield from expr_locals(e.b)
+    elif isinstance(e, Call):
+        for a in e.args:
+            yield from expr_locals(a)
+    elif isinstance(e, Select):
+        yield from expr_locals(e.cond)
+        yield from expr_locals(e.a)
+        yield from expr_locals(e.b)
+
+
+def stmt_locals(s: Stmt) -> Iterator[str]:
+    """The locals one statement reads or writes itself (not those of the bodies it holds)."""
+    exprs: list[Expr] = []
+    if isinstance(s, Assign):
+        if isinstance(s.dst, LLocal):
+            yield s.dst.name
+        elif isinstance(s.dst, LTable):
+            exprs.append(s.dst.index)
+        exprs.append(s.value)
+    elif isinstance(s, If):
+        exprs.append(s.cond)
+    elif isinstance(s, Prim):
+        exprs += [e for es in s.inputs.values() for e in es]
+        yield from (n for names in s.outputs.values() for n in names)
+        yield s.event
+    elif isinstance(s, Attempt):
+        yield s.error
+    elif isinstance(s, Request | CallStmt):
+        exprs += s.args
+        if isinstance(s, CallStmt) and s.dst:
+            yield s.dst
+    elif isinstance(s, Return | Leave):
+        exprs.append(s.value if isinstance(s, Return) else s.code)
+    elif isinstance(s, Dispatch):
+        yield s.result
+    for e in exprs:
+        yield from expr_locals(e)
+
+
+def check_locals(prog: SeqProgram) -> SeqProgram:
+    """The IR is complete: every local a function reads or writes is one of its params or
+    declared in its `locals` (raises CodegenError naming the function and the local).
+    Returns the program (the pass driver runs it after the lowering)."""
+    for f in prog.functions.values():
+        known = set(f.params) | set(f.locals)
+        for s in walk(f.body):
+            for name in stmt_locals(s):
+                if name not in known:
+                    raise CodegenError(
+                        f"the local {name!r} of {f.name} is neither a param nor declared", f.ref
+                    )
+    return prog
+
+
 def walk(body: list[Stmt]) -> Iterator[Stmt]:
     """Every statement of a body, nested ones included, in order: a statement before the
     bodies it holds (an If's then and else, an Attempt's body and handler, a Dispatch's
@@ -701,70 +765,3 @@ def print_seq(prog: SeqProgram) -> str:
         for s in f.body:
             out += stmt_lines(s, "  ", prog)
     return "\n".join(out) + "\n"
-
-
-# ---------------------------------------------------------------------------- locals
-
-
-def expr_locals(e: Expr) -> Iterator[str]:
-    """The locals an expression reads, in evaluation order."""
-    if isinstance(e, Local):
-        yield e.name
-    elif isinstance(e, Table | CheckIndex):
-        yield from expr_locals(e.index)
-    elif isinstance(e, Un):
-        yield from expr_locals(e.arg)
-    elif isinstance(e, Bin):
-        yield from expr_locals(e.a)
-        yield from expr_locals(e.b)
-    elif isinstance(e, Call):
-        for a in e.args:
-            yield from expr_locals(a)
-    elif isinstance(e, Select):
-        yield from expr_locals(e.cond)
-        yield from expr_locals(e.a)
-        yield from expr_locals(e.b)
-
-
-def stmt_locals(s: Stmt) -> Iterator[str]:
-    """The locals one statement reads or writes itself (not those of the bodies it holds)."""
-    exprs: list[Expr] = []
-    if isinstance(s, Assign):
-        if isinstance(s.dst, LLocal):
-            yield s.dst.name
-        elif isinstance(s.dst, LTable):
-            exprs.append(s.dst.index)
-        exprs.append(s.value)
-    elif isinstance(s, If):
-        exprs.append(s.cond)
-    elif isinstance(s, Prim):
-        exprs += [e for es in s.inputs.values() for e in es]
-        yield from (n for names in s.outputs.values() for n in names)
-        yield s.event
-    elif isinstance(s, Attempt):
-        yield s.error
-    elif isinstance(s, Request | CallStmt):
-        exprs += s.args
-        if isinstance(s, CallStmt) and s.dst:
-            yield s.dst
-    elif isinstance(s, Return | Leave):
-        exprs.append(s.value if isinstance(s, Return) else s.code)
-    elif isinstance(s, Dispatch):
-        yield s.result
-    for e in exprs:
-        yield from expr_locals(e)
-
-
-def check_locals(prog: SeqProgram) -> SeqProgram:
-    """The IR is complete: every local a function reads or writes is one of its params or
-    declared in its `locals` (raises CodegenError naming the function and the local).
-    Returns the program (the pass driver runs it after the lowering)."""
-    for f in prog.functions.values():
-        known = set(f.params) | set(f.locals)
-        for s in walk(f.body):
-            for name in stmt_locals(s):
-                if name not in known:
-                    raise CodegenError(
-                        f"the local {name!r} of {f.name} is neither a param nor declared", f.ref
-                    )
-    return prog
