@@ -65,7 +65,7 @@ from ...ir.seq import (
     stmt_locals,
     walk,
 )
-from ..tables import Tables, thread_tasks
+from ..tables import Row, Tables, thread_tasks
 from ..tables import tables as declaration_tables
 from . import _prims
 
@@ -983,9 +983,12 @@ def _declarations(em: CEmitter, z: _Sizes) -> tuple[list[str], int]:
         c.extend(rows or ([f"    {empty},"] if empty else []))
         c.append("};")
 
+    def lists(prefix: str, rows: list[Row], column: str) -> None:
+        for r in rows:
+            c.extend(_array("int", f"{prefix}{r['id']}", [str(x) for x in r[column]], 16))
+
     # thread table
-    for t in tb.threads:
-        c += _array("int", f"DESC{t['id']}", [str(x) for x in t["descendants"]], 16)
+    lists("DESC", tb.threads, "descendants")
     rows = [
         f"    {{{c_string(t['path'])}, {THREAD_KINDS[t['kind']]}, {t['rate'][0]}, "
         f"{t['rate'][1]}, {idx(t['status'])}, {idx(t['wake'])}, {idx(t['nextwake'])}, "
@@ -996,8 +999,7 @@ def _declarations(em: CEmitter, z: _Sizes) -> tuple[list[str], int]:
     ]
     table("df_thread_decl", "THREADS", rows, "")
     # blocks, parts
-    for b in tb.blocks:
-        c += _array("int", f"BPATHS{b['id']}", [str(x) for x in b["paths"]], 16)
+    lists("BPATHS", tb.blocks, "paths")
     rows = [
         f"    {{{1 if b['join'] == 'first' else 0}, {len(b['paths'])}, BPATHS{b['id']}, "
         f"{b['owner']}, {idx(b['status'])}, {idx(b['count'])}, "
@@ -1005,8 +1007,7 @@ def _declarations(em: CEmitter, z: _Sizes) -> tuple[list[str], int]:
         for b in tb.blocks
     ]
     table("df_block_decl", "BLOCKS", rows, "{0, 0, 0, 0, 0, 0, {0, 0, 0}}")
-    for p in tb.parts:
-        c += _array("int", f"PTHREADS{p['id']}", [str(x) for x in p["threads"]], 16)
+    lists("PTHREADS", tb.parts, "threads")
     rows = [
         f"    {{{idx(p['result'])}, {{{', '.join(map(idx, p['err']))}}}, {len(p['threads'])}, "
         f"PTHREADS{p['id']}, {p['waiter']}}}," + note(p.about)
