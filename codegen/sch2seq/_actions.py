@@ -41,7 +41,7 @@ class Actions(LowerState):
         insts = [self.res.parts[p] for p in n.instances]
         single = len(insts) == 1
         if not single:
-            body.append(Assign(LLocal("q"), C(0)))
+            body.append(Assign(LLocal(self.control_local("q")), C(0)))
         for idx, c in enumerate(insts):
             ev_local = "q" if single else f"q{idx}"
             body += self.at(
@@ -104,7 +104,8 @@ class Actions(LowerState):
                     for i, src in enumerate(io.srcs):
                         out.append(
                             Assign(
-                                LLocal(f"{prefix}_{pname}_{i}"), self.read(src, t, io.scalars[i])
+                                LLocal(self.local(f"{prefix}_{pname}_{i}", io.scalars[i])),
+                                self.read(src, t, io.scalars[i]),
                             )
                         )
             env = {
@@ -117,7 +118,7 @@ class Actions(LowerState):
                 io = c.ports[pname]
                 vals = _Compiler(self, c, t, env=env, types=c.input_types).leaves(typed)
                 for i, v in enumerate(vals):
-                    local = f"{prefix}_{pname}_{i}"
+                    local = self.local(f"{prefix}_{pname}_{i}", io.scalars[i])
                     results.append((LLocal(local), v, io.scalars[i]))
             for lv, v, sc in results:
                 out.append(
@@ -129,7 +130,7 @@ class Actions(LowerState):
                 for i, dsts in enumerate(io.dsts):
                     for d in dsts:
                         out += self.write(d, t, Local(f"{prefix}_{pname}_{i}"), store_site)
-            out.append(Assign(LLocal(ev_local), C(0)))
+            out.append(Assign(LLocal(self.control_local(ev_local)), C(0)))
             return out
         # a primitive: its body lives with the back end, under its symbol
         inputs: dict[str, list[Expr]] = {}
@@ -140,7 +141,9 @@ class Actions(LowerState):
             if io.direction == "input":
                 inputs[pname] = [self.read(s, t, io.scalars[i]) for i, s in enumerate(io.srcs)]
             else:
-                outputs[pname] = [f"{prefix}_{pname}_{i}" for i in range(len(io.scalars))]
+                outputs[pname] = [
+                    self.local(f"{prefix}_{pname}_{i}", sc) for i, sc in enumerate(io.scalars)
+                ]
                 if io.bidirectional:
                     inputs[pname] = [
                         self.read(ds[0] if ds else None, t, io.scalars[i])
@@ -162,7 +165,7 @@ class Actions(LowerState):
                 inputs,
                 outputs,
                 scalars,
-                ev_local,
+                self.control_local(ev_local),  # after the port locals
                 c.events,
                 site,
                 sites,
