@@ -9,10 +9,11 @@ from dataclasses import dataclass, field
 from blocks import SourceRef
 from blocks import types as ty
 
-from .._common import Scalar
+from .._common import CodegenError, Scalar
 from ..ir.res import Loc, ResPart, ResProgram
 from ..ir.sch import SchProgram
 from ..ir.seq import (
+    CONTROL,
     BlockDecl,
     CommitEntry,
     Const,
@@ -21,10 +22,13 @@ from ..ir.seq import (
     Function,
     PartDecl,
     SlotDecl,
+    Stmt,
+    stamp,
 )
 from ..ir.thr import Scope, ThrProgram
 
 INT = Scalar("INTEGER")
+CTL = CONTROL  # the type of control locals (result codes, error sites, event indices)
 BOOL = Scalar("BOOLEAN")
 REAL = Scalar("REAL")
 HAL = -1  # the target's HAL, as an accessor
@@ -59,6 +63,7 @@ class LowerState:
     events: list[EventSite]
     event_ids: dict[tuple[str, str], int]
     functions: dict[str, Function]
+    fn_locals: dict[str, Scalar]  # the locals created for the function being built
     commit: list[CommitEntry]
     states: dict[int, dict[int, str]]
     # data: accesses (_access.py) and slots (_slots.py)
@@ -93,6 +98,7 @@ class LowerState:
         self.events = []
         self.event_ids = {}
         self.functions = {}
+        self.fn_locals = {}
         self.commit = []
         self.access = {}
         self.committed = {}
@@ -107,7 +113,9 @@ class LowerState:
         self.slots.append(SlotDecl(i, name, scalar, init, role, **kw))  # type: ignore[arg-type]
         return i
 
-    def site(self, code: str, element: str, ref: SourceRef | None, message: str = "") -> int:
+    def site(self, code: str, element: str, ref: SourceRef, message: str = "") -> int:
+        """The error site of `code` at `element` (one per pair): `ref` is the diagram
+        element a run-time error there names (docs/codegen.md, source locations)."""
         key = (code, element)
         got = self.error_ids.get(key)
         if got is None:
@@ -125,6 +133,25 @@ class LowerState:
             self.event_ids[key] = got
         return got
 
+    def local(self, name: str, scalar: Scalar) -> str:
+        """Declare a local of the function being built (its body is built before the
+        next function's): `take_locals` hands it to the Function."""
+        got = self.fn_locals.setdefault(name, scalar)
+        if got != scalar:
+            raise CodegenError(f"the local {name!r} declared as {got.kind} and {scalar.kind}")
+        return name
+
+    def take_locals(self, fixed: dict[str, Scalar]) -> dict[str, Scalar]:
+        """The locals of the function just built: `fixed` and those declared by `local`
+        since the previous function."""
+        out = {**fixed, **self.fn_locals}
+        self.fn_locals = {}
+        return out
+
+    def control_local(self, name: str) -> str:
+        """Declare a control local (an event index, a result code): CONTROL."""
+        return self.local(name, CONTROL)
+
     def table(self, slots: list[int]) -> int:
         key = tuple(slots)
         got = self.table_ids.get(key)
@@ -136,6 +163,20 @@ class LowerState:
 
     def part_of(self, scope: Scope) -> ResPart:
         return self.res.parts[scope.part]
+
+    # ---- source locations (docs/codegen.md, source locations) --------------------------
+
+    def at(self, ref: SourceRef | None, stmts: list[Stmt]) -> list[Stmt]:
+        """`stmts`, made for the diagram element at `ref`: every statement and expression
+        in them that no inner element has claimed gets `ref`. Each part of the lowering
+        calls it where it lowers one element (an instance, a node, a transition, a timer,
+        an interrupt); `_Lower.run` stamps what is left with its function's reference."""
+        return stamp(stmts, ref)
+
+
+def port_ref(ref: SourceRef, port: str) -> SourceRef:
+    """The reference of one out-port of an element (a transition leaves by it)."""
+    return ref.model_copy(update={"port": port})
 
 
 def _ident(name: str) -> str:
