@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import re
+import subprocess
 from pathlib import Path
 
 import blocks
@@ -61,3 +62,29 @@ def test_code_cites_only_documents_of_the_repository() -> None:
                 outside += [f"{where}: {m.group(0)}" for m in OUTSIDE.finditer(text)]
     assert bare == [], f"a section number without its document: {bare[:10]}"
     assert outside == [], f"a document outside the repository: {outside[:10]}"
+
+
+# The packages whose every source file docs/architecture.md places: named in backticks
+# (`_emit.py`, `ui/App.tsx`, ...). The back ends' runtimes are copied into every output
+# as they are and placed by their directory (`runtime/`).
+PLACED = ("blocks", "codegen", "machine", "server", "web/src", "tools", "bench")
+SOURCE = {".py", ".ts", ".tsx", ".c", ".h", ".css"}
+
+
+def test_every_source_file_has_its_place_in_the_architecture() -> None:
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    named = set(re.findall(r"`([^`\s]+)`", text))
+    files = subprocess.run(
+        ["git", "ls-files", *PLACED], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    unplaced = []
+    for name in files:
+        path = Path(name)
+        if path.suffix not in SOURCE or path.name == "__init__.py" or ".gen." in path.name:
+            continue
+        if "runtime" in path.parts:
+            continue  # copied as a whole: `runtime/` and `runtime/dualflow_rt/` place them
+        tails = {Path(*path.parts[i:]).as_posix() for i in range(len(path.parts))}
+        if not tails & named:
+            unplaced.append(name)
+    assert not unplaced, f"docs/architecture.md does not place: {unplaced}"
