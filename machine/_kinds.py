@@ -52,6 +52,7 @@ def _channel_names() -> list[str]:
     names += [f"stop.{a}" for a in AXIS_NAMES]
     names += ["object.present", "object.x", "object.y", "object.gripped"]
     names += ["touch.left", "touch.right", "contact.left", "contact.right", "collision"]
+    names += ["grip.force", "grip.slip"]
     return names
 
 

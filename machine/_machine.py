@@ -152,12 +152,16 @@ class Machine:
         self._ow = obj.width if obj else 0.0
         self._om = obj.mass if obj else 0.0
         self._mu = obj.mu if obj else 0.0
+        self._gmu = obj.grip_mu if obj else 0.0  # pad-object friction coefficient
         self._g = mp.gravity
         self._fric = self._mu * self._om * self._g
         self._band = 0.5 * (mp.finger_depth + (obj.depth if obj else 0.0))
         self._thick = mp.finger_thickness
         self._pad = mp.pad
         self._gripped = False
+        self._slip = False  # gripped, but sliding along the pads in y
+        self._voy = 0.0  # the object's y velocity while it slips
+        self._pdir = 0.0  # direction of the pads' sliding friction on it: +1 or -1
         self._ever_gripped = False
         self._engaged = False  # in the fingers' y-band, between the inner faces
         self._gdx = 0.0  # offset of a gripped object from the wrist
@@ -309,21 +313,83 @@ class Machine:
         v = self._v
         f = self._f
         ext = self._ext
-        (a11, a12, a21, a22, g1, g2), (b11, b12, b21, b22, h1, h2), (
-            c11, c12, c21, c22, k1, k2) = self._mats  # fmt: skip
-        lo0, lo1, lo2, hi0, hi1, hi2 = self._limits
+        c11, c12, c21, c22, k1, k2 = self._mats[2]
+        _lo0, _lo1, lo2, _hi0, _hi1, hi2 = self._limits
         stop = self._stop
-        x0, x1, x2 = x
-        v0, v1, v2 = v
+        x2 = x[2]
+        v2 = v[2]
         f0 = f[0] + ext[0]
         f1 = f[1] + ext[1]
         f2 = f[2] + ext[2]
+        if self._gripped:
+            if self._slip:
+                self._step_slip(f0, f1)
+            else:
+                self._step_stick(f0, f1)
+        else:
+            self._step_xy(f0, f1)
+        y = c11 * x2 + c12 * v2 + k1 * f2
+        w = c21 * x2 + c22 * v2 + k2 * f2
+        if lo2 <= y <= hi2:
+            stop[2] = 0
+        else:
+            y, w, stop[2] = (hi2 if y > hi2 else lo2), 0.0, 1
+        x[2] = y
+        v[2] = w
+        self._resolve_object()
+
+    def _step_xy(self, f0: float, f1: float) -> None:
+        """The x and y axes over one tick with the forces f0, f1 (no object held)."""
+        x = self._x
+        v = self._v
+        stop = self._stop
+        (a11, a12, a21, a22, g1, g2), (b11, b12, b21, b22, h1, h2) = self._mats[:2]
+        lo0, lo1, _lo2, hi0, hi1, _hi2 = self._limits
+        x0, x1 = x[0], x[1]
+        v0, v1 = v[0], v[1]
+        y = a11 * x0 + a12 * v0 + g1 * f0
+        w = a21 * x0 + a22 * v0 + g2 * f0
+        if lo0 <= y <= hi0:
+            stop[0] = 0
+        else:
+            y, w, stop[0] = (hi0 if y > hi0 else lo0), 0.0, 1
+        x[0] = y
+        v[0] = w
+        y = b11 * x1 + b12 * v1 + h1 * f1
+        w = b21 * x1 + b22 * v1 + h2 * f1
+        if lo1 <= y <= hi1:
+            stop[1] = 0
+        else:
+            y, w, stop[1] = (hi1 if y > hi1 else lo1), 0.0, 1
+        x[1] = y
+        v[1] = w
+
+    def _capacity(self) -> float:
+        """What the pads can hold in y at t_k: 2·grip_mu·N (docs/machine.md §2)."""
+        return 2.0 * self._gmu * self._grip_force()
+
+    def _grip_force(self) -> float:
+        """The normal force N of each pad on the object: the fingers' closing drive force
+        while both rigid faces are on a gripped object, else 0 (the pads exert none)."""
+        f2 = self._f[2]
+        if self._gripped and f2 < 0.0 and self._contact[0] and self._contact[1]:
+            return -f2
+        return 0.0
+
+    def _step_stick(self, f0: float, f1: float) -> None:
+        """A step with the object held: the x and y axes carry its mass and drag it over
+        the surface against its sliding friction. The object starts to slip (from the
+        next step on) when the y force its motion needed exceeds what the pads hold."""
+        v = self._v
+        stop = self._stop
+        v0, v1 = v[0], v[1]
+        cap = self._capacity()
         held = False
         dx = dy = 0.0
-        if self._gripped and self._fric:
+        fr = self._fric
+        if fr:
             # Sliding friction of the dragged object, held constant over the tick in the
             # direction of motion at t_k (or of the drive force, starting from rest).
-            fr = self._fric
             s = math.hypot(v0, v1)
             if s > V_EPS:
                 dx = v0 / s
@@ -340,34 +406,64 @@ class Machine:
         if held:
             v[0] = v[1] = 0.0
             stop[0] = stop[1] = 0
+            return  # at rest: the pads need to give nothing
+        self._step_xy(f0, f1)
+        if (dx or dy) and v[0] * dx + v[1] * dy < 0.0:
+            v[0] = v[1] = 0.0  # friction stopped it within the tick: it sticks
+        # The y force on the object over the tick: its inertia plus its sliding friction.
+        need = self._om * (v[1] - v1) / self.tick + fr * dy
+        if need > cap or -need > cap:
+            self._slip = True
+            self._voy = v[1]
+            self._pdir = 1.0 if need > 0.0 else -1.0
+            self._mats[1] = self._free[1]
+
+    def _step_slip(self, f0: float, f1: float) -> None:
+        """A step with the object slipping along the pads: boxed between the rigid faces
+        it moves with the wrist in x (the x axis carries its mass); in y the pads drag it
+        with their sliding friction cap = 2·grip_mu·N, against its own sliding friction
+        over the surface, and the y axis feels the reaction. It sticks again once the
+        relative sliding stops."""
+        x = self._x
+        v = self._v
+        v0, v1 = v[0], v[1]
+        m = self._om
+        cap = self._capacity()
+        voy = self._voy
+        rel = v1 - voy
+        if rel > 0.0:
+            self._pdir = 1.0
+        elif rel < 0.0:
+            self._pdir = -1.0
+        pdir = self._pdir
+        p = pdir * cap  # the pads' force on the object, toward the fingers' motion
+        fr = self._fric
+        dx = dy = 0.0
+        s = math.hypot(v0, voy)
+        if s > V_EPS:
+            dx = v0 / s
+            dy = voy / s
+        self._step_xy(f0 - fr * dx, f1 - p)
+        tick = self.tick
+        if s > V_EPS:
+            wy = voy + tick * (p - fr * dy) / m
+            if wy * voy < 0.0:
+                wy = 0.0  # friction stopped it within the tick
+        elif p > fr:
+            wy = tick * (p - fr) / m
+        elif -p > fr:
+            wy = tick * (p + fr) / m
         else:
-            y = a11 * x0 + a12 * v0 + g1 * f0
-            w = a21 * x0 + a22 * v0 + g2 * f0
-            if lo0 <= y <= hi0:
-                stop[0] = 0
-            else:
-                y, w, stop[0] = (hi0 if y > hi0 else lo0), 0.0, 1
-            x[0] = y
-            v[0] = w
-            y = b11 * x1 + b12 * v1 + h1 * f1
-            w2 = b21 * x1 + b22 * v1 + h2 * f1
-            if lo1 <= y <= hi1:
-                stop[1] = 0
-            else:
-                y, w2, stop[1] = (hi1 if y > hi1 else lo1), 0.0, 1
-            x[1] = y
-            v[1] = w2
-            if (dx or dy) and w * dx + w2 * dy < 0.0:
-                v[0] = v[1] = 0.0  # friction stopped it within the tick: it sticks
-        y = c11 * x2 + c12 * v2 + k1 * f2
-        w = c21 * x2 + c22 * v2 + k2 * f2
-        if lo2 <= y <= hi2:
-            stop[2] = 0
-        else:
-            y, w, stop[2] = (hi2 if y > hi2 else lo2), 0.0, 1
-        x[2] = y
-        v[2] = w
-        self._resolve_object()
+            wy = 0.0  # static friction holds it
+        self._oy += 0.5 * tick * (voy + wy)
+        self._voy = wy
+        if (v[1] - wy) * pdir <= 0.0:
+            # The sliding stopped: the object sticks again (momentum kept).
+            my = self._mass[1]
+            v[1] = (my * v[1] + m * wy) / (my + m)
+            self._slip = False
+            self._mats[1] = self._grip_mats[m][1]
+            self._gdy = self._oy - x[1]
 
     @property
     def t(self) -> float:
@@ -430,18 +526,23 @@ class Machine:
                     off = -h
             gl = off + h
             gr = h - off
-            if gl <= pad and gr <= pad:
+            slip = self._slip
+            if gl <= pad and gr <= pad and (not slip or abs(x[1] - self._oy) < self._band):
                 self._gdx = off
                 self._ox = xw + off
-                self._oy = x[1] + self._gdy
+                if not slip:
+                    self._oy = x[1] + self._gdy
                 contact[0] = 1.0 if gl <= TOUCH_EPS else 0.0
                 contact[1] = 1.0 if gr <= TOUCH_EPS else 0.0
                 return  # touch stays (True, True); still the general step
-            # The fingers opened: a pad left the object, which stays where it is.
+            # The fingers opened (a pad left the object) or the object slipped out of
+            # their y-band: it stays where it is (its momentum is neglected).
             self._gripped = False
+            self._slip = False
             self._mats = list(self._free)
             self._ox = xw + off
-            self._oy = x[1] + self._gdy
+            if not slip:
+                self._oy = x[1] + self._gdy
         self._general = False
         ox = self._ox
         if abs(x[1] - self._oy) >= self._band:
@@ -511,6 +612,7 @@ class Machine:
         x = self._x
         v = self._v
         self._gripped = True
+        self._slip = False
         self._ever_gripped = True
         self._gdx = self._ox - x[0]
         self._gdy = self._oy - x[1]
@@ -602,10 +704,13 @@ class Machine:
             self._fric = self._mu * self._om * self._g
             if self._gripped:
                 self._mats = [*self._grip_mats[self._om], self._free[2]]
+                if self._slip:
+                    self._mats[1] = self._free[1]
 
     def _release(self) -> None:
         if self._gripped:
             self._gripped = False
+            self._slip = False
             self._mats = list(self._free)
 
     # --------------------------------------------------------------------------- trace
@@ -654,6 +759,8 @@ class Machine:
             self._contact[0],
             self._contact[1],
             1.0 if self._collision else 0.0,
+            self._grip_force(),
+            1.0 if self._slip else 0.0,
         ]  # fmt: skip
 
     def channels(self) -> dict[str, float]:

@@ -65,6 +65,7 @@ def plant_params_text(scenario: Scenario) -> str:
         f"depth {_f(obj.depth if obj else 0.0)}",
         f"mass {_f(obj.mass if obj else 0.0)}",
         f"mu {_f(obj.mu if obj else 0.0)}",
+        f"grip_mu {_f(obj.grip_mu if obj else 0.0)}",
     ]
     grips = ref._grip_mats
     lines.append(f"masses {len(grips)}")

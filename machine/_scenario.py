@@ -151,6 +151,9 @@ class ObjectParams(_Model):
     depth: float = Field(0.030, gt=0, description="extent along y (m)")
     mass: float = Field(0.1, gt=0, description="kg")
     mu: float = Field(0.5, ge=0, description="sliding friction coefficient on the surface")
+    grip_mu: float = Field(
+        0.8, ge=0, description="friction coefficient between the fingers' pads and the object"
+    )
 
 
 class Fault(_Model):

@@ -202,6 +202,7 @@ int dfp_load(dfp_params *p, const char *path, char *err, int errlen)
         || read_item(f, "depth", P_D, &p->depth, err, errlen)
         || read_item(f, "mass", P_D, &p->omass, err, errlen)
         || read_item(f, "mu", P_D, &p->mu, err, errlen)
+        || read_item(f, "grip_mu", P_D, &p->grip_mu, err, errlen)
         || read_item(f, "masses", P_I, &p->n_masses, err, errlen)) {
         goto bad;
     }
@@ -285,6 +286,7 @@ void dfp_init(dfp_plant *m, const dfp_params *p)
     m->ow = m->present ? p->width : 0.0;
     m->om = m->present ? p->omass : 0.0;
     m->mu = m->present ? p->mu : 0.0;
+    m->gmu = m->present ? p->grip_mu : 0.0;
     m->g = p->gravity;
     m->fric = m->mu * m->om * m->g;
     m->band = 0.5 * (p->finger_depth + (m->present ? p->depth : 0.0));
@@ -390,17 +392,43 @@ int dfp_actuator_status(const dfp_plant *m, int ch)
         }                                                     \
     } while (0)
 
-static void step_general(dfp_plant *m)
+static const dfp_mat *grip_mats(const dfp_plant *m, double mass);
+
+/* The x and y axes over one tick with the forces f0, f1 (Machine._step_xy). */
+static void step_xy(dfp_plant *m, double f0, double f1)
 {
     double *x = m->x, *v = m->v;
-    double x0 = x[0], x1 = x[1], x2 = x[2], v0 = v[0], v1 = v[1], v2 = v[2];
-    double f0 = m->f[0] + m->ext[0];
-    double f1 = m->f[1] + m->ext[1];
-    double f2 = m->f[2] + m->ext[2];
+    double x0 = x[0], x1 = x[1], v0 = v[0], v1 = v[1], y, w;
+    AXIS_STEP(m->mats[0], x0, v0, f0, m->lo[0], m->hi[0], m->stop[0], y, w);
+    x[0] = y;
+    v[0] = w;
+    AXIS_STEP(m->mats[1], x1, v1, f1, m->lo[1], m->hi[1], m->stop[1], y, w);
+    x[1] = y;
+    v[1] = w;
+}
+
+/* The normal force of each pad on a gripped object (Machine._grip_force). */
+static double grip_force(const dfp_plant *m)
+{
+    double f2 = m->f[2];
+    if (m->gripped && f2 < 0.0 && m->contact[0] != 0.0 && m->contact[1] != 0.0) {
+        return -f2;
+    }
+    return 0.0;
+}
+
+static double capacity(const dfp_plant *m)
+{
+    return 2.0 * m->gmu * grip_force(m);
+}
+
+static void step_stick(dfp_plant *m, double f0, double f1)
+{
+    double *v = m->v;
+    double v0 = v[0], v1 = v[1];
+    double cap = capacity(m), fr = m->fric, dx = 0.0, dy = 0.0, need;
     bool held = false;
-    double dx = 0.0, dy = 0.0, y, w, w2;
-    if (m->gripped && m->fric != 0.0) {
-        double fr = m->fric;
+    if (fr != 0.0) {
         double s = dfp_hypot(v0, v1);
         if (s > V_EPS) {
             dx = v0 / s;
@@ -420,16 +448,77 @@ static void step_general(dfp_plant *m)
     if (held) {
         v[0] = v[1] = 0.0;
         m->stop[0] = m->stop[1] = 0;
-    } else {
-        AXIS_STEP(m->mats[0], x0, v0, f0, m->lo[0], m->hi[0], m->stop[0], y, w);
-        x[0] = y;
-        v[0] = w;
-        AXIS_STEP(m->mats[1], x1, v1, f1, m->lo[1], m->hi[1], m->stop[1], y, w2);
-        x[1] = y;
-        v[1] = w2;
-        if ((dx != 0.0 || dy != 0.0) && w * dx + w2 * dy < 0.0) {
-            v[0] = v[1] = 0.0;
+        return;
+    }
+    step_xy(m, f0, f1);
+    if ((dx != 0.0 || dy != 0.0) && v[0] * dx + v[1] * dy < 0.0) {
+        v[0] = v[1] = 0.0;
+    }
+    need = m->om * (v[1] - v1) / m->tick + fr * dy;
+    if (need > cap || -need > cap) {
+        m->slip = true;
+        m->voy = v[1];
+        m->pdir = need > 0.0 ? 1.0 : -1.0;
+        m->mats[1] = m->free_m[1];
+    }
+}
+
+static void step_slip(dfp_plant *m, double f0, double f1)
+{
+    double *x = m->x, *v = m->v;
+    double v0 = v[0], v1 = v[1], om = m->om, cap = capacity(m), voy = m->voy;
+    double rel = v1 - voy, pdir, p, fr = m->fric, dx = 0.0, dy = 0.0, s, tick = m->tick, wy;
+    if (rel > 0.0) {
+        m->pdir = 1.0;
+    } else if (rel < 0.0) {
+        m->pdir = -1.0;
+    }
+    pdir = m->pdir;
+    p = pdir * cap;
+    s = dfp_hypot(v0, voy);
+    if (s > V_EPS) {
+        dx = v0 / s;
+        dy = voy / s;
+    }
+    step_xy(m, f0 - fr * dx, f1 - p);
+    if (s > V_EPS) {
+        wy = voy + tick * (p - fr * dy) / om;
+        if (wy * voy < 0.0) {
+            wy = 0.0;
         }
+    } else if (p > fr) {
+        wy = tick * (p - fr) / om;
+    } else if (-p > fr) {
+        wy = tick * (p + fr) / om;
+    } else {
+        wy = 0.0;
+    }
+    m->oy += 0.5 * tick * (voy + wy);
+    m->voy = wy;
+    if ((v[1] - wy) * pdir <= 0.0) {
+        double my = m->mass[1];
+        v[1] = (my * v[1] + om * wy) / (my + om);
+        m->slip = false;
+        m->mats[1] = grip_mats(m, om)[1];
+        m->gdy = m->oy - x[1];
+    }
+}
+
+static void step_general(dfp_plant *m)
+{
+    double *x = m->x, *v = m->v;
+    double x2 = x[2], v2 = v[2], y, w;
+    double f0 = m->f[0] + m->ext[0];
+    double f1 = m->f[1] + m->ext[1];
+    double f2 = m->f[2] + m->ext[2];
+    if (m->gripped) {
+        if (m->slip) {
+            step_slip(m, f0, f1);
+        } else {
+            step_stick(m, f0, f1);
+        }
+    } else {
+        step_xy(m, f0, f1);
     }
     AXIS_STEP(m->mats[2], x2, v2, f2, m->lo[2], m->hi[2], m->stop[2], y, w);
     x[2] = y;
@@ -536,6 +625,7 @@ static void grip(dfp_plant *m)
     const dfp_mat *gm;
     int i;
     m->gripped = true;
+    m->slip = false;
     m->ever_gripped = true;
     m->gdx = m->ox - x[0];
     m->gdy = m->oy - x[1];
@@ -572,6 +662,7 @@ static void resolve_object(dfp_plant *m)
     pad = m->pad;
     if (m->gripped) {
         double off, h;
+        bool slip;
         if (o <= w) {
             x[2] = w;
             if (m->v[2] < 0.0) {
@@ -590,20 +681,26 @@ static void resolve_object(dfp_plant *m)
         }
         gl = off + h;
         gr = h - off;
-        if (gl <= pad && gr <= pad) {
+        slip = m->slip;
+        if (gl <= pad && gr <= pad && (!slip || fabs(x[1] - m->oy) < m->band)) {
             m->gdx = off;
             m->ox = xw + off;
-            m->oy = x[1] + m->gdy;
+            if (!slip) {
+                m->oy = x[1] + m->gdy;
+            }
             contact[0] = gl <= TOUCH_EPS ? 1.0 : 0.0;
             contact[1] = gr <= TOUCH_EPS ? 1.0 : 0.0;
             return;
         }
         m->gripped = false;
+        m->slip = false;
         m->mats[0] = m->free_m[0];
         m->mats[1] = m->free_m[1];
         m->mats[2] = m->free_m[2];
         m->ox = xw + off;
-        m->oy = x[1] + m->gdy;
+        if (!slip) {
+            m->oy = x[1] + m->gdy;
+        }
     }
     m->general = false;
     ox = m->ox;
@@ -708,6 +805,7 @@ static void release(dfp_plant *m)
 {
     if (m->gripped) {
         m->gripped = false;
+        m->slip = false;
         m->mats[0] = m->free_m[0];
         m->mats[1] = m->free_m[1];
         m->mats[2] = m->free_m[2];
@@ -767,7 +865,7 @@ static void apply(dfp_plant *m, const dfp_fault *ft)
         if (m->gripped) {
             const dfp_mat *gm = grip_mats(m, m->om);
             m->mats[0] = gm[0];
-            m->mats[1] = gm[1];
+            m->mats[1] = m->slip ? m->free_m[1] : gm[1];
             m->mats[2] = m->free_m[2];
         }
         break;
@@ -836,6 +934,8 @@ void dfp_channels(const dfp_plant *m, double out[DFP_NCHANNELS])
     out[j++] = m->contact[0];
     out[j++] = m->contact[1];
     out[j++] = m->collision ? 1.0 : 0.0;
+    out[j++] = grip_force(m);
+    out[j++] = m->slip ? 1.0 : 0.0;
 }
 
 unsigned long dfp_sizeof_plant(void)

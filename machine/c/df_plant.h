@@ -66,7 +66,7 @@ typedef struct {
     double gravity, finger_thickness, finger_depth, pad;
     /* the object */
     int present;
-    double ox, oy, width, depth, omass, mu;
+    double ox, oy, width, depth, omass, mu, grip_mu;
     /* matrices of the x and y axes carrying a gripped object of each possible mass */
     int n_masses;
     double grip_mass[DFP_MAX_MASSES];
@@ -98,8 +98,10 @@ typedef struct {
     int64_t sat_since[DFP_AXES];
     int64_t trip_ticks, trip_tick;
     bool present;
-    double ox, oy, ow, om, mu, g, fric, band, thick, pad;
+    double ox, oy, ow, om, mu, gmu, g, fric, band, thick, pad;
     bool gripped, ever_gripped, engaged;
+    bool slip;         /* gripped, but sliding along the pads in y */
+    double voy, pdir;  /* the slipping object's y velocity; direction of the pads' force */
     double gdx, gdy, ref_x, ref_y, max_push;
     bool collision;
     bool touch_l, touch_r;
