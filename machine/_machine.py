@@ -436,7 +436,11 @@ class Machine:
         elif rel < 0.0:
             self._pdir = -1.0
         pdir = self._pdir
-        p = pdir * cap  # the pads' force on the object, toward the fingers' motion
+        # The pads' force on the object, toward the fingers' motion: their sliding
+        # friction, but no more than stops the relative sliding within the tick.
+        my = self._mass[1]
+        pm = my * m / (my + m) * (rel if rel > 0.0 else -rel) / self.tick
+        p = pdir * (cap if cap < pm else pm)
         fr = self._fric
         dx = dy = 0.0
         s = math.hypot(v0, voy)
@@ -459,7 +463,6 @@ class Machine:
         self._voy = wy
         if (v[1] - wy) * pdir <= 0.0:
             # The sliding stopped: the object sticks again (momentum kept).
-            my = self._mass[1]
             v[1] = (my * v[1] + m * wy) / (my + m)
             self._slip = False
             self._mats[1] = self._grip_mats[m][1]

@@ -35,7 +35,7 @@ def _spec(symbol: str) -> tuple[dict[str, list[Scalar]], dict[str, list[Scalar]]
     prof = [REAL] * 4
     if symbol == "std.PI":
         return (
-            {"desired": [REAL], "actual": [REAL], "integ": [REAL]},
+            {"desired": [REAL], "actual": [REAL], "integ": [REAL], "u_min": [REAL]},
             {"u": [REAL], "integ": [REAL]},
             {"Kp": (80000.0, REAL), "Ki": (224000.0, REAL), "T": (0.02, REAL)},
         )

@@ -89,16 +89,47 @@ def build() -> Editing:
         {"op": "connect", "view": df, "source": ep(grasp, "wrist"), "sinks": [ep(x_axis, "pos")]}
     )
     b.gesture(
+        {"op": "connect", "view": df, "source": ep(grasp, "u_min"), "sinks": [ep(fingers, "u_min")]}
+    )
+    b.gesture(
         {"op": "connect", "view": df, "source": ep(touch, "left"), "sinks": [ep(grasp, "left")]}
     )
     b.gesture(
         {"op": "connect", "view": df, "source": ep(touch, "right"), "sinks": [ep(grasp, "right")]}
     )
     to_p2 = move("MoveP2", P2, [x_axis, y_axis])
-    release = move("Release", [OPEN], [fingers])
+    release = b.gesture(
+        {"op": "add_instance", "view": df, "function": "std.Release", "name": "Release"}
+    )[0]
+    (opening,) = b.gesture(
+        {"op": "add_constant", "view": df, "type": "ARRAY 1 OF REAL", "value": [OPEN]}
+    )
+    b.gesture(
+        {"op": "connect", "view": df, "source": ep(opening), "sinks": [ep(release, "goal")]}
+    )
+    for out, dev_field in (("fingers", "pos"), ("u_min", "u_min")):
+        b.gesture(
+            {
+                "op": "connect",
+                "view": df,
+                "source": ep(release, out),
+                "sinks": [ep(fingers, dev_field)],
+            }
+        )
+    # The carry watches the grip: a touch sensor that loses the object aborts MoveP2 with
+    # the external event `lost`, and the program ends with that error.
+    b.gesture(
+        {
+            "op": "add_external_event",
+            "view": cf,
+            "action": b.action_of(to_p2),
+            "name": "lost",
+            "condition": "NOT (touch.left AND touch.right)",
+        }
+    )
 
     # Control flow: start → OpenF → MoveP1 → Grasp —grasped→ MoveP2 → Release → done;
-    # Grasp —missed→ error.
+    # Grasp —missed→ error; MoveP2 —lost→ error.
     (done,) = b.gesture(
         {"op": "add_flow_node", "view": cf, "node": {"kind": "terminal", "event": "done"}}
     )
@@ -113,6 +144,7 @@ def build() -> Editing:
         (b.action_of(to_p2), "done", b.action_of(release)),
         (b.action_of(release), "done", done),
         (b.action_of(grasp), "missed", failed),
+        (b.action_of(to_p2), "lost", failed),
     ]
     for source, port, target in chain:
         b.gesture(

@@ -103,6 +103,32 @@ def scenarios() -> dict[str, dict[str, Any]]:
         "machine": {"axes": {"x": {"stop_high": 0.25}}},
         "expect": error("end_stop", "xAxis"),
     }
+    # The grip holds by force (docs/machine.md §2): the pads hold 2·grip_mu·squeeze in y.
+    out["slippery"] = {
+        "doc": "An oiled object: pad friction grip_mu = 0.01, so the default squeeze (10 N) "
+        "holds 0.2 N, less than its sliding friction on the surface needs on the carry; it "
+        "slips out of the fingers and the carry ends with the error lost.",
+        "object": {"grip_mu": 0.01},
+        "expect": error("lost", "MoveP2"),
+    }
+    out["heavy_2kg"] = {
+        "doc": "An object of 2 kg (sliding friction 9.8 N): the default squeeze holds 16 N.",
+        "object": {"mass": 2.0},
+        "expect": done(),
+    }
+    out["heavy_2kg_dx_plus10"] = {
+        "doc": "The 2 kg object displaced by +10 mm in x from P1.",
+        "object": {"mass": 2.0, "x": round(P1[0] + 0.010, 6)},
+        "expect": done(),
+    }
+    out["heavy_weak_squeeze"] = {
+        "doc": "The 2 kg object with a squeeze of 2 N (attribute override): the pads hold "
+        "3.2 N, less than the 5.9 N the carry needs in y; it slips out and the carry ends "
+        "with the error lost.",
+        "object": {"mass": 2.0},
+        "attributes": {"Grasp.squeeze": "2.0"},
+        "expect": error("lost", "MoveP2"),
+    }
     out["three_axis_10s"] = {
         "doc": "Three-axis servo benchmark (examples/three_axis_servo.json): 10 s, no object.",
         "duration": 10.0,

@@ -92,11 +92,18 @@ def servo() -> DeviceTypeDecl:
     sensor = p.device("sensor", "PositionSensor", channel="channel")
     act = p.device("act", "Actuator", channel="channel")
     integ = p.var("integ", "REAL")
-    hold = p.inst("Hold", "Expr", generic=expr_spec([("x", "REAL")], [("y", "REAL", "x")]))
+    hold = p.inst(
+        "Hold",
+        "Expr",
+        generic=expr_spec([("x", "REAL")], [("y", "REAL", "x"), ("lo", "REAL", "u_floor")]),
+    )
     pi = p.inst("PI", "PI", Kp="Kp", Ki="Ki", T="T_servo")
     stop = p.inst("Stop", "Expr", generic=expr_spec([], [("u", "REAL", "0.0")]))
+    u_min = p.port("u_min")
     p.conn((sensor, "x"), (hold, "x"), (pi, "actual"))
     p.conn((hold, "y"), (pos,))
+    p.conn((hold, "lo"), (u_min,))
+    p.conn((u_min,), (pi, "u_min"))
     p.conn((pos,), (pi, "desired"))
     p.conn((pi, "u"), (act, "u"))
     p.conn((pi, "integ"), (integ,))
@@ -124,9 +131,24 @@ def servo() -> DeviceTypeDecl:
         id="dt.Servo",
         name="Servo",
         doc="Position servo: PI control of one axis at the period T_servo.",
-        fields=[field("pos", "REAL", "inout", "desired position (m)")],
+        fields=[
+            field("pos", "REAL", "inout", "desired position (m)"),
+            field(
+                "u_min",
+                "REAL",
+                "inout",
+                "lowest command of the PI (N): a gripper's squeeze limit; u_floor from start",
+            ),
+        ],
         attributes=[
             attr("Servo", "channel", "INTEGER", None, "I/O channel of sensor and actuator"),
+            attr(
+                "Servo",
+                "u_floor",
+                "REAL",
+                "-1000000000.0",
+                "u_min on start (N): no limit",
+            ),
             attr("Servo", "T_servo", "REAL", "0.02", "control period (s)"),
             # Tuned on the simulated machine's drives (docs/machine.md: the pole test).
             attr("Servo", "Kp", "REAL", "80000.0", "proportional gain (N/m)"),
@@ -209,14 +231,27 @@ def grasp() -> FunctionDecl:
     wrist = p.port("wrist")
     left = p.port("left")
     right = p.port("right")
+    limit = p.port("u_min")
     closed = p.const("ARRAY 1 OF REAL", [0.0])
     close = p.inst("Close", "Move", v_max="2.0 * v_close", a_max="a_close")
     centre = p.inst("Centre", "Centre", step="v_close * T_grasp")
+    squeeze = p.inst(
+        "Squeeze",
+        "Expr",
+        generic=expr_spec(
+            [],
+            [("f", "REAL", "0.0"), ("lo", "REAL", "-squeeze"), ("t", "REAL", "NOW()")],
+        ),
+    )
+    t0 = p.var("t_touch", "REAL")
     p.conn((closed,), (close, "goal"))
     p.conn((close, "pos", 0), (fingers,))
     p.conn((left,), (centre, "left"))
     p.conn((right,), (centre, "right"))
     p.conn((centre, "wrist"), (wrist,))
+    p.conn((squeeze, "f"), (fingers,))
+    p.conn((squeeze, "lo"), (limit,))
+    p.conn((squeeze, "t"), (t0,))
 
     s = p.start()
     par, (closing, centring, watch) = p.parallel("first", "close", "centre", "watch")
@@ -228,6 +263,8 @@ def grasp() -> FunctionDecl:
     a_centre = p.action(centre, scope=centring)
     s_watch = p.start(scope=watch)
     both, (touching,) = p.wait("left AND right", scope=watch)
+    a_squeeze = p.action(squeeze, scope=watch)
+    dwell, (held,) = p.wait("NOW() >= t_touch + t_squeeze", scope=watch)
     grasped = p.terminal("grasped", scope=watch)
     missed = p.terminal("missed")
     p.flow(s, "out", par)
@@ -236,7 +273,9 @@ def grasp() -> FunctionDecl:
     p.flow(par, "done", missed)
     p.flow(tick, "event", a_centre)
     p.flow(s_watch, "out", both)
-    p.flow(both, touching, grasped)
+    p.flow(both, touching, a_squeeze)
+    p.flow(a_squeeze, "done", dwell)
+    p.flow(dwell, held, grasped)
     return FunctionDecl(
         id="fn.Grasp",
         name="Grasp",
@@ -248,12 +287,76 @@ def grasp() -> FunctionDecl:
         outputs=[
             port("fingers", "REAL", "continuous", True, "desired finger opening (m)"),
             port("wrist", "REAL", "continuous", True, "desired wrist position in x (m)"),
+            port(
+                "u_min",
+                "REAL",
+                "continuous",
+                doc="the fingers' Servo's lowest command: -squeeze (N)",
+            ),
         ],
         events=["grasped", "missed"],
         attributes=[
             attr("Grasp", "v_close", "REAL", "0.01", "closing speed of each finger (m/s)"),
             attr("Grasp", "a_close", "REAL", "0.2", "closing acceleration (m/s²)"),
             attr("Grasp", "T_grasp", "REAL", "0.02", "centring period (s)"),
+            attr(
+                "Grasp",
+                "squeeze",
+                "REAL",
+                "10.0",
+                "closing force held once both fingers touch (N): the pads' grip force",
+            ),
+            attr(
+                "Grasp",
+                "t_squeeze",
+                "REAL",
+                "0.5",
+                "time from touch to grasped, for the fingers to close onto the object (s)",
+            ),
+        ],
+        implementation=p.implementation(),
+    )
+
+
+def release() -> FunctionDecl:
+    """Open the fingers after a Grasp (docs/language.md §10.4): move them to the opening
+    `goal` (still with the squeeze limit, so the closing force falls off smoothly), then
+    lift the limit."""
+    p = part("Release")
+    goal = p.port("goal")
+    fingers = p.port("fingers")
+    limit = p.port("u_min")
+    open_ = p.inst("Open", "Move", v_max="v_open", a_max="a_open")
+    free = p.inst("Free", "Expr", generic=expr_spec([], [("lo", "REAL", "u_floor")]))
+    p.conn((goal,), (open_, "goal"))
+    p.conn((open_, "pos", 0), (fingers,))
+    p.conn((free, "lo"), (limit,))
+    s = p.start()
+    a_open = p.action(open_)
+    a_free = p.action(free)
+    done = p.terminal("done")
+    p.flow(s, "out", a_open)
+    p.flow(a_open, "done", a_free)
+    p.flow(a_free, "done", done)
+    return FunctionDecl(
+        id="fn.Release",
+        name="Release",
+        doc="Open the fingers of a Grasp and lift its squeeze limit.",
+        inputs=[port("goal", "ARRAY OF REAL", doc="the opening to reach (m), one element")],
+        outputs=[
+            port("fingers", "REAL", "continuous", True, "desired finger opening (m)"),
+            port(
+                "u_min",
+                "REAL",
+                "continuous",
+                doc="the fingers' Servo's lowest command, back to u_floor",
+            ),
+        ],
+        events=["done"],
+        attributes=[
+            attr("Release", "v_open", "REAL", "0.1", "opening speed (m/s)"),
+            attr("Release", "a_open", "REAL", "0.5", "opening acceleration (m/s²)"),
+            attr("Release", "u_floor", "REAL", "-1000000000.0", "u_min after the opening (N)"),
         ],
         implementation=p.implementation(),
     )
@@ -313,8 +416,13 @@ def build() -> Document:
         ),
         primitive(
             "PI",
-            "PI controller: u = Kp·e + I, I := I + Ki·T·e with e = desired - actual.",
-            [port("desired", "REAL"), port("actual", "REAL")],
+            "PI controller: u = Kp·e + I, I := I + Ki·T·e with e = desired - actual; u "
+            "is held at u_min when below it, and I then integrates only e > 0 (anti-windup).",
+            [
+                port("desired", "REAL"),
+                port("actual", "REAL"),
+                port("u_min", "REAL", doc="lowest command"),
+            ],
             [port("u", "REAL", doc="actuator command"), port("integ", "REAL", bidir=True)],
             [
                 attr("PI", "Kp", "REAL", "1.0", "proportional gain"),
@@ -370,6 +478,7 @@ def build() -> Document:
         move("Move", relative=False),
         move("DMove", relative=True),
         grasp(),
+        release(),
     ]
     channel = attr("channel", "channel", "INTEGER", None, "hardware channel")
     device_types = [

@@ -474,7 +474,11 @@ static void step_slip(dfp_plant *m, double f0, double f1)
         m->pdir = -1.0;
     }
     pdir = m->pdir;
-    p = pdir * cap;
+    {
+        double my = m->mass[1];
+        double pm = my * om / (my + om) * (rel > 0.0 ? rel : -rel) / m->tick;
+        p = pdir * (cap < pm ? cap : pm);
+    }
     s = dfp_hypot(v0, voy);
     if (s > V_EPS) {
         dx = v0 / s;

@@ -58,15 +58,22 @@ Body = Callable[[PrimCtx, list[str], str], None]
 
 
 def pi(c: PrimCtx, out: list[str], ind: str) -> None:
-    """u = Kp·e + I; I := I + Ki·T·e with e = desired - actual (I read at the start)."""
-    e, i0 = c.tmp("d"), c.tmp("d")
+    """u = Kp·e + I; I := I + Ki·T·e with e = desired - actual (I read at the start);
+    u is held at u_min when below it, and then I integrates only an e > 0 (anti-windup)."""
+    e, i0, lo = c.tmp("d"), c.tmp("d"), c.tmp("d")
     (u,) = c.outs["u"]
     (integ,) = c.outs["integ"]
     out += [
         f"{ind}{e} = {c.real('desired', 0)} - {c.real('actual', 0)};",
         f"{ind}{i0} = {c.real('integ', 0)};",
+        f"{ind}{lo} = {c.real('u_min', 0)};",
         f"{ind}{u} = {c.attr('Kp')} * {e} + {i0};",
-        f"{ind}{integ} = {i0} + {c.attr('Ki')} * {c.attr('T')} * {e};",
+        f"{ind}if ({u} < {lo}) {{",
+        f"{ind}    {u} = {lo};",
+        f"{ind}    {integ} = {e} > 0.0 ? {i0} + {c.attr('Ki')} * {c.attr('T')} * {e} : {i0};",
+        f"{ind}}} else {{",
+        f"{ind}    {integ} = {i0} + {c.attr('Ki')} * {c.attr('T')} * {e};",
+        f"{ind}}}",
         f"{ind}{c.event} = 0;",
     ]
 

@@ -22,15 +22,22 @@ def _attr(p: Prim, name: str) -> str:
 
 
 def pi(p: Prim, ins: dict[str, list[str]], tmp: Callable[[str], str]) -> list[str]:
-    """u = Kp·e + I; I := I + Ki·T·e with e = desired - actual (I read at the start)."""
+    """u = Kp·e + I; I := I + Ki·T·e with e = desired - actual (I read at the start);
+    u is held at u_min when below it, and then I integrates only an e > 0 (anti-windup)."""
     e, i0 = tmp("e"), tmp("i")
     (u,) = p.outputs["u"]
     (integ,) = p.outputs["integ"]
+    lo = tmp("lo")
     return [
         f"{e} = {ins['desired'][0]} - {ins['actual'][0]}",
         f"{i0} = {ins['integ'][0]}",
+        f"{lo} = {ins['u_min'][0]}",
         f"{u} = {_attr(p, 'Kp')} * {e} + {i0}",
-        f"{integ} = {i0} + {_attr(p, 'Ki')} * {_attr(p, 'T')} * {e}",
+        f"if {u} < {lo}:",
+        f"    {u} = {lo}",  # held at the floor: no integration further down
+        f"    {integ} = {i0} + {_attr(p, 'Ki')} * {_attr(p, 'T')} * {e} if {e} > 0.0 else {i0}",
+        "else:",
+        f"    {integ} = {i0} + {_attr(p, 'Ki')} * {_attr(p, 'T')} * {e}",
         f"{p.event} = 0",
     ]
 
