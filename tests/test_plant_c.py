@@ -105,8 +105,10 @@ class Script:
     that touches alone), carry to P2, open. It drives both engines, each from its own
     sensors, so equal sensor readings mean equal commands."""
 
-    def __init__(self, centre: bool = True) -> None:
+    def __init__(self, centre: bool = True, squeeze: float | None = None) -> None:
         self.centre = centre
+        self.squeeze = squeeze  # a floor of the fingers' command (N) once both touch
+        self.squeezing = False
         self.phase = 0
         self.sp = [0.0, 0.0, 0.0]
         self.integ = [0.0, 0.0, 0.0]
@@ -140,7 +142,10 @@ class Script:
         elif self.phase == 1:  # close, centring
             if left and right:
                 self.hold += 1
-                if self.hold > 200:
+                self.squeezing = self.squeeze is not None
+                if self.squeezing:
+                    self.sp[2] = 0.0  # close onto the object, pressing with the floor
+                if self.hold > (1500 if self.squeezing else 200):
                     self.phase = 2
                     self.hold = 0
             else:
@@ -160,6 +165,9 @@ class Script:
             for ch in range(3):
                 e = self.sp[ch] - meas[ch]
                 self.u[ch] = SERVO_KP * e + self.integ[ch]
+                if ch == 2 and self.squeezing and self.u[ch] < -self.squeeze:  # type: ignore[operator]
+                    self.u[ch] = -self.squeeze
+                    continue
                 self.integ[ch] = self.integ[ch] + SERVO_KI * 0.02 * e
         for ch in range(3):
             m.write_actuator(ch, self.u[ch])
@@ -169,21 +177,30 @@ def _same(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a == b) | (np.isnan(a) & np.isnan(b))
 
 
-CASES = [(p, True) for p in SCENARIOS] + [
-    (p, False) for p in SCENARIOS if p.stem in ("dx_plus10", "dx_minus5", "heavier_load")
+CASES = [(p, True, None) for p in SCENARIOS] + [
+    (p, False, None) for p in SCENARIOS if p.stem in ("dx_plus10", "dx_minus5", "heavier_load")
 ]
+# With a squeeze limit the grip holds by force and may slip (docs/machine.md §2).
+SLIPS = ("slippery", "heavy_weak_squeeze")
+SQUEEZE = {"slippery": 10.0, "heavy_weak_squeeze": 3.0, "heavy_2kg": 10.0, "nominal": 10.0}
+CASES += [(p, True, SQUEEZE[p.stem]) for p in SCENARIOS if p.stem in SQUEEZE]
 
 
 @pytest.mark.parametrize(
-    ("path", "centre"), CASES, ids=[f"{p.stem}-{'centre' if c else 'push'}" for p, c in CASES]
+    ("path", "centre", "squeeze"),
+    CASES,
+    ids=[
+        f"{p.stem}-{'centre' if c else 'push'}{'' if q is None else f'-squeeze{q:g}'}"
+        for p, c, q in CASES
+    ],
 )
 def test_c_plant_equals_python_machine(
-    lib: ctypes.CDLL, path: Path, centre: bool, tmp_path: Path
+    lib: ctypes.CDLL, path: Path, centre: bool, squeeze: float | None, tmp_path: Path
 ) -> None:
     sc = load_scenario(path)
     ticks = min(sc.ticks, 12000)
     py, c = Machine(sc), CPlant(lib, sc, tmp_path)
-    sp, scr = Script(centre), Script(centre)
+    sp, scr = Script(centre, squeeze), Script(centre, squeeze)
     rows_py = np.empty((ticks, len(CHANNEL_NAMES)))
     rows_c = np.empty_like(rows_py)
     for k in range(ticks):
@@ -201,6 +218,24 @@ def test_c_plant_equals_python_machine(
             f"python {rows_py[k, j]!r}, C {rows_c[k, j]!r}"
         )
     assert py.max_push == c.max_push
+
+
+@pytest.mark.parametrize("name", SLIPS)
+def test_the_squeezing_script_exercises_slip_and_loss(name: str) -> None:
+    """The squeeze-limited cases above are worth something only if the object, pressed
+    by the pads, slips and is lost: left behind, far from P2."""
+    m = Machine(load_scenario(ROOT / "examples" / "scenarios" / f"{name}.json"))
+    s = Script(True, SQUEEZE[name])
+    slipped = gripped = False
+    for k in range(12000):
+        s.react(m, k)
+        ch = m.channels()
+        gripped = gripped or ch["object.gripped"] == 1.0
+        slipped = slipped or (ch["grip.slip"] == 1.0 and ch["grip.force"] > 0.0)
+        m.step()
+    pose = m.object_pose()
+    assert gripped and slipped and pose is not None
+    assert abs(pose[1] - 0.05) > 0.01 and not m.gripped, pose
 
 
 @pytest.mark.parametrize("centre", [True, False])
