@@ -22,10 +22,11 @@ ROOT = Path(__file__).resolve().parent.parent
 PP = ROOT / "examples" / "pick_and_place.json"
 SCEN = ROOT / "examples" / "scenarios"
 POSITIONS = ["nominal", "dx_minus10", "dx_minus5", "dx_plus5", "dx_plus10"]
+HEAVY = ["heavy_2kg", "heavy_2kg_dx_plus10"]  # loads the squeeze holds (docs/machine.md §2)
 FAULTS = sorted(
     p.stem
     for p in SCEN.glob("*.json")
-    if p.stem not in (*POSITIONS, "no_object", "three_axis_10s")
+    if p.stem not in (*POSITIONS, *HEAVY, "no_object", "three_axis_10s")
     and (load_scenario(p).expect is not None and load_scenario(p).expect.event == "error")  # type: ignore[union-attr]
 )
 ALL = sorted(p.stem for p in SCEN.glob("*.json") if p.stem != "three_axis_10s")
@@ -49,12 +50,16 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Any:
             trace = tmp / f"{lang}-{mapping}-{scenario}.npz"
             if lang == "c":
                 sc = load_scenario(path)
-                assert not sc.attributes  # one generated directory serves every scenario
-                if mapping not in dirs:
-                    d = tmp / f"c-{mapping}"
-                    write_files(compile_program(doc, language="c", mapping=mapping).files, d)
-                    dirs[mapping] = d
-                out = run_directory(dirs[mapping], "c", path, trace=trace)
+                # one generated directory serves every scenario without attribute overrides
+                where = f"{mapping}-{scenario}" if sc.attributes else mapping
+                if where not in dirs:
+                    d = tmp / f"c-{where}"
+                    compiled = compile_program(
+                        doc, language="c", mapping=mapping, overrides=dict(sc.attributes)
+                    )
+                    write_files(compiled.files, d)
+                    dirs[where] = d
+                out = run_directory(dirs[where], "c", path, trace=trace)
             else:
                 out = run_any(doc, path, language=lang, mapping=mapping, trace=trace).outcome
             with np.load(trace) as z:
@@ -111,7 +116,7 @@ def _end(t: dict[str, np.ndarray], name: str) -> float:
     return float(t[name][-1])
 
 
-@pytest.mark.parametrize("scenario", POSITIONS)
+@pytest.mark.parametrize("scenario", [*POSITIONS, *HEAVY])
 def test_pick_and_place_physics(runs: Any, scenario: str) -> None:
     out, t = runs("c", "sequential", scenario)
     assert out["event"] == "done", out["error"]
@@ -142,3 +147,51 @@ def test_faults_end_with_their_error(runs: Any, scenario: str) -> None:
         assert sc.expect.element in out["error"]["element"].split("/")
     for ch in ("x.u", "y.u", "fingers.u"):
         assert _end(t, ch) == 0.0, ch
+
+
+def _carry(t: dict[str, np.ndarray]) -> np.ndarray:
+    """The ticks of the carry: the object gripped and the wrist moving."""
+    speed = np.hypot(t["x.vel"], t["y.vel"])
+    return (t["object.gripped"] == 1.0) & (speed > 1e-3)
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "noisy", *HEAVY])
+def test_the_grip_holds_the_object_by_force_during_the_carry(runs: Any, scenario: str) -> None:
+    """From the trace physics (docs/machine.md §2): during the carry the pads press with
+    the Grasp's squeeze, the object follows the fingers exactly, and the pads' friction
+    2·μ_g·N covers the y force the object's motion needs (inertia plus sliding friction)."""
+    sc = load_scenario(SCEN / f"{scenario}.json")
+    assert sc.object is not None
+    _o, t = runs("c", "sequential", scenario)
+    carry = _carry(t)
+    assert carry.sum() > 1000  # more than a second of carrying
+    force = t["grip.force"][carry]
+    assert (force > 0.0).all() and np.allclose(force, 10.0)  # Grasp.squeeze's default
+    assert (t["grip.slip"][carry] == 0.0).all()
+    for axis in ("x", "y"):  # the object keeps its offset from the wrist
+        off = (t[f"object.{axis}"] - t[f"{axis}.pos"])[carry]
+        assert np.ptp(off) <= 1e-9, axis
+    k = np.flatnonzero(carry[:-1])
+    vx, vy = t["x.vel"], t["y.vel"]
+    m, g = sc.object.mass, sc.machine.gravity
+    need = m * (vy[k + 1] - vy[k]) / sc.tick + sc.object.mu * m * g * vy[k] / np.hypot(vx[k], vy[k])
+    cap = 2.0 * sc.object.grip_mu * t["grip.force"][k]
+    assert (np.abs(need) <= cap).all()
+    assert np.abs(need).max() > 0.1 * np.abs(need).mean() > 0.0  # the check is not vacuous
+
+
+@pytest.mark.parametrize("scenario", ["slippery", "heavy_weak_squeeze"])
+def test_a_grip_too_weak_loses_the_object_and_the_program_says_so(runs: Any, scenario: str) -> None:
+    out, t = runs("c", "sequential", scenario)
+    assert out["event"] == "error"
+    assert out["error"]["code"] == "lost" and out["error"]["element"].endswith("MoveP2")
+    # the pads pressed on it and it slipped, then it was lost: left behind, far from P2
+    pressed = t["grip.force"] > 0.0
+    assert pressed.any() and (t["grip.slip"][pressed] == 1.0).any()
+    assert _end(t, "object.gripped") == 0.0
+    d = math.hypot(_end(t, "object.x") - P2[0], _end(t, "object.y") - P2[1])
+    assert d > 0.05
+    # the error came when a touch sensor lost the object, during the move to P2
+    tick = out["error"]["tick"]
+    assert not (t["touch.left"][tick] and t["touch.right"][tick])
+    assert t["touch.left"][: tick - 1].max() == 1.0

@@ -26,6 +26,7 @@ from codegenlib import (
 pytestmark = pytest.mark.slow  # the whole matrix of scenarios by mappings (docs/testing.md)
 
 GOOD = ["nominal", "dx_minus10", "dx_minus5", "dx_plus5", "dx_plus10"]
+GOOD += ["noisy", "heavy_2kg", "heavy_2kg_dx_plus10"]  # a squeeze holds these (docs/machine.md §2)
 MAPPINGS = ["sequential", "single", "multi"]
 FAULTS = sorted(
     p.stem

@@ -89,9 +89,6 @@ def build() -> Editing:
         {"op": "connect", "view": df, "source": ep(grasp, "wrist"), "sinks": [ep(x_axis, "pos")]}
     )
     b.gesture(
-        {"op": "connect", "view": df, "source": ep(grasp, "u_min"), "sinks": [ep(fingers, "u_min")]}
-    )
-    b.gesture(
         {"op": "connect", "view": df, "source": ep(touch, "left"), "sinks": [ep(grasp, "left")]}
     )
     b.gesture(
@@ -104,27 +101,13 @@ def build() -> Editing:
     (opening,) = b.gesture(
         {"op": "add_constant", "view": df, "type": "ARRAY 1 OF REAL", "value": [OPEN]}
     )
-    b.gesture(
-        {"op": "connect", "view": df, "source": ep(opening), "sinks": [ep(release, "goal")]}
-    )
-    for out, dev_field in (("fingers", "pos"), ("u_min", "u_min")):
-        b.gesture(
-            {
-                "op": "connect",
-                "view": df,
-                "source": ep(release, out),
-                "sinks": [ep(fingers, dev_field)],
-            }
-        )
-    # The carry watches the grip: a touch sensor that loses the object aborts MoveP2 with
-    # the external event `lost`, and the program ends with that error.
+    b.gesture({"op": "connect", "view": df, "source": ep(opening), "sinks": [ep(release, "goal")]})
     b.gesture(
         {
-            "op": "add_external_event",
-            "view": cf,
-            "action": b.action_of(to_p2),
-            "name": "lost",
-            "condition": "NOT (touch.left AND touch.right)",
+            "op": "connect",
+            "view": df,
+            "source": ep(release, "fingers"),
+            "sinks": [ep(fingers, "pos")],
         }
     )
 
@@ -144,7 +127,6 @@ def build() -> Editing:
         (b.action_of(to_p2), "done", b.action_of(release)),
         (b.action_of(release), "done", done),
         (b.action_of(grasp), "missed", failed),
-        (b.action_of(to_p2), "lost", failed),
     ]
     for source, port, target in chain:
         b.gesture(
@@ -153,6 +135,36 @@ def build() -> Editing:
                 "view": cf,
                 "source": {"node": source, "port": port},
                 "target": target,
+            }
+        )
+    # The carry watches the grip: a touch sensor that loses the object aborts MoveP2 with
+    # the external event `lost`, and the program ends with that error.
+    b.gesture(
+        {
+            "op": "add_external_event",
+            "view": cf,
+            "action": b.action_of(to_p2),
+            "name": "lost",
+            "condition": "NOT (touch.left AND touch.right)",
+        }
+    )
+    b.gesture(
+        {
+            "op": "connect_flow",
+            "view": cf,
+            "source": {"node": b.action_of(to_p2), "port": "lost"},
+            "target": failed,
+        }
+    )
+    # The squeeze limit of the fingers' Servo: set by the Grasp, lifted by the Release
+    # (docs/language.md §10.3, §10.4).
+    for inst in (grasp, release):
+        b.gesture(
+            {
+                "op": "connect",
+                "view": df,
+                "source": ep(inst, "u_min"),
+                "sinks": [ep(fingers, "u_min")],
             }
         )
 

@@ -122,11 +122,11 @@ def scenarios() -> dict[str, dict[str, Any]]:
         "expect": done(),
     }
     out["heavy_weak_squeeze"] = {
-        "doc": "The 2 kg object with a squeeze of 2 N (attribute override): the pads hold "
-        "3.2 N, less than the 5.9 N the carry needs in y; it slips out and the carry ends "
-        "with the error lost.",
+        "doc": "The 2 kg object with a squeeze of 3 N (attribute override; t_squeeze 1.5 s "
+        "lets the weaker squeeze close the pads): the pads hold 4.8 N, less than the 5.9 N "
+        "the carry needs in y; it slips out and the carry ends with the error lost.",
         "object": {"mass": 2.0},
-        "attributes": {"Grasp.squeeze": "2.0"},
+        "attributes": {"Grasp.squeeze": "3.0", "Grasp.t_squeeze": "1.5"},
         "expect": error("lost", "MoveP2"),
     }
     out["three_axis_10s"] = {

@@ -99,11 +99,8 @@ def servo() -> DeviceTypeDecl:
     )
     pi = p.inst("PI", "PI", Kp="Kp", Ki="Ki", T="T_servo")
     stop = p.inst("Stop", "Expr", generic=expr_spec([], [("u", "REAL", "0.0")]))
-    u_min = p.port("u_min")
     p.conn((sensor, "x"), (hold, "x"), (pi, "actual"))
     p.conn((hold, "y"), (pos,))
-    p.conn((hold, "lo"), (u_min,))
-    p.conn((u_min,), (pi, "u_min"))
     p.conn((pos,), (pi, "desired"))
     p.conn((pi, "u"), (act, "u"))
     p.conn((pi, "integ"), (integ,))
@@ -127,6 +124,10 @@ def servo() -> DeviceTypeDecl:
     p.flow(b, "out", e_user)
     p.flow(par, "done", a_stop)
     p.flow(a_stop, "done", e)
+    # The command floor, drawn last so that the ids above stay those of docs/language.md.
+    u_min = p.port("u_min")
+    p.conn((hold, "lo"), (u_min,))
+    p.conn((u_min,), (pi, "u_min"))
     return DeviceTypeDecl(
         id="dt.Servo",
         name="Servo",
@@ -224,8 +225,10 @@ def move(name: str, relative: bool) -> FunctionDecl:
 def grasp() -> FunctionDecl:
     """Centring grasp (docs/language.md §10.3): close the fingers; while closing, a source-driven
     centring action moves the wrist toward the side that touched first, so the object is
-    not pushed; both touching → grasped (a terminal ends the other paths); the fingers
-    closed fully first → the block joins on its first path → missed."""
+    not pushed; both touching → squeeze: the fingers' Servo's command floor to -squeeze
+    while the Close goes on closing, then grasped after t_squeeze (a terminal ends the
+    other paths); the fingers closed fully first → the block joins on its first path →
+    missed."""
     p = part("Grasp")
     fingers = p.port("fingers")
     wrist = p.port("wrist")
@@ -240,7 +243,7 @@ def grasp() -> FunctionDecl:
         "Expr",
         generic=expr_spec(
             [],
-            [("f", "REAL", "0.0"), ("lo", "REAL", "-squeeze"), ("t", "REAL", "NOW()")],
+            [("lo", "REAL", "-squeeze"), ("t", "REAL", "NOW()")],
         ),
     )
     t0 = p.var("t_touch", "REAL")
@@ -249,7 +252,6 @@ def grasp() -> FunctionDecl:
     p.conn((left,), (centre, "left"))
     p.conn((right,), (centre, "right"))
     p.conn((centre, "wrist"), (wrist,))
-    p.conn((squeeze, "f"), (fingers,))
     p.conn((squeeze, "lo"), (limit,))
     p.conn((squeeze, "t"), (t0,))
 
