@@ -150,9 +150,9 @@ def test_faults_end_with_their_error(runs: Any, scenario: str) -> None:
 
 
 def _carry(t: dict[str, np.ndarray]) -> np.ndarray:
-    """The ticks of the carry: the object gripped and the wrist moving."""
-    speed = np.hypot(t["x.vel"], t["y.vel"])
-    return (t["object.gripped"] == 1.0) & (speed > 1e-3)
+    """The ticks of the carry: the object gripped and the wrist moving toward P2 (the
+    only move to lower y with the object)."""
+    return (t["object.gripped"] == 1.0) & (t["y.vel"] < -1e-3)
 
 
 @pytest.mark.parametrize("scenario", ["nominal", "noisy", *HEAVY])
