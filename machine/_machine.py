@@ -436,17 +436,19 @@ class Machine:
         elif rel < 0.0:
             self._pdir = -1.0
         pdir = self._pdir
-        # The pads' force on the object, toward the fingers' motion: their sliding
-        # friction, but no more than stops the relative sliding within the tick.
-        my = self._mass[1]
-        pm = my * m / (my + m) * (rel if rel > 0.0 else -rel) / self.tick
-        p = pdir * (cap if cap < pm else pm)
         fr = self._fric
         dx = dy = 0.0
         s = math.hypot(v0, voy)
         if s > V_EPS:
             dx = v0 / s
             dy = voy / s
+        # The pads' force on the object: what would bring it to the fingers' speed within
+        # the tick (against its own friction), no more than their sliding friction cap.
+        p = m * rel / self.tick + fr * dy
+        if p > cap:
+            p = cap
+        elif p < -cap:
+            p = -cap
         self._step_xy(f0 - fr * dx, f1 - p)
         tick = self.tick
         if s > V_EPS:
@@ -461,8 +463,9 @@ class Machine:
             wy = 0.0  # static friction holds it
         self._oy += 0.5 * tick * (voy + wy)
         self._voy = wy
-        if (v[1] - wy) * pdir <= 0.0:
+        if (v[1] - wy) * pdir <= V_EPS:
             # The sliding stopped: the object sticks again (momentum kept).
+            my = self._mass[1]
             v[1] = (my * v[1] + m * wy) / (my + m)
             self._slip = False
             self._mats[1] = self._grip_mats[m][1]

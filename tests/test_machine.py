@@ -207,6 +207,70 @@ def test_both_fingers_closing_grip_it_and_it_follows_the_wrist_until_released() 
     assert m.object_pose() == pose
 
 
+def _squeeze_and_drag_in_y(grip_mu: float, squeeze: float, mass: float = 0.1) -> Machine:
+    """Grip the object at P1, press with `squeeze` newtons, then drive y at -100 N."""
+    m = Machine(at_pick(opening=0.032, object={"mass": mass, "grip_mu": grip_mu}))
+    m.write_actuator(2, -40.0)
+    while not m.gripped:
+        assert m.t < 1.0
+        m.step()
+    m.write_actuator(2, -squeeze)
+    run(m, 0.5)  # the pads closed onto the rigid faces: they press with the drive force
+    ch = m.channels()
+    assert m.fingers_opening() == 0.030 and ch["grip.force"] == squeeze
+    m.write_actuator(1, -100.0)  # y at about 0.05 m/s
+    return m
+
+
+def test_the_pads_hold_what_their_friction_covers() -> None:
+    """Held: 2·μ_g·N = 16 N against a sliding friction of 0.49 N; the object follows."""
+    m = _squeeze_and_drag_in_y(0.8, 10.0)
+    slip = 0.0
+    for _ in range(300):
+        m.step()
+        slip = max(slip, m.channels()["grip.slip"])
+    pose = m.object_pose()
+    assert pose is not None and slip == 0.0 and m.gripped
+    assert 0.20 - m.true_position(1) > 0.01
+    assert pose[1] - m.true_position(1) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_grip_too_weak_slips_and_loses_the_object() -> None:
+    """2·μ_g·N = 0.2 N < 0.49 N of sliding friction: the pads cannot drag it; it stays
+    behind, slips out of the fingers' band and is lost (touch off)."""
+    m = _squeeze_and_drag_in_y(0.01, 10.0)
+    seen_slip = False
+    for _ in range(1500):
+        m.step()
+        ch = m.channels()
+        seen_slip = seen_slip or (ch["grip.slip"] == 1.0 and ch["grip.force"] == 10.0)
+    pose = m.object_pose()
+    assert seen_slip and not m.gripped and pose is not None
+    assert m.read_touch(0) == (False, False)
+    assert pose[1] - m.true_position(1) > 0.02  # out of the band, left behind
+    assert pose[1] > 0.19  # the pads moved it a little only (0.2 N against 0.49 N)
+
+
+def test_a_slipping_object_is_dragged_by_the_pads_friction() -> None:
+    """2 kg, μ_g·N such that the pads give 8 N < 9.8 N of sliding friction at rest: it
+    barely moves. At 12 N the start (inertia: the drive's 100 N step) makes it slip,
+    but once the pads have brought it to the wrist's speed it is held again."""
+    weak = _squeeze_and_drag_in_y(0.4, 10.0, mass=2.0)  # cap 8 N
+    strong = _squeeze_and_drag_in_y(0.6, 10.0, mass=2.0)  # cap 12 N
+    run(weak, 0.3)
+    run(strong, 0.1)
+    wp, sp = weak.object_pose(), strong.object_pose()
+    assert wp is not None and sp is not None
+    assert wp[1] == pytest.approx(0.20, abs=2e-4)  # it barely moved: friction holds it
+    off = sp[1] - strong.true_position(1)
+    assert 0.0 < off < 0.01  # it slipped a little at the start
+    run(strong, 0.2)
+    sp = strong.object_pose()
+    assert sp is not None and strong.gripped and strong.channels()["grip.slip"] == 0.0
+    assert sp[1] - strong.true_position(1) == pytest.approx(off, abs=1e-12)  # held again
+    assert 0.20 - strong.true_position(1) > 0.01
+
+
 def test_the_fingers_cannot_pass_through_the_object() -> None:
     m = Machine(at_pick())
     m.write_actuator(2, -200.0)  # squeeze hard

@@ -474,15 +474,16 @@ static void step_slip(dfp_plant *m, double f0, double f1)
         m->pdir = -1.0;
     }
     pdir = m->pdir;
-    {
-        double my = m->mass[1];
-        double pm = my * om / (my + om) * (rel > 0.0 ? rel : -rel) / m->tick;
-        p = pdir * (cap < pm ? cap : pm);
-    }
     s = dfp_hypot(v0, voy);
     if (s > V_EPS) {
         dx = v0 / s;
         dy = voy / s;
+    }
+    p = om * rel / m->tick + fr * dy;
+    if (p > cap) {
+        p = cap;
+    } else if (p < -cap) {
+        p = -cap;
     }
     step_xy(m, f0 - fr * dx, f1 - p);
     if (s > V_EPS) {
@@ -499,7 +500,7 @@ static void step_slip(dfp_plant *m, double f0, double f1)
     }
     m->oy += 0.5 * tick * (voy + wy);
     m->voy = wy;
-    if ((v[1] - wy) * pdir <= 0.0) {
+    if ((v[1] - wy) * pdir <= V_EPS) {
         double my = m->mass[1];
         v[1] = (my * v[1] + om * wy) / (my + om);
         m->slip = false;
