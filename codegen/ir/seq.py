@@ -413,7 +413,11 @@ class HalBinding:
     - std.Actuator u: step 5 writes the committed `slot` with write_actuator(channel, u)
       whenever it changed; the status is actuator_status(channel).
     Recording a trace publishes the sensors every tick (statuses are still polled only
-    as above, so the program behaves the same with and without a trace)."""
+    as above, so the program behaves the same with and without a trace).
+    - `status` (std.PositionSensor; -1 for the others): a slot the runtime writes with
+      the status at each poll. An action reading the field checks it before it computes
+      anything and fails with the status's error site when it is a fault (no command from
+      a faulted value, docs/language.md §9.5)."""
 
     symbol: str
     channel: int
@@ -424,6 +428,7 @@ class HalBinding:
     user: int  # the thread whose control flow the fault is raised in
     readers: list[int] = field(default_factory=list)  # threads reading the field
     sites: dict[int, int] = field(default_factory=dict)  # status → its error site
+    status: int = -1  # the slot holding the last polled status (std.PositionSensor)
 
 
 @dataclass

@@ -58,12 +58,14 @@ class _Lower(Accesses, Slots, Threads, Scopes, Transitions, Dispatching, Actions
         self.collect()
         self.alloc_data()
         self.alloc_control()
+        self.alloc_hal_status()
         for ss in self.sch.scopes:
             self.gen_scope(ss.scope)
         for t in self.thr.threads:
             self.gen_thread(t)
         threads = [self.thread_decl(t) for t in self.thr.threads]
         hal = self.gen_hal()
+        self.resolve_sensor_guards()
         channels: dict[str, int] = {}
         for d in self.res.datums:
             if d.kind in ("wire",):

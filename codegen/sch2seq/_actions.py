@@ -40,6 +40,7 @@ class Actions(LowerState):
         body: list[Stmt] = []
         insts = [self.res.parts[p] for p in n.instances]
         single = len(insts) == 1
+        body += self.sensor_guards(insts)
         if not single:
             body.append(Assign(LLocal("q"), C(0)))
         for idx, c in enumerate(insts):

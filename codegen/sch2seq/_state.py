@@ -20,6 +20,7 @@ from ..ir.seq import (
     EventSite,
     Function,
     PartDecl,
+    Raise,
     SlotDecl,
 )
 from ..ir.thr import Scope, ThrProgram
@@ -80,6 +81,10 @@ class LowerState:
     block_of: dict[tuple[int, str], BlockDecl]
     parts: list[PartDecl]
     part_decl: dict[str, PartDecl]
+    # std.PositionSensor datums: the slot of their polled status (Threads.alloc_hal_status),
+    # and the Raise statements of the guards reading it, with (code, device)
+    hal_status: dict[int, int]
+    guard_raises: list[tuple[Raise, str, str]]
 
     def __init__(self, sch: SchProgram) -> None:
         self.sch = sch
@@ -98,6 +103,8 @@ class LowerState:
         self.committed = {}
         self.shadow = {}
         self.const_slots = {}
+        self.hal_status = {}
+        self.guard_raises = []
         self.states = {}
 
     # ---- helpers ---------------------------------------------------------------------

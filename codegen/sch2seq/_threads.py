@@ -17,6 +17,7 @@ from ..ir.seq import (
     If,
     Local,
     LSlot,
+    Raise,
     Request,
     Slot,
     Stmt,
@@ -25,6 +26,10 @@ from ..ir.seq import (
 )
 from ..ir.thr import Thread
 from ._state import HAL, INT, C, LowerState, _Access
+
+# the sensors whose target reports a status (docs/runtime.md, "The HAL of the simulation
+# target"): an action reading them is guarded by it
+STATUS_SENSORS = frozenset({"std.PositionSensor"})
 
 
 class Threads(LowerState):
@@ -61,6 +66,47 @@ class Threads(LowerState):
 
     # ---- HAL -------------------------------------------------------------------------
 
+    def alloc_hal_status(self) -> None:
+        """A status slot per std.PositionSensor field: the runtime writes the status it
+        polls there, the actions reading the field check it (`sensor_guards`)."""
+        for d in self.res.datums:
+            if d.hal is not None and d.hal.symbol in STATUS_SENSORS:
+                self.hal_status[d.id] = self.slot(f"{d.path}.status", INT, 0, "status")
+
+    def sensor_guards(self, insts: list[ResPart]) -> list[Stmt]:
+        """No command from a faulted value (docs/language.md §9.5): before an action
+        computes anything, each sensor field it reads whose polled status is a fault
+        fails the action with that status's error. The sites are those of the device's
+        HAL binding; they are filled in by `resolve_sensor_guards` once `gen_hal` has
+        allocated them (so the error table keeps its order)."""
+        seen: list[int] = []
+        for c in insts:
+            for io in c.ports.values():
+                locs = list(io.srcs) if io.direction == "input" else []
+                if io.bidirectional:
+                    locs += [ds[0] for ds in io.dsts if ds]
+                for src in locs:
+                    if isinstance(src, Loc) and src.datum in self.hal_status:
+                        if src.datum not in seen:
+                            seen.append(src.datum)
+        out: list[Stmt] = []
+        for did in seen:
+            st = self.hal_status[did]
+            dev = self.res.datums[did].owner
+            other = Raise(-1)
+            self.guard_raises.append((other, "device_fault", dev))
+            chain: list[Stmt] = [other]
+            for code in sorted(STATUS_NAMES, reverse=True):
+                r = Raise(-1)
+                self.guard_raises.append((r, STATUS_NAMES[code], dev))
+                chain = [If(Bin("eq", Slot(st), C(code), "INTEGER"), [r], chain)]
+            out.append(If(Bin("ne", Slot(st), C(0), "INTEGER"), chain))
+        return out
+
+    def resolve_sensor_guards(self) -> None:
+        for r, code, dev in self.guard_raises:
+            r.site = self.error_ids[(code, dev)]
+
     def gen_hal(self) -> list[HalBinding]:
         out: list[HalBinding] = []
         for d in self.res.datums:
@@ -90,6 +136,7 @@ class Threads(LowerState):
                         user,
                         sorted(users),
                         sites,
+                        self.hal_status.get(d.id, -1),
                     )
                 )
         return out

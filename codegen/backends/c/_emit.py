@@ -1245,6 +1245,8 @@ def hal_functions(em: CEmitter) -> list[str]:
             f"{ind}st = {call[h.symbol]}(hal, {h.channel});",
             f"{ind}if (st != P->hal_status[{j}]) {{",
             f"{ind}    P->hal_status[{j}] = st;",
+            *([f"{ind}    {em.slot(h.status)} = st; /* read by the actions reading it */"]
+              if h.status >= 0 else []),
             f"{ind}    if (st) {{",
             f"{ind}        df_rt_fault(P, k, {i}, st);",
             f"{ind}    }}",

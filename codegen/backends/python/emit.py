@@ -520,10 +520,12 @@ class PythonEmitter:
             call = {"std.PositionSensor": "ps", "std.Actuator": "ast"}.get(h.symbol)
             if call is None:
                 return []
+            keep = [f"{ind}    S[{h.status}] = st  # read by the actions reading it"] if h.status >= 0 else []
             return [
                 f"{ind}st = {call}({h.channel})",
                 f"{ind}if st != st{j}:",
                 f"{ind}    st{j} = st",
+                *keep,
                 f"{ind}    if st:",
                 f"{ind}        fault(k, {hal_index[id(h)]}, st)",
             ]
@@ -632,7 +634,9 @@ THREAD_FIELDS = (
 )  # fmt: skip
 BLOCK_FIELDS = ("id", "name", "join", "paths", "owner", "status", "count", "err")
 PART_FIELDS = ("id", "path", "result", "err", "threads", "waiter")
-HAL_FIELDS = ("symbol", "channel", "field", "slot", "device", "site", "user", "readers", "sites")
+HAL_FIELDS = (
+    "symbol", "channel", "field", "slot", "device", "site", "user", "readers", "sites", "status",
+)
 TASK_FIELDS = ("id", "name", "period", "phase", "priority", "processor", "threads")
 
 
