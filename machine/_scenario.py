@@ -209,6 +209,12 @@ class Scenario(_Model):
     tick: float = Field(0.001, gt=0, description="plant step = the program's tick (s)")
     duration: float = Field(20.0, gt=0, description="run length (s)")
     seed: int = Field(0, ge=0, description="seed of the sensor noise")
+    hold: float = Field(
+        0.5,
+        ge=0,
+        description="after an error the program does not handle: how long the run goes on "
+        "with every actuator command held at zero (s; at least one tick)",
+    )
     machine: MachineParams = Field(default_factory=MachineParams)
     object: ObjectParams | None = Field(default_factory=ObjectParams)
     faults: list[Fault] = Field(default_factory=list)
@@ -242,6 +248,11 @@ class Scenario(_Model):
     def ticks(self) -> int:
         """Number of plant steps in the run."""
         return round(self.duration / self.tick)
+
+    @property
+    def hold_ticks(self) -> int:
+        """Ticks of the hold after an unhandled error (at least one)."""
+        return max(1, round(self.hold / self.tick))
 
 
 class ScenarioError(ValueError):

@@ -30,6 +30,12 @@ def clean(v: Any) -> Any:
     return v
 
 
+def safe_stop(halt: int, ran: int, tick: float) -> dict[str, Any]:
+    """The outcome's `safe_stop` (docs/runtime.md): the first tick with every command at
+    zero (the one after the error ended the program's flow) and the hold run after it."""
+    return {"tick": halt, "hold_ticks": ran - halt, "hold": (ran - halt) * tick}
+
+
 def runner_main(
     argv: list[str] | None, *, prog: str, description: str, program: str, default: Path, run: Run
 ) -> int:

@@ -1300,17 +1300,23 @@ def hal_functions(em: CEmitter) -> list[str]:
     body.append("            df_rt_commit(P, k);")
     body.append("        }")
     body.append("        /* 5. the plant reads the committed actuator values (held) */")
+    if acts:
+        body.append("        if (k < P->halt) { /* after an unhandled error: df_rt_tick */")
     for i, h in acts:
         body += [
-            f"        if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
-            f"            P->hal_u[{i}] = {em.slot(h.slot)};",
-            f"            if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
-            "                P->internal = DF_INT_HAL;",
-            "                return -1;",
+            f"            if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
+            f"                P->hal_u[{i}] = {em.slot(h.slot)};",
+            f"                if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            "                    P->internal = DF_INT_HAL;",
+            "                    return -1;",
+            "                }",
             "            }",
-            "        }",
         ]
-    body.append(f"        if ({em.slot(seq.threads[seq.root].status)} >= 2) {{")
+    if acts:
+        body.append("        }")
+    body.append(
+        f"        if ({em.slot(seq.threads[seq.root].status)} >= 2 && P->halt == DF_NEVER) {{"
+    )
     body.append("            return P->internal ? -1 : 1;")
     body.append("        }")
     body.append("    }")

@@ -26,10 +26,10 @@ from typing import Any
 try:  # in the generated directory
     from dualflow_c.build import compile_c  # type: ignore[import-not-found]
     from dualflow_c.plant_params import write_plant_params  # type: ignore[import-not-found]
-    from dualflow_c.runner_cli import clean, runner_main  # type: ignore[import-not-found]
+    from dualflow_c.runner_cli import clean, runner_main, safe_stop  # type: ignore[import-not-found]
 except ImportError:  # in Dualflow
     from codegen.backends.c._build import compile_c
-    from codegen.backends.runner_cli import clean, runner_main
+    from codegen.backends.runner_cli import clean, runner_main, safe_stop
     from machine import write_plant_params
 
 SOURCES = ("df_sim_all.c",)  # one translation unit: program, runtime, HAL, plant, runner
@@ -83,6 +83,8 @@ class Sim:
         lib.df_sim_native_id.restype = c_long
         lib.df_sim_task_name.restype = c_char_p
         lib.df_sim_task_thread.restype = c_long
+        lib.df_sim_set_hold.argtypes = [c_long]
+        lib.df_sim_halt.restype = c_long
 
     def open(self, params: Path) -> None:
         err = ctypes.create_string_buffer(256)
@@ -174,6 +176,7 @@ def run(
     sim = Sim(lib_path)
     sim.open(params)
     lib = sim.lib
+    lib.df_sim_set_hold(scenario.hold_ticks)
     lib.df_sim_set_measure(1 if measure else 0)
     n = scenario.ticks if ticks is None else ticks
     cols = sim.columns()
@@ -244,6 +247,9 @@ def run(
         "errors": errors,
         "language": "c",
     }
+    halt = lib.df_sim_halt()
+    if 0 <= halt < ran:
+        result["safe_stop"] = safe_stop(halt, int(ran), scenario.tick)
     procs = lib.df_sim_processors()
     if procs > 1:
         result["native_thread_ids"] = {

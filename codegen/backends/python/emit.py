@@ -483,6 +483,8 @@ class PythonEmitter:
         dev_names = list(devices)
         for j, _d in enumerate(dev_names):
             out.append(f"    st{j} = 0")
+        out.append("    halt = prog.halt  # the safe stop: commands at zero from this tick on")
+        out.append("    last = prog.halt + prog.hold - 1")
         if parallel:
             out.append("    barrier = prog.barrier_for(m)")
         out.append("    k = -1")
@@ -578,17 +580,34 @@ class PythonEmitter:
         queues = " or ".join(f"R{t.id} or L{t.id} or E{t.id}" for t in tasks)
         out.append(f"{c}if {queues}:")
         out.append(f"{c}    commit(k)")
+        out.append(f"{c}    if prog.halt != halt:  # the program's flow ended with an error")
+        out.append(f"{c}        halt = prog.halt")
+        out.append(f"{c}        last = halt + prog.hold - 1")
         out.append(f"{c}# 5. the plant reads the committed actuator values (held)")
+        if acts:
+            out.append(f"{c}if k < halt:")
         for i, h in enumerate(acts):
             note = f"  # {comment(h.device + '.' + h.field)}" if self.provenance else ""
-            out.append(f"{c}if S[{h.slot}] != u{i}:{note}")
-            out.append(f"{c}    u{i} = S[{h.slot}]")
-            out.append(f"{c}    wa({h.channel}, u{i})")
-        out.append(f"{c}if S[{prog.threads[prog.root].status}] >= 2:")
+            out.append(f"{c}    if S[{h.slot}] != u{i}:{note}")
+            out.append(f"{c}        u{i} = S[{h.slot}]")
+            out.append(f"{c}        wa({h.channel}, u{i})")
+        out.append(f"{c}if S[{prog.threads[prog.root].status}] >= 2 and halt == {NEVER}:")
         out.append(f"{c}    if recording:")
         out.append(f"{c}        rec(k)")
         out.append(f"{c}    step()")
         out.append(f"{c}    break")
+        out.append(f"{b}if k >= halt:  # the safe stop: every actuator at zero, for the hold")
+        out.append(f"{b}    if k == halt:")
+        for i, h in enumerate(acts):
+            out.append(f"{b}        u{i} = 0.0")
+            out.append(f"{b}        wa({h.channel}, 0.0)")
+        if not acts:
+            out.append(f"{b}        pass")
+        out.append(f"{b}    if k >= last:")
+        out.append(f"{b}        if recording:")
+        out.append(f"{b}            rec(k)")
+        out.append(f"{b}        step()")
+        out.append(f"{b}        break")
         out.append(f"{b}if recording:")
         out.append(f"{b}    rec(k)")
         out.append(f"{b}# the plant advances from t_k to t_k+1 (zero-order hold)")

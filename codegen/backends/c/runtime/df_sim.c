@@ -33,6 +33,7 @@ int df_sim_open(const char *path, char *err, int errlen)
     dfp_init(&sim_hal.plant, &sim_params);
     df_program_bind(&sim_prog, &sim_storage);
     df_rt_init(&sim_prog);
+    df_rt_set_hold(&sim_prog, (int64_t)(0.5 / sim_params.tick + 0.5)); /* the scenario default */
     df_rt_start(&sim_prog);
     tick_now = 0;
     loop_seconds = 0.0;
@@ -131,6 +132,16 @@ int df_sim_column_kind(int i)
         return DF_PROGRAM.trace_kinds[i];
     }
     return DF_K_REAL;
+}
+
+void df_sim_set_hold(long ticks)
+{
+    df_rt_set_hold(&sim_prog, (int64_t)ticks);
+}
+
+long df_sim_halt(void)
+{
+    return sim_prog.halt == DF_NEVER ? -1 : (long)sim_prog.halt;
 }
 
 void df_sim_set_measure(int on)

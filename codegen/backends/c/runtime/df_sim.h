@@ -21,6 +21,9 @@ int df_sim_program_columns(void);
 const char *df_sim_column_name(int i);
 int df_sim_column_kind(int i); /* DF_K_* of dualflow_rt.h; plant channels: DF_K_REAL */
 void df_sim_set_measure(int on);
+/* the hold of the safe stop in ticks (after df_sim_open); the tick it began, or -1 */
+void df_sim_set_hold(long ticks);
+long df_sim_halt(void);
 int df_sim_set_multi(int on); /* run a multi-processor mapping on POSIX threads (default) */
 double df_sim_loop_seconds(void);
 long df_sim_events(void);

@@ -1,6 +1,8 @@
 /* df_sim_main.c - the simulation runner as a program of its own (no Python needed):
  *
- *     ./sim PLANT.param_file [--ticks N] [--trace TRACE.csv]
+ *     ./sim PLANT.param_file [--ticks N] [--hold TICKS] [--trace TRACE.csv]
+ *
+ * --hold: the ticks of the safe stop after an unhandled error (default: 0.5 s)
  *
  * runs the program against the C plant, the whole loop in C, and prints the outcome as
  * one JSON object. --trace writes one row per tick (the program's channels, then the
@@ -23,7 +25,7 @@ static int32_t ev_site[CHUNK * 8];
 int main(int argc, char **argv)
 {
     const char *param_file = NULL, *trace = NULL;
-    long ticks = -1, done = 0;
+    long ticks = -1, hold = -1, done = 0;
     int i, asked, ncols = df_sim_columns();
     char err[256];
     char extra[512];
@@ -32,6 +34,8 @@ int main(int argc, char **argv)
     for (i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--ticks") == 0 && i + 1 < argc) {
             ticks = strtol(argv[++i], NULL, 10);
+        } else if (strcmp(argv[i], "--hold") == 0 && i + 1 < argc) {
+            hold = strtol(argv[++i], NULL, 10);
         } else if (strcmp(argv[i], "--trace") == 0 && i + 1 < argc) {
             trace = argv[++i];
         } else if (param_file == NULL) {
@@ -42,12 +46,15 @@ int main(int argc, char **argv)
         }
     }
     if (param_file == NULL) {
-        (void)fprintf(stderr, "usage: %s PLANT.param_file [--ticks N] [--trace TRACE.csv]\n", argv[0]);
+        (void)fprintf(stderr, "usage: %s PLANT.param_file [--ticks N] [--hold TICKS] [--trace TRACE.csv]\n", argv[0]);
         return 2;
     }
     if (df_sim_open(param_file, err, (int)sizeof err) != 0) {
         (void)fprintf(stderr, "%s\n", err);
         return 1;
+    }
+    if (hold >= 0) {
+        df_sim_set_hold(hold);
     }
     asked = ticks >= 0;
     if (ticks < 0) {

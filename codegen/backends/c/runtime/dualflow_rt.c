@@ -637,6 +637,9 @@ void df_rt_commit(df_prog *P, int64_t k)
                 P->has_end = 1;
                 P->end_tick = k;
                 P->end_code = code;
+                if (code != 1 && P->halt == DF_NEVER) {
+                    P->halt = k + 1; /* an error no node handled: safe stop next tick */
+                }
                 if (code == DF_ERROR) {
                     P->has_perr = 1;
                     P->perr.site = (int32_t)P->l[err[0]];
@@ -668,6 +671,9 @@ void df_rt_init(df_prog *P)
     P->k = 0;
     P->nerr = P->nlate = 0;
     P->has_end = P->has_perr = 0;
+    P->halt = DF_NEVER;
+    P->hold = 1;
+    P->finished = 0;
     P->internal = 0;
     P->nev = 0;
     P->ev_overflow = 0;
@@ -731,7 +737,12 @@ void df_rt_run_task(df_prog *P, int task, int64_t k)
 
 bool df_rt_finished(const df_prog *P)
 {
-    return P->l[P->T->threads[P->T->root].status] >= 2;
+    return P->finished != 0;
+}
+
+void df_rt_set_hold(df_prog *P, int64_t ticks)
+{
+    P->hold = ticks < 1 ? 1 : ticks;
 }
 
 /* ------------------------------------------------------------------ workers */
@@ -913,7 +924,30 @@ void df_rt_parallel(df_prog *P, int64_t k)
 
 int df_rt_tick(df_prog *P, df_hal *hal, int64_t k, int recording)
 {
-    return P->T->tick_fn(P, hal, k, recording);
+    int rc = P->T->tick_fn(P, hal, k, recording);
+    if (rc >= 0 && k >= P->halt) {
+        /* the safe stop: every actuator at zero, whatever the program still does */
+        if (k == P->halt) {
+            int i;
+            for (i = 0; i < P->T->nhal; i++) {
+                const df_hal_decl *h = &P->T->hal[i];
+                if (h->kind == DF_HAL_ACTUATOR) {
+                    P->hal_u[i] = 0.0;
+                    if (df_hal_write_actuator(hal, h->channel, 0.0) < 0) {
+                        P->internal = DF_INT_HAL;
+                        return -1;
+                    }
+                }
+            }
+        }
+        if (k >= P->halt + P->hold - 1) {
+            rc = 1;
+        }
+    }
+    if (rc == 1) {
+        P->finished = 1;
+    }
+    return rc;
 }
 
 /* ------------------------------------------------------------------ the outcome */

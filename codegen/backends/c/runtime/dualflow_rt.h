@@ -223,6 +223,11 @@ struct df_prog {
     /* HAL: last status of each binding, last command of each actuator */
     int hal_status[DF_MAX_HAL];
     double hal_u[DF_MAX_HAL];
+    /* the safe stop (docs/runtime.md): once the program's flow has ended with an error,
+     * every actuator is held at zero from tick `halt` (DF_NEVER: not yet) for `hold`
+     * ticks (at least 1), then the run ends; `finished`: df_rt_tick returned 1 */
+    int64_t halt, hold;
+    int finished;
     /* measured execution time of the tasks (ns), when `measure` */
     int measure;
     int realtime; /* workers under SCHED_FIFO, pinned to their processor's CPU (df_rt_main.c) */
@@ -268,9 +273,12 @@ void df_rt_parallel(df_prog *P, int64_t k);
 int df_rt_pending(const df_prog *P);
 void df_rt_commit(df_prog *P, int64_t k);
 bool df_rt_finished(const df_prog *P);
+/* the hold of the safe stop, in ticks (default 1) */
+void df_rt_set_hold(df_prog *P, int64_t ticks);
 double df_rt_slot(const df_prog *P, df_ref ref);
-/* one whole tick but the plant step: 0, 1 the program has finished, -1 an internal
- * error */
+/* one whole tick but the plant step: 0, 1 the program has finished (or the hold of
+ * the safe stop is over), -1 an internal error. From tick `halt` on it writes 0 to
+ * every actuator instead of the program's commands. */
 int df_rt_tick(df_prog *P, df_hal *hal, int64_t k, int recording);
 
 /* multi-processor mappings: one POSIX thread per task of processors 1..N-1; processor

@@ -15,7 +15,9 @@ the state list `S` and implements docs/language.md §9.3 step 4, the commit:
    to its user, a flow's result becomes its part's result.
 
 Whoever must react to what the commit did is woken for the next tick (a periodic thread
-at the next tick of its grid).
+at the next tick of its grid). When the program's own flow ends with an error, `halt`
+becomes the next tick: from it on the generated loop holds every actuator at zero, for
+`hold` ticks, whatever the program still does (docs/runtime.md, "The safe stop").
 """
 
 from __future__ import annotations
@@ -55,6 +57,10 @@ class Program:
         self.errors: list[dict[str, Any]] = []  # every error seen, in order
         self._seen_errors: set[tuple[int, int]] = set()
         self.program_end: tuple[int, int] | None = None  # (tick, result code)
+        # the safe stop (docs/runtime.md): the first tick whose commands are all zero,
+        # once the program's flow has ended with an error; `hold` ticks of it end the run
+        self.halt = NEVER
+        self.hold = 1
         self.program_error: tuple[int, int, int] | None = None
         self.k = 0
         self.barrier: threading.Barrier | None = None
@@ -330,6 +336,8 @@ class Program:
                     self.abort_thread(x)
                 if th["flow_part"] == self.mod.PROGRAM_PART:
                     self.program_end = (k, code)
+                    if code != 1 and self.halt == NEVER:
+                        self.halt = k + 1  # an error no node handled: safe stop next tick
                     if code == ERROR:
                         self.program_error = (S[err[0]], S[err[1]], S[err[2]])
                 if th["starter"] >= 0:

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .runner_cli import clean, runner_main
+from .runner_cli import clean, runner_main, safe_stop
 
 
 def _simulator() -> tuple[Any, Any]:
@@ -57,6 +57,7 @@ def run(
         )
     machine = Machine(scenario)
     prog = core.load(mod, measure=measure)
+    prog.hold = scenario.hold_ticks
     rec = Recorder(prog, machine) if trace is not None else None
     n = scenario.ticks if ticks is None else ticks
     gc.collect()
@@ -88,6 +89,8 @@ def run(
         "end_tick": out["end_tick"],
         "errors": prog.errors,
     }
+    if prog.halt < ran:
+        result["safe_stop"] = safe_stop(prog.halt, ran, scenario.tick)
     if prog.native_ids:
         result["native_thread_ids"] = prog.native_ids
     result["simulator"] = Machine.__module__
