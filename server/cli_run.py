@@ -55,7 +55,13 @@ def _measured(path: str | None) -> dict[str, float] | None:
     return {name: float(v["max_ns"]) for name, v in m.items()}
 
 
-def _fail(args: argparse.Namespace, code: str, message: str, t0: float) -> int:
+# `dualflow run`'s exit status (README.md, "Running a program")
+EXIT_DONE, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+
+
+def _fail(
+    args: argparse.Namespace, code: str, message: str, t0: float, status: int = EXIT_ERROR
+) -> int:
     print(message, file=sys.stderr if args.json else sys.stdout)
     if getattr(args, "json", False):
         print(
@@ -73,7 +79,41 @@ def _fail(args: argparse.Namespace, code: str, message: str, t0: float) -> int:
                 }
             )
         )
-    return 1
+    return status
+
+
+def _mapping_problem(mapping: str) -> str | None:
+    """What is wrong with a --mapping argument, before anything is generated."""
+    if mapping in ("sequential", "single", "multi"):
+        return None
+    if mapping.startswith("multi:"):
+        n = mapping.split(":", 1)[1]
+        return None if n.isdigit() and int(n) >= 1 else f"multi:N needs a number >= 1, got {mapping!r}"
+    if Path(mapping).is_file():
+        return None
+    return f"unknown mapping {mapping!r}: use {MAPPING_HELP}"
+
+
+def _meets(expect: Any, outcome: dict[str, Any]) -> bool:
+    """Whether an outcome is what the scenario's `expect` says (docs/machine.md §8): the
+    event, and the error's code and the element (one step of its path) when given."""
+    if expect is None:
+        return True
+    if outcome.get("event") != expect.event:
+        return False
+    err = outcome.get("error") or {}
+    if expect.code is not None and err.get("code") != expect.code:
+        return False
+    return expect.element is None or expect.element in str(err.get("element") or "").split("/")
+
+
+def run_status(outcome: dict[str, Any], expect: Any) -> int:
+    """`dualflow run`'s exit status: 0 when the outcome is `done` (or a run cut short by
+    --ticks) as the scenario expects, 1 when it ends in an error or differs from the
+    scenario's `expect`."""
+    if not _meets(expect, outcome):
+        return EXIT_ERROR
+    return EXIT_DONE if outcome.get("event") in ("done", "stopped") else EXIT_ERROR
 
 
 def _gen(args: argparse.Namespace) -> int:
@@ -129,10 +169,19 @@ def _stage_of(name: str) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from machine import ScenarioError, load_scenario
+
     t0 = time.perf_counter()
     doc, err = _load(args.file)
     if doc is None:
-        return _fail(args, "io", err or "", t0)
+        return _fail(args, "io", err or "", t0, EXIT_USAGE)
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        return _fail(args, "scenario", exc.message, t0, EXIT_USAGE)
+    problem = _mapping_problem(args.mapping)
+    if problem is not None:
+        return _fail(args, "usage", problem, t0, EXIT_USAGE)
     try:
         result = run(
             doc,
@@ -177,7 +226,21 @@ def _run(args: argparse.Namespace) -> int:
             f"{outcome['fingers']:.4f} m, max push {outcome['max_push'] * 1000:.3f} mm, "
             f"sim {outcome['sim_s']:.3f} s, wall {outcome['wall_s']:.2f} s"
         )
-    return 0
+        stop = outcome.get("safe_stop")
+        if stop:
+            print(
+                f"safe stop: every actuator at zero from tick {stop['tick']}, "
+                f"held {stop['hold']:.3f} s"
+            )
+    status = run_status(outcome, scenario.expect)
+    if not _meets(scenario.expect, outcome):
+        assert scenario.expect is not None
+        e = scenario.expect
+        print(
+            f"differs from the scenario's expect: {e.event} {e.code or ''} {e.element or ''}",
+            file=sys.stderr,
+        )
+    return status
 
 
 def register(sub: Any) -> None:
@@ -222,6 +285,11 @@ def register(sub: Any) -> None:
         description="Generate the program with the scenario's attributes, run it in a separate "
         "process with time and memory limits, print the outcome (with --json, the last line is "
         "one JSON object).",
+        epilog="exit status: 0 when the outcome is `done` (or `stopped` by --ticks) and agrees "
+        "with the scenario's `expect`; 1 when the run ends in an error (also an expected one), "
+        "the program fails the checker or the run fails, or the outcome differs from the "
+        "scenario's `expect`; 2 for usage errors (bad arguments, an unreadable program, an "
+        "invalid scenario file, an unknown mapping).",
     )
     r.add_argument("file")
     r.add_argument("--lang", default="python", choices=langs)
