@@ -213,7 +213,7 @@ class Scenario(_Model):
         0.5,
         ge=0,
         description="after an error the program does not handle: how long the run goes on "
-        "with every actuator command held at zero (s; at least one tick)",
+        "with every actuator command held at zero (s)",
     )
     machine: MachineParams = Field(default_factory=MachineParams)
     object: ObjectParams | None = Field(default_factory=ObjectParams)
@@ -251,8 +251,8 @@ class Scenario(_Model):
 
     @property
     def hold_ticks(self) -> int:
-        """Ticks of the hold after an unhandled error (at least one)."""
-        return max(1, round(self.hold / self.tick))
+        """Ticks of the hold after an unhandled error."""
+        return round(self.hold / self.tick)
 
 
 class ScenarioError(ValueError):

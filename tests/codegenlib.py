@@ -132,9 +132,14 @@ def cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
 
 
 def run_json(*args: str) -> dict[str, Any]:
+    """`dualflow run ... --json`: the outcome; the exit status must agree with it (0 for
+    `done`, 1 for an error; README.md, "Exit status")."""
     res = cli("run", *args, "--json")
-    assert res.returncode == 0, res.stdout + res.stderr
-    return json.loads(res.stdout.strip().splitlines()[-1])
+    assert res.returncode in (0, 1), res.stdout + res.stderr
+    outcome: dict[str, Any] = json.loads(res.stdout.strip().splitlines()[-1])
+    if outcome["event"] == "error":
+        assert res.returncode == 1, outcome
+    return outcome
 
 
 def load_trace(path: Path) -> dict[str, np.ndarray]:
@@ -165,3 +170,74 @@ def final(trace: dict[str, np.ndarray], name: str) -> float:
 def object_error_to(trace: dict[str, np.ndarray], target: tuple[float, float]) -> float:
     x, y = final(trace, "object.x"), final(trace, "object.y")
     return math.hypot(x - target[0], y - target[1])
+
+
+AXES = ("x", "y", "fingers")
+COAST = 2e-4  # m: how far the faulted axis may move after the error (coasting only)
+
+
+def faulted_axis(scenario: Any, outcome: dict[str, Any]) -> str | None:
+    """The axis of the scenario's first channel fault, else the one in the error's element
+    (`PickAndPlace/xAxis/act` → x), else None."""
+    from machine import AXIS_NAMES, CHANNEL_FAULTS
+
+    for f in scenario.faults:
+        if f.kind in CHANNEL_FAULTS:
+            return str(AXIS_NAMES[f.channel])
+    element = str((outcome.get("error") or {}).get("element") or "")
+    for axis in AXES:
+        if f"{axis}Axis" in element.split("/"):
+            return axis
+    return None
+
+
+def safe_stop_problems(
+    scenario: Any, outcome: dict[str, Any], tr: dict[str, np.ndarray]
+) -> list[str]:
+    """The safe stop judged from the trace (docs/runtime.md, "The safe stop"), for a run
+    that ended with an error no node handled: every actuator command exactly 0 from the
+    error's tick (its step 5, so its trace row) to the end; the run goes on for the scenario's hold; a command of
+    the faulted axis is never larger in magnitude in the ticks where its sensor reports a
+    fault than before; the faulted axis moves less than COAST after the error."""
+    out: list[str] = []
+    err = outcome.get("error") or {}
+    k = outcome.get("end_tick")
+    if outcome.get("event") != "error" or k is None:
+        return [f"not an error of the program: {outcome.get('event')} {err}"]
+    n = len(tr["t"])
+    if err.get("tick") != k:
+        out.append(f"the error's tick {err.get('tick')} is not the end tick {k}")
+    hold = min(scenario.hold_ticks, scenario.ticks - k - 1)
+    if n != k + 1 + hold:
+        out.append(f"{n} ticks run, the error at {k} and a hold of {hold} ticks make {k + 1 + hold}")
+    want = {"tick": k, "hold_ticks": hold, "hold": hold * scenario.tick}
+    if outcome.get("safe_stop") != want:
+        out.append(f"safe_stop {outcome.get('safe_stop')}, not {want}")
+    for axis in AXES:  # from step 5 of the error's tick: its row shows the command held
+        u = tr[f"{axis}.u"]
+        bad = np.flatnonzero(u[k:] != 0.0)
+        if bad.size:
+            out.append(f"{axis}.u = {u[k + bad[0]]} at tick {k + bad[0]}, after the error")
+        if tr[f"{axis}.force"][k:].any():
+            out.append(f"{axis}.force not 0 after the error")
+    if outcome.get("actuators") != [0.0, 0.0, 0.0]:
+        out.append(f"final commands {outcome.get('actuators')}")
+    axis = faulted_axis(scenario, outcome)
+    if axis is not None:
+        pos = tr[f"{axis}.pos"]
+        moved = float(np.max(np.abs(pos[k:] - pos[k])))
+        if moved >= COAST:
+            out.append(f"{axis} moves {moved * 1000:.3f} mm after the error")
+        status = tr[f"{axis}.sensor_status"]
+        seen = np.flatnonzero(status != 0)
+        if seen.size and seen[0] <= k:
+            u = tr[f"{axis}.u"]
+            first = int(seen[0])
+            before = abs(float(u[first - 1])) if first > 0 else 0.0
+            worst = float(np.max(np.abs(u[first : k + 1])))
+            if worst > before:
+                out.append(
+                    f"{axis}.u grows from {before} to {worst} while its sensor is faulted "
+                    f"(ticks {first}-{k})"
+                )
+    return out

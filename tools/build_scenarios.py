@@ -103,12 +103,48 @@ def scenarios() -> dict[str, dict[str, Any]]:
         "machine": {"axes": {"x": {"stop_high": 0.25}}},
         "expect": error("end_stop", "xAxis"),
     }
+    out.update(mid_move_faults())
     out["three_axis_10s"] = {
         "doc": "Three-axis servo benchmark (examples/three_axis_servo.json): 10 s, no object.",
         "duration": 10.0,
         "object": None,
         "expect": done(),
     }
+    return out
+
+
+# Device faults in the middle of moves, off the Servos' 20 ms grid (faults at any time):
+# y during the move to P1 (y moves alone, 1.16-2.82 s in `nominal`), x while the object is
+# carried to P2 (4.82-7.48 s). Whatever the fault, the runtime's safe stop holds every
+# actuator at zero from the tick after the error (docs/runtime.md, "The safe stop").
+MID_MOVE = {
+    "moving": ("y", 1, 2.013, "during the move to P1 (y moving)"),
+    "carrying": ("x", 0, 6.007, "while the object is carried to P2 (x and y moving)"),
+}
+DEVICE_FAULTS = {
+    "sensor_dead": "the {axis} position sensor dies (reads 0.0)",
+    "sensor_stuck": "the {axis} position sensor freezes; it is found stuck once the axis "
+    "is 1 mm from the frozen reading",
+    "actuator_dead": "the {axis} drive dies (no force)",
+    "actuator_saturated": "the {axis} drive's output is limited to 50 N, less than the "
+    "move needs; it trips after overload_time",
+}
+
+
+def mid_move_faults() -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for when, (axis, ch, at, phase) in MID_MOVE.items():
+        for kind, what in DEVICE_FAULTS.items():
+            fault: dict[str, Any] = {"kind": kind, "channel": ch, "at": at}
+            if kind == "actuator_saturated":
+                fault["value"] = 50.0
+            out[f"{kind}_{when}"] = {
+                "doc": f"At {at} s, {phase}, {what.format(axis=axis)}: the program ends "
+                f"with {kind} on {axis}Axis and every actuator is at zero from the next "
+                "tick, for the hold of 0.5 s.",
+                "faults": [fault],
+                "expect": error(kind, f"{axis}Axis"),
+            }
     return out
 
 

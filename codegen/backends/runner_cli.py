@@ -31,9 +31,9 @@ def clean(v: Any) -> Any:
 
 
 def safe_stop(halt: int, ran: int, tick: float) -> dict[str, Any]:
-    """The outcome's `safe_stop` (docs/runtime.md): the first tick with every command at
-    zero (the one after the error ended the program's flow) and the hold run after it."""
-    return {"tick": halt, "hold_ticks": ran - halt, "hold": (ran - halt) * tick}
+    """The outcome's `safe_stop` (docs/runtime.md): the tick in which the error ended the
+    program's flow (from its step 5 on every command is zero) and the hold run after it."""
+    return {"tick": halt, "hold_ticks": ran - 1 - halt, "hold": (ran - 1 - halt) * tick}
 
 
 def runner_main(

@@ -483,8 +483,8 @@ class PythonEmitter:
         dev_names = list(devices)
         for j, _d in enumerate(dev_names):
             out.append(f"    st{j} = 0")
-        out.append("    halt = prog.halt  # the safe stop: commands at zero from this tick on")
-        out.append("    last = prog.halt + prog.hold - 1")
+        out.append("    halt = prog.halt  # the safe stop: commands at zero from step 5 of this tick")
+        out.append("    last = prog.halt + prog.hold")
         if parallel:
             out.append("    barrier = prog.barrier_for(m)")
         out.append("    k = -1")
@@ -582,7 +582,7 @@ class PythonEmitter:
         out.append(f"{c}    commit(k)")
         out.append(f"{c}    if prog.halt != halt:  # the program's flow ended with an error")
         out.append(f"{c}        halt = prog.halt")
-        out.append(f"{c}        last = halt + prog.hold - 1")
+        out.append(f"{c}        last = halt + prog.hold")
         out.append(f"{c}# 5. the plant reads the committed actuator values (held)")
         if acts:
             out.append(f"{c}if k < halt:")

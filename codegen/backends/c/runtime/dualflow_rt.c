@@ -638,7 +638,7 @@ void df_rt_commit(df_prog *P, int64_t k)
                 P->end_tick = k;
                 P->end_code = code;
                 if (code != 1 && P->halt == DF_NEVER) {
-                    P->halt = k + 1; /* an error no node handled: safe stop next tick */
+                    P->halt = k; /* an error no node handled: the safe stop, at step 5 */
                 }
                 if (code == DF_ERROR) {
                     P->has_perr = 1;
@@ -672,7 +672,7 @@ void df_rt_init(df_prog *P)
     P->nerr = P->nlate = 0;
     P->has_end = P->has_perr = 0;
     P->halt = DF_NEVER;
-    P->hold = 1;
+    P->hold = 0;
     P->finished = 0;
     P->internal = 0;
     P->nev = 0;
@@ -742,7 +742,7 @@ bool df_rt_finished(const df_prog *P)
 
 void df_rt_set_hold(df_prog *P, int64_t ticks)
 {
-    P->hold = ticks < 1 ? 1 : ticks;
+    P->hold = ticks < 0 ? 0 : ticks;
 }
 
 /* ------------------------------------------------------------------ workers */
@@ -940,7 +940,7 @@ int df_rt_tick(df_prog *P, df_hal *hal, int64_t k, int recording)
                 }
             }
         }
-        if (k >= P->halt + P->hold - 1) {
+        if (k >= P->halt + P->hold) {
             rc = 1;
         }
     }

@@ -223,9 +223,9 @@ struct df_prog {
     /* HAL: last status of each binding, last command of each actuator */
     int hal_status[DF_MAX_HAL];
     double hal_u[DF_MAX_HAL];
-    /* the safe stop (docs/runtime.md): once the program's flow has ended with an error,
-     * every actuator is held at zero from tick `halt` (DF_NEVER: not yet) for `hold`
-     * ticks (at least 1), then the run ends; `finished`: df_rt_tick returned 1 */
+    /* the safe stop (docs/runtime.md): the tick `halt` in which the program's flow ended
+     * with an error (DF_NEVER: not yet); from its step 5 on every actuator is held at
+     * zero, for `hold` more ticks, then the run ends; `finished`: df_rt_tick returned 1 */
     int64_t halt, hold;
     int finished;
     /* measured execution time of the tasks (ns), when `measure` */
@@ -273,12 +273,12 @@ void df_rt_parallel(df_prog *P, int64_t k);
 int df_rt_pending(const df_prog *P);
 void df_rt_commit(df_prog *P, int64_t k);
 bool df_rt_finished(const df_prog *P);
-/* the hold of the safe stop, in ticks (default 1) */
+/* the hold of the safe stop, in ticks (default 0) */
 void df_rt_set_hold(df_prog *P, int64_t ticks);
 double df_rt_slot(const df_prog *P, df_ref ref);
 /* one whole tick but the plant step: 0, 1 the program has finished (or the hold of
- * the safe stop is over), -1 an internal error. From tick `halt` on it writes 0 to
- * every actuator instead of the program's commands. */
+ * the safe stop is over), -1 an internal error. From step 5 of tick `halt` on it writes
+ * 0 to every actuator instead of the program's commands. */
 int df_rt_tick(df_prog *P, df_hal *hal, int64_t k, int recording);
 
 /* multi-processor mappings: one POSIX thread per task of processors 1..N-1; processor

@@ -16,8 +16,8 @@ the state list `S` and implements docs/language.md §9.3 step 4, the commit:
 
 Whoever must react to what the commit did is woken for the next tick (a periodic thread
 at the next tick of its grid). When the program's own flow ends with an error, `halt`
-becomes the next tick: from it on the generated loop holds every actuator at zero, for
-`hold` ticks, whatever the program still does (docs/runtime.md, "The safe stop").
+becomes this tick: from its step 5 on the generated loop holds every actuator at zero,
+for `hold` more ticks, whatever the program still does (docs/runtime.md, "The safe stop").
 """
 
 from __future__ import annotations
@@ -57,10 +57,11 @@ class Program:
         self.errors: list[dict[str, Any]] = []  # every error seen, in order
         self._seen_errors: set[tuple[int, int]] = set()
         self.program_end: tuple[int, int] | None = None  # (tick, result code)
-        # the safe stop (docs/runtime.md): the first tick whose commands are all zero,
-        # once the program's flow has ended with an error; `hold` ticks of it end the run
+        # the safe stop (docs/runtime.md): the tick whose step 5 writes zero to every
+        # actuator, the one in which the program's flow ended with an error; the run ends
+        # `hold` ticks after it
         self.halt = NEVER
-        self.hold = 1
+        self.hold = 0
         self.program_error: tuple[int, int, int] | None = None
         self.k = 0
         self.barrier: threading.Barrier | None = None
@@ -337,7 +338,7 @@ class Program:
                 if th["flow_part"] == self.mod.PROGRAM_PART:
                     self.program_end = (k, code)
                     if code != 1 and self.halt == NEVER:
-                        self.halt = k + 1  # an error no node handled: safe stop next tick
+                        self.halt = k  # an error no node handled: the safe stop, at step 5
                     if code == ERROR:
                         self.program_error = (S[err[0]], S[err[1]], S[err[2]])
                 if th["starter"] >= 0:
