@@ -113,6 +113,7 @@ def simulate(
 
     m = Machine(sc)
     prog = core.load(mod)
+    prog.hold = sc.hold_ticks  # as the runner does
     rec = Recorder(prog, m)
     n = mod.simulate(prog, m, ticks if ticks is not None else sc.ticks, rec)
     out = prog.outcome()

@@ -86,3 +86,68 @@ def test_serve_with_a_bad_variable_names_it_and_exits_2(tmp_path: Path) -> None:
     assert res.stderr.startswith("dualflow serve: invalid settings:"), res.stderr
     assert "DUALFLOW_PORT" in res.stderr and "valid integer" in res.stderr
     assert not (tmp_path / "d.db").exists()
+
+
+# ---- `dualflow run`'s exit status (README.md, "Exit status") --------------------------
+
+SCEN = ROOT / "examples" / "scenarios"
+
+
+def _outcome(res: subprocess.CompletedProcess[str]) -> dict[str, object]:
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def test_run_exits_0_when_the_outcome_is_done() -> None:
+    res = dualflow("run", str(PICK), "--scenario", str(SCEN / "nominal.json"), "--json")
+    assert res.returncode == 0, res.stderr
+    assert _outcome(res)["event"] == "done"
+
+
+def test_run_exits_1_when_the_run_ends_in_an_error_even_an_expected_one() -> None:
+    res = dualflow("run", str(PICK), "--scenario", str(SCEN / "sensor_dead.json"), "--json")
+    out = _outcome(res)
+    assert (res.returncode, out["event"]) == (1, "error")
+    assert out["error"]["code"] == "sensor_dead"  # type: ignore[index]
+    assert out["safe_stop"] == {"tick": 1000, "hold_ticks": 500, "hold": 0.5}
+    assert "differs" not in res.stderr  # what the scenario expects
+
+
+def test_run_exits_1_when_the_outcome_differs_from_the_expect(tmp_path: Path) -> None:
+    data = json.loads((SCEN / "nominal.json").read_text())
+    data["expect"] = {"event": "error", "code": "missed", "element": "Grasp"}
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps(data))
+    res = dualflow("run", str(PICK), "--scenario", str(wrong))
+    assert res.returncode == 1
+    assert res.stdout.startswith("done: ")
+    assert "differs from the scenario's expect: error missed Grasp" in res.stderr
+
+
+def test_run_exits_2_for_usage_errors(tmp_path: Path) -> None:
+    nominal = str(SCEN / "nominal.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"durations": 1}')
+    cases = {
+        "no scenario": ["run", str(PICK)],
+        "unknown option": ["run", str(PICK), "--scenario", nominal, "--bogus"],
+        "missing program": ["run", str(tmp_path / "none.json"), "--scenario", nominal],
+        "missing scenario": ["run", str(PICK), "--scenario", str(tmp_path / "none.json")],
+        "invalid scenario": ["run", str(PICK), "--scenario", str(bad)],
+        "unknown mapping": ["run", str(PICK), "--scenario", nominal, "--mapping", "many"],
+        "multi:0": ["run", str(PICK), "--scenario", nominal, "--mapping", "multi:0"],
+    }
+    for what, args in cases.items():
+        res = dualflow(*args)
+        assert res.returncode == 2, (what, res.stdout, res.stderr)
+    res = dualflow("run", str(PICK), "--scenario", str(bad), "--json")
+    assert res.returncode == 2
+    out = _outcome(res)
+    assert out["error"]["code"] == "scenario" and "durations" in out["error"]["message"]  # type: ignore[index]
+
+
+def test_run_help_states_the_exit_status() -> None:
+    res = dualflow("run", "--help")
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())
+    assert "exit status: 0 when the outcome is `done`" in text
+    assert "1 when the run ends in an error" in text and "2 for usage errors" in text

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from codegenlib import simulate
+from codegenlib import PICK, simulate
 
 import blocks
 from blocks import expr as ex
@@ -412,3 +412,67 @@ def test_two_threads_writing_one_datum_in_a_tick_is_a_write_conflict_at_the_comm
         "ref": "W/df:v1",
     }
     assert r.trace["W.v"][10] == 1.0  # the value of the first thread stays
+
+
+# ---- no command from a faulted value (docs/language.md §9.5) --------------------------
+
+PICK_DOC = blocks.load(PICK)
+
+
+def _faulted(kind: str, channel: int, at: float, duration: float) -> dict[str, object]:
+    return {"faults": [{"kind": kind, "channel": channel, "at": at}], "duration": duration}
+
+
+def test_the_pi_computes_no_command_from_a_dead_sensor_and_keeps_its_integral() -> None:
+    """std.PI (the Servo's loop) reads the y sensor in the tick its death is reported,
+    mid-move: the action fails before it writes, so the command and the integral keep the
+    values of the last good reading (the dead reading 0.0 would command +500 N)."""
+    r = simulate(PICK_DOC, _faulted("sensor_dead", 1, 2.013, 2.1))
+    err = r.outcome["error"]
+    assert (err["code"], err["element"], err["tick"]) == (
+        "sensor_dead",
+        "PickAndPlace/yAxis/sensor",
+        2020,  # the PI's first release after the fault, on its 20 ms grid
+    )
+    u = r.trace["PickAndPlace/yAxis/act.u"]
+    integ = r.trace["PickAndPlace/yAxis.integ"]
+    assert u[2019] > 100.0  # y was moving on its command
+    assert u[2020] == u[2019] and integ[2020] == integ[2019]
+    assert [e["code"] for e in r.outcome["errors"]] == ["sensor_dead"]
+
+
+def test_the_servos_hold_takes_no_position_from_a_dead_sensor() -> None:
+    """The Servo's Hold (an expression `y = x` on sensor.x) runs once at its start: with
+    the x sensor dead from t = 0 it fails, its `done` is never taken, and no PI runs."""
+    r = simulate(PICK_DOC, _faulted("sensor_dead", 0, 0.0, 0.2))
+    err = r.outcome["error"]
+    assert (err["code"], err["element"]) == ("sensor_dead", "PickAndPlace/xAxis/sensor")
+    taken = {name for _k, name in r.events()}
+    assert "PickAndPlace/xAxis:Servo.a15.done" not in taken  # Hold
+    assert "PickAndPlace/yAxis:Servo.a15.done" not in taken  # y starts after x: never
+    assert not r.trace["PickAndPlace/xAxis/act.u"].any()
+    assert not r.trace["PickAndPlace/xAxis.integ"].any()
+
+
+def test_a_stuck_sensor_guards_its_readers_once_it_is_detected() -> None:
+    """A stuck sensor reads a plausible value until it is found stuck; from the PI's
+    first release after that, the PI computes nothing from it."""
+    r = simulate(PICK_DOC, _faulted("sensor_stuck", 1, 2.013, 2.1))
+    k = r.outcome["error"]["tick"]
+    assert r.outcome["error"]["code"] == "sensor_stuck" and k % 20 == 0
+    u = r.trace["PickAndPlace/yAxis/act.u"]
+    assert u[k] == u[k - 1] and u[k - 1] != 0.0
+
+
+def test_only_sensors_with_a_status_guard_their_readers() -> None:
+    """std.PositionSensor fields have a status slot that their readers check; the touch
+    sensors (std.LRSensor) report no status on this target, so their readers (the Grasp)
+    have no guard; actuators are written, not read."""
+    from codegen import compile_program
+
+    compiled = compile_program(PICK_DOC)
+    for h in compiled.mapped.seq.hal:
+        if h.symbol == "std.PositionSensor":
+            assert h.status >= 0 and compiled.mapped.seq.slots[h.status].role == "status"
+        else:
+            assert h.status == -1, h

@@ -69,6 +69,31 @@ def test_every_fault_kind_has_its_scenario() -> None:
             assert s.expect is not None and s.expect.event == "error"
 
 
+def test_every_device_fault_has_a_scenario_during_a_move_and_while_carrying() -> None:
+    """docs/machine.md §8: each channel fault mid-move (y, moving to P1) and while the
+    object is carried (x), off the Servos' 20 ms grid; each expects its own error."""
+    for kind in CHANNEL_FAULTS:
+        for when, axis, t0, t1 in (("moving", "y", 1.16, 2.82), ("carrying", "x", 4.82, 7.48)):
+            s = load_scenario(SCENARIOS / f"{kind}_{when}.json")
+            (f,) = s.faults
+            assert (f.kind, AXIS_NAMES[f.channel]) == (kind, axis)
+            assert t0 < f.at < t1 and round(f.at * 1000) % 20 != 0
+            assert s.expect is not None
+            assert (s.expect.event, s.expect.code, s.expect.element) == (
+                "error",
+                kind,
+                f"{axis}Axis",
+            )
+
+
+def test_the_hold_defaults_to_half_a_second() -> None:
+    s = loads_scenario('{"name": "h"}')
+    assert (s.hold, s.hold_ticks) == (0.5, 500)
+    s = loads_scenario('{"name": "h", "tick": 0.002, "hold": 0.1}')
+    assert s.hold_ticks == 50
+    assert loads_scenario('{"name": "h", "hold": 0}').hold_ticks == 0
+
+
 def test_displaced_scenarios_put_the_object_where_they_say() -> None:
     for mm in (-10, -5, 5, 10):
         name = f"dx_{'minus' if mm < 0 else 'plus'}{abs(mm)}"
@@ -156,6 +181,7 @@ BAD: list[tuple[str, Any, str]] = [
     ("bad_tick", {"tick": 0}, "tick"),
     ("short_run", {"tick": 0.01, "duration": 0.001}, "(root)"),
     ("text_duration", {"duration": "long"}, "duration"),
+    ("negative_hold", {"hold": -0.1}, "hold"),
 ]  # fmt: skip
 
 
