@@ -88,7 +88,9 @@ def _mapping_problem(mapping: str) -> str | None:
         return None
     if mapping.startswith("multi:"):
         n = mapping.split(":", 1)[1]
-        return None if n.isdigit() and int(n) >= 1 else f"multi:N needs a number >= 1, got {mapping!r}"
+        if n.isdigit() and int(n) >= 1:
+            return None
+        return f"multi:N needs a number of processors >= 1, got {mapping!r}"
     if Path(mapping).is_file():
         return None
     return f"unknown mapping {mapping!r}: use {MAPPING_HELP}"

@@ -197,9 +197,10 @@ def safe_stop_problems(
 ) -> list[str]:
     """The safe stop judged from the trace (docs/runtime.md, "The safe stop"), for a run
     that ended with an error no node handled: every actuator command exactly 0 from the
-    error's tick (its step 5, so its trace row) to the end; the run goes on for the scenario's hold; a command of
-    the faulted axis is never larger in magnitude in the ticks where its sensor reports a
-    fault than before; the faulted axis moves less than COAST after the error."""
+    error's tick (its step 5, so its trace row) to the end; the run goes on for the
+    scenario's hold; a command of the faulted axis is never larger in magnitude in the
+    ticks where its sensor reports a fault than before; the faulted axis moves less than
+    COAST after the error."""
     out: list[str] = []
     err = outcome.get("error") or {}
     k = outcome.get("end_tick")
@@ -210,7 +211,7 @@ def safe_stop_problems(
         out.append(f"the error's tick {err.get('tick')} is not the end tick {k}")
     hold = min(scenario.hold_ticks, scenario.ticks - k - 1)
     if n != k + 1 + hold:
-        out.append(f"{n} ticks run, the error at {k} and a hold of {hold} ticks make {k + 1 + hold}")
+        out.append(f"{n} ticks run, not {k + 1 + hold} (the error at {k}, a hold of {hold})")
     want = {"tick": k, "hold_ticks": hold, "hold": hold * scenario.tick}
     if outcome.get("safe_stop") != want:
         out.append(f"safe_stop {outcome.get('safe_stop')}, not {want}")

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from codegenlib import safe_stop_problems
 
 import blocks
 from codegen.passes import compile_program
@@ -29,6 +30,13 @@ FAULTS = sorted(
     and (load_scenario(p).expect is not None and load_scenario(p).expect.event == "error")  # type: ignore[union-attr]
 )
 ALL = sorted(p.stem for p in SCEN.glob("*.json") if p.stem != "three_axis_10s")
+# every scenario in which the program ends with an error no node handles: the safe stop
+STOPS = sorted(
+    p.stem
+    for p in SCEN.glob("*.json")
+    if (sc := load_scenario(p)).expect is not None and sc.expect.event == "error"
+)
+MAPPINGS = ["sequential", "single", "multi"]
 P2 = (0.30, 0.05)
 
 pytestmark = pytest.mark.usefixtures("c_toolchain")
@@ -93,6 +101,30 @@ def test_c_trace_equals_python_trace(runs: Any, scenario: str) -> None:
     assert not bad, f"{scenario}: {bad[:5]}"
     assert co["event"] == po["event"] and co["ticks"] == po["ticks"]
     assert co["error"] == po["error"]
+
+
+@pytest.mark.parametrize("mapping", MAPPINGS)
+@pytest.mark.parametrize("scenario", STOPS)
+def test_an_unhandled_error_holds_every_actuator_at_zero_for_the_hold(
+    runs: Any, scenario: str, mapping: str
+) -> None:
+    """docs/runtime.md, "The safe stop", judged from the C trace of every mapping: every
+    command exactly 0 from the error's tick to the end of a run that goes on for the
+    scenario's hold; the faulted axis only coasts (< 0.2 mm); no command grows while its
+    sensor is faulted. The traces of every mapping are identical, and the Python back
+    end's trace is the same bit for bit."""
+    sc = load_scenario(SCEN / f"{scenario}.json")
+    out, t = runs("c", mapping, scenario)
+    assert not safe_stop_problems(sc, out, t), (scenario, mapping)
+    if mapping == "sequential":
+        po, pt = runs("python", "sequential", scenario)
+        assert not _compare(t, pt, 0.0), scenario
+        assert {k: po[k] for k in ("event", "error", "ticks", "safe_stop", "actuators")} == {
+            k: out[k] for k in ("event", "error", "ticks", "safe_stop", "actuators")
+        }
+    else:
+        _o, seq = runs("c", "sequential", scenario)
+        assert not _compare(seq, t, 0.0), (scenario, mapping)
 
 
 @pytest.mark.slow  # the matrix of mappings by scenarios (docs/testing.md)

@@ -20,8 +20,11 @@ from codegenlib import (
     max_push,
     object_error_to,
     run_json,
+    safe_stop_problems,
     scenario_file,
 )
+
+from machine import load_scenario
 
 pytestmark = pytest.mark.slow  # the whole matrix of scenarios by mappings (docs/testing.md)
 
@@ -42,7 +45,7 @@ def runs(
     tmp = tmp_path_factory.mktemp("runs")
     out: dict[tuple[str, str], tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
     todo = [(s, m) for s in GOOD for m in MAPPINGS] + [("no_object", m) for m in MAPPINGS]
-    todo += [(f, "sequential") for f in FAULTS if f != "no_object"]
+    todo += [(f, m) for f in FAULTS if f != "no_object" for m in MAPPINGS]
     files = {name: scenario_file(name, tmp) for name, _m in todo}
 
     def one(job: tuple[str, str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -129,6 +132,27 @@ def test_every_fault_ends_with_error_its_code_and_element_and_every_actuator_at_
     assert outcome["actuators"] == [0.0, 0.0, 0.0]
     for axis in ("x", "y", "fingers"):
         assert tr[f"{axis}.u"][-1] == 0.0
+
+
+@pytest.mark.parametrize("mapping", MAPPINGS)
+@pytest.mark.parametrize("scenario", FAULTS)
+def test_every_fault_stops_the_machine_from_the_error_tick_for_the_hold(
+    runs: Any, scenario: str, mapping: str
+) -> None:
+    """docs/runtime.md, "The safe stop", judged from the Python trace of every mapping (the
+    shipped faults and those in the middle of moves): every command exactly 0 from the
+    error's tick to the end, the run held for the scenario's hold, the faulted axis
+    coasting less than 0.2 mm, no command growing while its sensor is faulted; the
+    mappings' traces identical."""
+    sc = load_scenario(SCENARIOS / f"{scenario}.json")
+    outcome, tr = runs[(scenario, mapping)]
+    assert not safe_stop_problems(sc, outcome, tr)
+    if mapping != "sequential":
+        _o, base = runs[(scenario, "sequential")]
+        assert sorted(tr) == sorted(base)
+        for name in base:
+            if name != "meta":
+                assert np.array_equal(base[name], tr[name], equal_nan=True), (mapping, name)
 
 
 def test_the_trace_has_device_fields_by_path_threads_and_events(runs: Any) -> None:

@@ -86,9 +86,9 @@ class Threads(LowerState):
                 if io.bidirectional:
                     locs += [ds[0] for ds in io.dsts if ds]
                 for src in locs:
-                    if isinstance(src, Loc) and src.datum in self.hal_status:
-                        if src.datum not in seen:
-                            seen.append(src.datum)
+                    guarded = isinstance(src, Loc) and src.datum in self.hal_status
+                    if guarded and src.datum not in seen:  # type: ignore[union-attr]
+                        seen.append(src.datum)  # type: ignore[union-attr]
         out: list[Stmt] = []
         for did in seen:
             st = self.hal_status[did]

@@ -483,7 +483,7 @@ class PythonEmitter:
         dev_names = list(devices)
         for j, _d in enumerate(dev_names):
             out.append(f"    st{j} = 0")
-        out.append("    halt = prog.halt  # the safe stop: commands at zero from step 5 of this tick")
+        out.append("    halt = prog.halt  # the safe stop: commands 0 from step 5 of this tick")
         out.append("    last = prog.halt + prog.hold")
         if parallel:
             out.append("    barrier = prog.barrier_for(m)")
@@ -522,7 +522,9 @@ class PythonEmitter:
             call = {"std.PositionSensor": "ps", "std.Actuator": "ast"}.get(h.symbol)
             if call is None:
                 return []
-            keep = [f"{ind}    S[{h.status}] = st  # read by the actions reading it"] if h.status >= 0 else []
+            keep = [f"{ind}    S[{h.status}] = st  # for the actions reading it"]
+            if h.status < 0:
+                keep = []
             return [
                 f"{ind}st = {call}({h.channel})",
                 f"{ind}if st != st{j}:",
