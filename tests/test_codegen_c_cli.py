@@ -71,7 +71,7 @@ def test_gen_and_run_with_lang_c(c_registered: None, tmp_path: Path, capsys: Any
             "--json",
         ]
     )
-    assert rc == 0
+    assert rc == 1  # the run ends in an error (README.md, "Exit status of dualflow run")
     outcome = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert outcome["event"] == "error" and outcome["error"]["code"] == "missed"
     for key in ("ticks", "object", "fingers", "actuators", "max_push", "wall_s", "sim_s"):

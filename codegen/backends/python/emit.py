@@ -657,7 +657,7 @@ BLOCK_FIELDS = ("id", "name", "join", "paths", "owner", "status", "count", "err"
 PART_FIELDS = ("id", "path", "result", "err", "threads", "waiter")
 HAL_FIELDS = (
     "symbol", "channel", "field", "slot", "device", "site", "user", "readers", "sites", "status",
-)
+)  # fmt: skip
 TASK_FIELDS = ("id", "name", "period", "phase", "priority", "processor", "threads")
 
 

@@ -66,6 +66,13 @@ void df_json_outcome(FILE *f, const df_prog *P, long ticks, int asked, double si
     df_json_string(f, T->name);
     (void)fputs(", \"mapping\": ", f);
     df_json_string(f, T->mapping);
+    if (P->halt != DF_NEVER && P->halt < (int64_t)ticks) { /* docs/runtime.md, "The safe stop" */
+        long held = ticks - 1 - (long)P->halt;
+        (void)fprintf(f, ", \"safe_stop\": {\"tick\": %lld, \"hold_ticks\": %ld, \"hold\": ",
+                      (long long)P->halt, held);
+        df_json_number(f, (double)held * T->tick);
+        (void)fputs("}", f);
+    }
     if (P->internal) {
         (void)fprintf(f, ", \"internal\": %d", P->internal);
     }
