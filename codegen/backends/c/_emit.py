@@ -1158,7 +1158,7 @@ def _init_and_bind(
         f"{len(seq.errors)}, {len(seq.events)}, {z.ntasks}, {mapping.processors},",
         f"    {len(z.targets)},",
         "    THREADS, BLOCKS, PARTS, COMMIT, HAL, ERRORS, EVENTS, TASKS, START, TASK_FN,",
-        "    init_state, tick_fn, hal_out,",
+        "    init_state, tick_fn, hal_out, hal_zero,",
         f"    {ntrace}, TRACE, TRACE_NAMES, TRACE_KINDS,",
         "    DF_QCAP,",
         "};",
@@ -1336,6 +1336,22 @@ def hal_functions(em: CEmitter) -> list[str]:
         c += [
             f"    P->hal_u[{i}] = {em.slot(h.slot)};{note(h)}",
             f"    if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            "        P->internal = DF_INT_HAL;",
+            "        return -1;",
+            "    }",
+        ]
+    c += ["    return 0;", "}", ""]
+    c += [
+        "/* the safe stop (docs/runtime.md): every actuator at zero */",
+        "static int hal_zero(df_prog *P, df_hal *hal)",
+        "{",
+    ]
+    if not acts:
+        c += ["    (void)P;", "    (void)hal;"]
+    for i, h in acts:
+        c += [
+            f"    P->hal_u[{i}] = 0.0;{note(h)}",
+            f"    if (df_hal_write_actuator(hal, {h.channel}, 0.0) < 0) {{",
             "        P->internal = DF_INT_HAL;",
             "        return -1;",
             "    }",

@@ -927,18 +927,8 @@ int df_rt_tick(df_prog *P, df_hal *hal, int64_t k, int recording)
     int rc = P->T->tick_fn(P, hal, k, recording);
     if (rc >= 0 && k >= P->halt) {
         /* the safe stop: every actuator at zero, whatever the program still does */
-        if (k == P->halt) {
-            int i;
-            for (i = 0; i < P->T->nhal; i++) {
-                const df_hal_decl *h = &P->T->hal[i];
-                if (h->kind == DF_HAL_ACTUATOR) {
-                    P->hal_u[i] = 0.0;
-                    if (df_hal_write_actuator(hal, h->channel, 0.0) < 0) {
-                        P->internal = DF_INT_HAL;
-                        return -1;
-                    }
-                }
-            }
+        if (k == P->halt && P->T->zero_commands(P, hal) < 0) {
+            return -1;
         }
         if (k >= P->halt + P->hold) {
             rc = 1;

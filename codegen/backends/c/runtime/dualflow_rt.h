@@ -161,6 +161,7 @@ typedef struct {
      * finished, -1 an internal error; `recording`: every sensor publishes, for a trace */
     int (*tick_fn)(df_prog *P, df_hal *hal, int64_t k, int recording);
     int (*initial_commands)(df_prog *P, df_hal *hal);
+    int (*zero_commands)(df_prog *P, df_hal *hal); /* the safe stop (generated) */
     int ntrace;
     const df_ref *trace;
     const char *const *trace_names;
