@@ -30,6 +30,12 @@ def clean(v: Any) -> Any:
     return v
 
 
+def safe_stop(halt: int, ran: int, tick: float) -> dict[str, Any]:
+    """The outcome's `safe_stop` (docs/runtime.md): the tick in which the error ended the
+    program's flow (from its step 5 on every command is zero) and the hold run after it."""
+    return {"tick": halt, "hold_ticks": ran - 1 - halt, "hold": (ran - 1 - halt) * tick}
+
+
 def runner_main(
     argv: list[str] | None, *, prog: str, description: str, program: str, default: Path, run: Run
 ) -> int:

@@ -31,7 +31,9 @@ PART_COLUMNS = ("id", "path", "result", "err", "threads", "waiter")
 # `target`: the committed slot's index among the commit's targets; `conflict`: the error
 # site of a write conflict on it (-1: none)
 COMMIT_COLUMNS = ("id", "thread", "shadow", "committed", "others", "target", "conflict")
-HAL_COLUMNS = ("symbol", "channel", "field", "slot", "device", "site", "user", "readers", "sites")
+HAL_COLUMNS = (
+    "symbol", "channel", "field", "slot", "device", "site", "user", "readers", "sites", "status",
+)  # fmt: skip
 ERROR_COLUMNS = ("code", "element", "ref")  # ref: the source reference as text
 EVENT_COLUMNS = ("element", "port", "thread")  # thread: the one whose code marks it (-1: none)
 TASK_COLUMNS = ("id", "name", "period", "phase", "priority", "processor", "threads", "wake")
