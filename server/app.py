@@ -19,8 +19,11 @@ from fastapi import FastAPI
 
 from . import errors
 from .apidocs import mount_api_docs
+from .apischema import install_openapi
+from .bounds import JsonGuard
 from .events import EventStreams
 from .jobs import Job, JobManager
+from .pool import CpuPool
 from .ports import PortsCache
 from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
 from .seed import seed
@@ -83,6 +86,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.event_streams = streams
     app.state.view3d = view
     app.state.ports = PortsCache()
+    app.state.cpu_pool = CpuPool(settings.cpu_workers, settings.cpu_queue)
     errors.install(app)
     app.include_router(programs.router)
     app.include_router(libraries.router)
@@ -91,8 +95,13 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.include_router(codegen.router)
     app.include_router(runs.router)
     app.include_router(view3d.router)
-    # Outermost last: the size limit sees the request first, the last resort catches all.
+    install_openapi(app)
+    # Outermost last: the size limit sees the request first, then the JSON guard
+    # (server/bounds.py), the last resort catches all.
     app.add_middleware(errors.LastResort)
+    app.add_middleware(
+        JsonGuard, max_depth=settings.max_json_depth, max_values=settings.max_json_values
+    )
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
     mount_api_docs(app)
     mount_editor(app)  # last: the editor at /, after every API route

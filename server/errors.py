@@ -156,13 +156,21 @@ def install(app: FastAPI) -> None:
         status, info = _validation_error(exc)
         return error_response(status, info)
 
-    async def http(_: Request, exc: Exception) -> JSONResponse:
+    async def http(request: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, StarletteHTTPException)
         code = {404: "not_found", 405: "method_not_allowed", 413: "payload_too_large"}.get(
             exc.status_code, "http_error"
         )
         message = exc.detail if isinstance(exc.detail, str) else "request refused"
-        return error_response(exc.status_code, ErrorInfo(code=code, message=message), exc.headers)
+        headers = exc.headers
+        if exc.status_code == 405:  # every method of the path, not the first route's only
+            from .apischema import allowed_methods
+
+            headers = {
+                **(headers or {}),
+                "Allow": ", ".join(allowed_methods(request.app, request.scope)),
+            }
+        return error_response(exc.status_code, ErrorInfo(code=code, message=message), headers)
 
     async def not_found(_: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, NotFound)

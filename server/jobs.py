@@ -15,16 +15,21 @@ view) can follow the machine. Nothing generated is ever imported by the server.
 
 Each job keeps an append-only, numbered event log (`state`, `progress`, `outcome`);
 SSE subscribers read it from any point (`Last-Event-ID`). At most `concurrency` children
-run at once; up to `max_queued` more wait, further submissions are refused (429).
+run at once; up to `max_queued` more wait, further submissions are refused (429). A
+request takes its place (`reserve`) before it checks and generates the program, so a
+refused one costs nothing. Each child is the leader of its own process group, killed
+whole on cancel, timeout and end.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import logging
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -191,6 +196,31 @@ class QueueFull(Exception):
     pass
 
 
+class Reservation:
+    """A place in the queue, taken before the (costly) check and generation of a run so
+    that a refused request costs nothing; `submit` consumes it, `release` gives it back
+    (idempotent)."""
+
+    def __init__(self, manager: JobManager) -> None:
+        self._manager = manager
+        self.held = True
+
+    def release(self) -> None:
+        with self._manager._lock:
+            if self.held:
+                self.held = False
+                self._manager._reserved -= 1
+
+
+def _kill_group(proc: subprocess.Popen[str]) -> None:
+    """SIGKILL the child's whole process group (the child and what it started: a C
+    run's gcc and cc1), so nothing is left behind."""
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    if proc.poll() is None:
+        proc.kill()
+
+
 class JobManager:
     def __init__(self, limits: JobLimits | None = None) -> None:
         self.limits = limits or JobLimits()
@@ -200,6 +230,7 @@ class JobManager:
             max_workers=self.limits.concurrency, thread_name_prefix="dualflow-run"
         )
         self._closed = False
+        self._reserved = 0  # places taken by runs being prepared (Reservation)
         self._seq = itertools.count(1)
         self._listeners: list[Listener] = []
 
@@ -215,6 +246,26 @@ class JobManager:
 
     # ------------------------------------------------------------------ submission
 
+    def _check_room(self) -> None:
+        """Raise QueueFull unless one more run fits: at most `concurrency` running and
+        `max_queued` waiting, counting the runs being prepared (under self._lock)."""
+        if self._closed:
+            raise QueueFull("the server is shutting down")
+        active = sum(1 for j in self.jobs.values() if j.state in ("queued", "running"))
+        if active + self._reserved >= self.limits.concurrency + self.limits.max_queued:
+            raise QueueFull(
+                f"{active + self._reserved} runs are running, waiting or being prepared"
+                f" (at most {self.limits.concurrency} running and {self.limits.max_queued}"
+                " waiting)"
+            )
+
+    def reserve(self) -> Reservation:
+        """A place for a run about to be prepared (QueueFull when there is none)."""
+        with self._lock:
+            self._check_room()
+            self._reserved += 1
+        return Reservation(self)
+
     def submit(
         self,
         work: Path,
@@ -223,15 +274,16 @@ class JobManager:
         duration: float,
         ticks: int,
         meta: dict[str, Any],
+        reservation: Reservation | None = None,
     ) -> Job:
         with self._lock:
-            if self._closed:
-                raise QueueFull("the server is shutting down")
-            queued = sum(1 for j in self.jobs.values() if j.state == "queued")
-            if queued >= self.limits.max_queued:
-                raise QueueFull(
-                    f"{queued} runs are already waiting (at most {self.limits.max_queued})"
-                )
+            if reservation is not None and reservation.held:
+                reservation.held = False
+                self._reserved -= 1
+                if self._closed:
+                    raise QueueFull("the server is shutting down")
+            else:
+                self._check_room()
             job = Job(
                 id=f"r{next(self._seq)}-{uuid.uuid4().hex[:8]}",
                 meta=meta,
@@ -279,16 +331,21 @@ class JobManager:
             self._notify(job, "finished", final)
 
     def cancel(self, job_id: str) -> Job | None:
+        """Stop a run: its process group is killed and the job is `cancelled` when this
+        returns (unless it had finished before)."""
         job = self.jobs.get(job_id)
         if job is None:
             return None
         job.cancel_requested.set()
         with job.lock:
             proc = job.proc
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-        if job.state == "queued":
-            self._set(job, "cancelled")
+        if proc is not None:
+            _kill_group(proc)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                log.warning("run %s: the child survived SIGKILL for 5 s", job.id)
+        self._set(job, "cancelled")
         return job
 
     def shutdown(self) -> None:
@@ -336,6 +393,7 @@ class JobManager:
                     stderr=err,
                     text=True,
                     preexec_fn=child_limits(limits.memory_bytes, limits.wall_s),
+                    start_new_session=True,  # its own process group: killed whole
                 )
         except OSError as exc:
             self._set(job, "failed", failure={"code": "start_failed", "message": str(exc)})
@@ -343,13 +401,13 @@ class JobManager:
         with job.lock:
             job.proc = proc
         if job.cancel_requested.is_set():
-            proc.kill()
+            _kill_group(proc)
         self._set(job, "running", pid=proc.pid, started=time.time())
 
         def on_timeout() -> None:
             if proc.poll() is None:
                 timed_out.set()
-                proc.kill()
+                _kill_group(proc)
 
         timer = threading.Timer(limits.wall_s, on_timeout)
         timer.daemon = True
@@ -362,6 +420,7 @@ class JobManager:
             rc = proc.wait()
         finally:
             timer.cancel()
+            _kill_group(proc)  # whatever the child left running
         self._finish(job, rc, timed_out.is_set(), stderr_path)
 
     def _progress(self, job: Job, text: str) -> None:

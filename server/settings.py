@@ -12,13 +12,24 @@
     max_event_replay    1000: revisions one stream replays on resumption; more: `reset`
     event_poll_s        0.2: how often a stream looks for new revisions in the database
     event_heartbeat_s   15: a comment on an idle stream this often (proxies keep it open)
+    max_processors      64: the most processors a mapping may ask for (`multi:N`, a file)
+    mappings_dir        None: where mapping files are read from, by name (`NAME` or
+                        `NAME.json`); None = no mapping files over HTTP
+    max_run_duration_s  3600: the longest scenario a run may simulate (simulated seconds)
+    max_json_depth      64: nesting of arrays and objects in a request body
+    max_json_values     1,000,000: values (numbers, strings, …) in a request body
+    cpu_workers         2: requests doing CPU-heavy work (check, generate, drawings,
+                        starting a run) at once
+    cpu_queue           8: such requests waiting for a worker; more: 503 `server_busy`
 
 `Settings(...)` is the defaults and what it is given, nothing else. `Settings.from_env`
 adds the environment (pydantic-settings): each setting that has a variable names it as its
 validation alias, DUALFLOW_HOST, DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES,
 DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREAMS,
-DUALFLOW_MAX_EVENT_REPLAY (docs/api.md "Storage and settings"); the timings and
-`view3d_at_startup` have none (the timings are for tests). A bad value from the
+DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_MAX_PROCESSORS, DUALFLOW_MAPPINGS (empty = none),
+DUALFLOW_MAX_RUN_DURATION_S, DUALFLOW_MAX_JSON_DEPTH, DUALFLOW_MAX_JSON_VALUES,
+DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE (docs/api.md "Storage and settings", "Bounds");
+the timings and `view3d_at_startup` have none (the timings are for tests). A bad value from the
 environment is a `ValidationError` (a `ValueError`) that names the variable.
 """
 
@@ -75,12 +86,24 @@ class Settings(BaseSettings):
         int, Field(ge=1, le=1_000_000), _variable("DUALFLOW_MAX_EVENT_REPLAY")
     ] = 1000
     event_poll_s: Annotated[float, Field(gt=0, le=10)] = 0.2
+    # Bounds on the work of one request (server/bounds.py, server/pool.py)
+    max_processors: Annotated[int, Field(ge=1, le=4096), _variable("DUALFLOW_MAX_PROCESSORS")] = 64
+    mappings_dir: Annotated[str | None, _variable("DUALFLOW_MAPPINGS")] = None
+    max_run_duration_s: Annotated[
+        float, Field(gt=0, le=1e6, allow_inf_nan=False), _variable("DUALFLOW_MAX_RUN_DURATION_S")
+    ] = 3600.0
+    max_json_depth: Annotated[int, Field(ge=16, le=1000), _variable("DUALFLOW_MAX_JSON_DEPTH")] = 64
+    max_json_values: Annotated[
+        int, Field(ge=1000, le=100_000_000), _variable("DUALFLOW_MAX_JSON_VALUES")
+    ] = 1_000_000
+    cpu_workers: Annotated[int, Field(ge=1, le=256), _variable("DUALFLOW_CPU_WORKERS")] = 2
+    cpu_queue: Annotated[int, Field(ge=0, le=10_000), _variable("DUALFLOW_CPU_QUEUE")] = 8
     event_heartbeat_s: Annotated[float, Field(gt=0, le=300)] = 15.0
 
-    @field_validator("examples_dir", mode="before")
+    @field_validator("examples_dir", "mappings_dir", mode="before")
     @classmethod
     def _empty_is_none(cls, value: Any) -> Any:
-        return None if value == "" else value  # DUALFLOW_EXAMPLES= seeds nothing
+        return None if value == "" else value  # DUALFLOW_EXAMPLES= seeds nothing, and so on
 
     @classmethod
     def settings_customise_sources(

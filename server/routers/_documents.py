@@ -36,6 +36,7 @@ from blocks import (
 from .. import history
 from ..errors import ERROR_RESPONSES, ApiError
 from ..events import EventStreams, StreamStart, TooManyStreams, document_events, stream_start
+from ..pool import CpuSlot, busy_responses
 from ..ports import PortsCache
 from ..storage import (
     ChangeKind,
@@ -460,17 +461,20 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
                 restored_from=revision,
             ),
         )
-        return _write_result(
-            kind, meta, loads(old.document), old.document, loader, storage, ports
-        )
+        return _write_result(kind, meta, loads(old.document), old.document, loader, storage, ports)
 
     @router.get(
         "/{name}/check",
         operation_id=route_id("check"),
         summary=f"Check a {kind} revision: its diagnostics",
+        responses=busy_responses(),
     )
     def check_document(
-        name: NamePath, storage: StorageDep, loader: LoaderDep, revision: RevisionQuery = None
+        name: NamePath,
+        storage: StorageDep,
+        loader: LoaderDep,
+        _cpu: CpuSlot,
+        revision: RevisionQuery = None,
     ) -> CheckResult:
         try:
             rev = _read(storage, kind, name, revision)

@@ -22,7 +22,9 @@ from blocks import Document, LibraryLoader, loads
 from codegen import BACKENDS, CheckFailed, CodegenError, Compiled, compile_program
 from codegen.ir.map import load_table, task_table
 
+from ..bounds import MAPPING_DESCRIPTION, MAPPING_PATTERN, resolve_mapping
 from ..errors import ERROR_RESPONSES, ApiError
+from ..pool import CpuSlot, busy_responses
 from ..settings import DEFAULT_EXAMPLES, Settings
 from ..storage import Storage
 from ._documents import NamePath, RevisionQuery
@@ -30,7 +32,6 @@ from .deps import LoaderDep, SettingsDep, StorageDep
 
 router = APIRouter(prefix="/api/programs", tags=["codegen"], responses=ERROR_RESPONSES)
 
-MAPPING_PATTERN = r"^[A-Za-z0-9_:.\-]{1,64}$"
 SCENARIO_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
 
 
@@ -39,7 +40,9 @@ class GenerateRequest(BaseModel):
 
     revision: int | None = Field(None, ge=1, le=2**53)
     language: str = Field("python", max_length=32)
-    mapping: str = Field("sequential", pattern=MAPPING_PATTERN)
+    mapping: str = Field(
+        "sequential", max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION
+    )
     scenario: str | None = Field(
         None, pattern=SCENARIO_PATTERN, description="fold this scenario's attributes in"
     )
@@ -143,7 +146,7 @@ def _generate(
     compiled = compile_or_refuse(
         doc,
         language=req.language,
-        mapping=req.mapping,
+        mapping=resolve_mapping(settings, req.mapping),
         overrides=_overrides(settings, req.scenario),
         loader=loader,
     )
@@ -158,6 +161,7 @@ def _generate(
     "/{name}/generate",
     operation_id="generateProgram",
     summary="Generate code for a program revision",
+    responses=busy_responses(),
 )
 def generate_program(
     name: NamePath,
@@ -165,6 +169,7 @@ def generate_program(
     storage: StorageDep,
     settings: SettingsDep,
     loader: LoaderDep,
+    _cpu: CpuSlot,
 ) -> GenerateResult:
     compiled, revision = _generate(storage, settings, loader, name, body)
     return GenerateResult(
@@ -188,16 +193,19 @@ def generate_program(
     operation_id="generateProgramZip",
     summary="The generated directory as a zip",
     response_class=Response,
-    responses={200: {"content": {"application/zip": {}}}},
+    responses={200: {"content": {"application/zip": {}}}, **busy_responses()},
 )
 def generate_program_zip(
     name: NamePath,
     storage: StorageDep,
     settings: SettingsDep,
     loader: LoaderDep,
+    _cpu: CpuSlot,
     revision: RevisionQuery = None,
     language: Annotated[str, Query(max_length=32)] = "python",
-    mapping: Annotated[str, Query(pattern=MAPPING_PATTERN)] = "sequential",
+    mapping: Annotated[
+        str, Query(max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION)
+    ] = "sequential",
     scenario: Annotated[str | None, Query(pattern=SCENARIO_PATTERN)] = None,
 ) -> Response:
     req = GenerateRequest(revision=revision, language=language, mapping=mapping, scenario=scenario)

@@ -19,6 +19,7 @@ from blocks import Document, LibraryLoader, loads
 
 from ..drawing import Page, UnknownPart, draw, part_keys, render_pdf, render_svg
 from ..errors import ERROR_RESPONSES, ApiError
+from ..pool import CpuSlot, busy_responses
 from ..storage import DocumentKind, Storage
 from ._documents import PLURAL, NamePath, RevisionQuery, _read, _ShippedLibrary
 from .deps import LoaderDep, StorageDep
@@ -121,6 +122,7 @@ def _responses(media_type: str, what: str) -> dict[int | str, dict[str, Any]]:
     )
     return {
         **ERROR_RESPONSES,
+        **busy_responses(),
         200: {
             "content": {media_type: content},
             "description": what,
@@ -157,6 +159,7 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         name: NamePath,
         storage: StorageDep,
         loader: LoaderDep,
+        _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: SvgPart = None,
     ) -> Response:
@@ -183,6 +186,7 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         name: NamePath,
         storage: StorageDep,
         loader: LoaderDep,
+        _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: PdfParts = None,
     ) -> Response:

@@ -19,11 +19,11 @@ import math
 import re
 import shutil
 import tempfile
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, Query, Request
+from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
@@ -34,13 +34,14 @@ from codegen import BACKENDS
 from codegen.runs import write_files
 from machine import ScenarioError, load_scenario
 
+from ..bounds import MAPPING_DESCRIPTION, MAPPING_PATTERN, check_duration, resolve_mapping
 from ..errors import ERROR_RESPONSES, ApiError
-from ..jobs import TERMINAL, Job, JobManager, QueueFull
+from ..jobs import TERMINAL, Job, JobManager, QueueFull, Reservation
+from ..pool import CpuSlot, busy_responses
 from ..settings import Settings
 from ..storage import Storage
-from ..wire import NAME_PATTERN
+from ..wire import NAME_PATTERN, ErrorBody
 from .codegen import (
-    MAPPING_PATTERN,
     SCENARIO_PATTERN,
     check_language,
     compile_or_refuse,
@@ -59,9 +60,12 @@ class RunRequest(BaseModel):
     program: str = Field(pattern=NAME_PATTERN, max_length=64)
     revision: int | None = Field(None, ge=1, le=2**53)
     language: str = Field("python", max_length=32)
-    mapping: str = Field("sequential", pattern=MAPPING_PATTERN)
+    mapping: str = Field(
+        "sequential", max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION
+    )
     scenario: str | dict[str, Any] = Field(
-        description="a name from GET /api/scenarios, or a scenario document"
+        description="a name from GET /api/scenarios, or a scenario document (its duration"
+        " finite and at most the server's max_run_duration_s, 3600 s by default)"
     )
 
 
@@ -82,11 +86,32 @@ def manager_of(request: Request) -> JobManager:
     return jobs
 
 
+RunId = Annotated[str, Field(max_length=64)]
+
+
 def _job(request: Request, run_id: str) -> Job:
     job = manager_of(request).get(run_id)
     if job is None:
-        raise ApiError(404, "not_found", f"no run {run_id!r}", element=run_id, rule="run")
+        raise ApiError(404, "not_found", f"no run {run_id[:64]!r}", element="run_id", rule="run")
     return job
+
+
+def _known_job(request: Request, run_id: str) -> Job:
+    """A dependency: the run, or 404 before any response (an event stream) starts."""
+    return _job(request, run_id)
+
+
+def _queue_place(request: Request) -> Iterator[Reservation]:
+    """A dependency: a place in the run queue (429 at once when there is none), taken
+    before the CPU slot and the check, and given back unless the run was submitted."""
+    try:
+        reservation = manager_of(request).reserve()
+    except QueueFull as exc:
+        raise ApiError(429, "too_many_runs", str(exc), rule="queue") from None
+    try:
+        yield reservation
+    finally:
+        reservation.release()
 
 
 @router.get("/api/scenarios", operation_id="listScenarios", summary="List the scenarios")
@@ -111,9 +136,15 @@ def list_scenarios(settings: SettingsDep) -> list[ScenarioSummary]:
 def _prepare(
     body: RunRequest, storage: Storage, settings: Settings, loader: LibraryLoader
 ) -> tuple[Path, str, Path, float, int, dict[str, Any]]:
-    """Check and generate the program into a fresh directory (refusing with 4xx)."""
+    """Check and generate the program into a fresh directory (refusing with 4xx); the
+    directory is removed again on every refusal or failure."""
     check_language(body.language)
+    mapping = resolve_mapping(settings, body.mapping)
     doc, revision = load_program(storage, body.program, body.revision)
+    if isinstance(body.scenario, dict):
+        duration = body.scenario.get("duration")
+        if isinstance(duration, (int, float)) and not isinstance(duration, bool):
+            check_duration(settings, float(duration))  # before anything computes with it
     work = Path(tempfile.mkdtemp(prefix="dualflow-job-"))
     try:
         if isinstance(body.scenario, str):
@@ -125,6 +156,7 @@ def _prepare(
             path.write_text(json.dumps(body.scenario), encoding="utf-8")
         try:
             sc = load_scenario(path)
+            ticks = sc.ticks
         except ScenarioError as exc:
             raise ApiError(
                 422,
@@ -134,10 +166,19 @@ def _prepare(
                 rule="scenario",
                 details=[(loc, msg) for loc, msg in getattr(exc, "errors", [])][:50],
             ) from None
+        except (ArithmeticError, ValueError, TypeError) as exc:
+            raise ApiError(
+                422,
+                "invalid_scenario",
+                f"the scenario cannot be run: {exc}",
+                element="scenario",
+                rule="scenario",
+            ) from None
+        check_duration(settings, sc.duration)
         compiled = compile_or_refuse(
             doc,
             language=body.language,
-            mapping=body.mapping,
+            mapping=mapping,
             overrides=dict(sc.attributes),
             loader=loader,
         )
@@ -162,7 +203,7 @@ def _prepare(
         "scenario": sc.name,
     }
     main = str(Path("program") / BACKENDS[body.language].main)
-    return work, main, path, sc.duration, sc.ticks, meta
+    return work, main, path, sc.duration, ticks, meta
 
 
 @router.post(
@@ -170,7 +211,10 @@ def _prepare(
     operation_id="startRun",
     summary="Start a run as a background job",
     status_code=202,
-    responses={429: {"description": "Too many runs waiting"}},
+    responses={
+        429: {"model": ErrorBody, "description": "Too many runs waiting"},
+        **busy_responses(),
+    },
 )
 async def start_run(
     request: Request,
@@ -178,15 +222,23 @@ async def start_run(
     storage: StorageDep,
     settings: SettingsDep,
     loader: LoaderDep,
+    # in this order: the queue place first (a refusal costs nothing), then the CPU slot
+    place: Annotated[Reservation, Depends(_queue_place)],
+    _cpu: CpuSlot,
 ) -> RunCreated:
     work, main, scenario, duration, ticks, meta = await run_in_threadpool(
         _prepare, body, storage, settings, loader
     )
     try:
-        job = manager_of(request).submit(work, main, scenario, duration, ticks, meta)
+        job = manager_of(request).submit(
+            work, main, scenario, duration, ticks, meta, reservation=place
+        )
     except QueueFull as exc:
         shutil.rmtree(work, ignore_errors=True)
         raise ApiError(429, "too_many_runs", str(exc), rule="queue") from None
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
     return RunCreated(id=job.id, state=job.state)
 
 
@@ -195,10 +247,14 @@ def get_run(request: Request, run_id: str) -> dict[str, Any]:
     return _job(request, run_id).snapshot()
 
 
-@router.delete("/api/runs/{run_id}", operation_id="cancelRun", summary="Cancel a run")
+@router.delete(
+    "/api/runs/{run_id}",
+    operation_id="cancelRun",
+    summary="Cancel a run: its state after cancelling (`cancelled`, or how it had ended)",
+)
 def cancel_run(request: Request, run_id: str) -> dict[str, Any]:
     job = _job(request, run_id)
-    manager_of(request).cancel(run_id)
+    manager_of(request).cancel(run_id)  # kills the process group, waits for it
     return job.snapshot()
 
 
@@ -210,10 +266,9 @@ def cancel_run(request: Request, run_id: str) -> dict[str, Any]:
 )
 async def run_events(
     request: Request,
-    run_id: str,
-    last_event_id: Annotated[str | None, Header()] = None,
+    job: Annotated[Job, Depends(_known_job)],
+    last_event_id: Annotated[str | None, Header(max_length=20)] = None,
 ) -> AsyncIterator[ServerSentEvent]:
-    job = _job(request, run_id)
     try:
         seen = max(0, int(last_event_id)) if last_event_id else 0
     except ValueError:
