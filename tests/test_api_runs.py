@@ -86,7 +86,8 @@ def test_bad_inputs_are_structured(api: TestClient) -> None:
     cases: list[tuple[str, dict[str, Any], int, str]] = [
         ("/api/programs/Nope/generate", {}, 404, "not_found"),
         ("/api/programs/PickAndPlace/generate", {"language": "cobol"}, 422, "unknown_language"),
-        ("/api/programs/PickAndPlace/generate", {"mapping": "weird"}, 422, "invalid_mapping"),
+        ("/api/programs/PickAndPlace/generate", {"mapping": "weird"}, 404, "unknown_mapping"),
+        ("/api/programs/PickAndPlace/generate", {"mapping": "multi:99"}, 422, "invalid_mapping"),
         ("/api/runs", {"program": "Nope", "scenario": "nominal"}, 404, "not_found"),
         ("/api/runs", {"program": "PickAndPlace", "scenario": "nope"}, 404, "unknown_scenario"),
         (
@@ -158,7 +159,7 @@ def test_nominal_run_streams_progress_then_outcome(api: TestClient) -> None:
 
 
 def test_cancel_kills_the_child(api: TestClient) -> None:
-    long_run = {"name": "long", "duration": 100000.0, "object": None}
+    long_run = {"name": "long", "duration": 3000.0, "object": None}
     r = api.post("/api/runs", json={"program": "PickAndPlace", "scenario": long_run})
     assert r.status_code == 202, r.text
     run_id = r.json()["id"]
@@ -167,6 +168,7 @@ def test_cancel_kills_the_child(api: TestClient) -> None:
     assert pid and not _gone(pid)
     r = api.delete(f"/api/runs/{run_id}")
     assert r.status_code == 200
+    assert r.json()["state"] == "cancelled"  # the state after cancelling
     body = _wait(api, run_id, {"cancelled", "done", "error", "failed"}, timeout=10)
     assert body["state"] == "cancelled", body
     deadline = time.monotonic() + 5

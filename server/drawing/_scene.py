@@ -58,9 +58,16 @@ def fit(text: str, size: float, width: float, bold: bool = False) -> str:
     text = clean(text)
     if text_width(text, size, bold) <= width:
         return text
-    while text and text_width(text + "…", size, bold) > width:
-        text = text[:-1]
-    return text + "…"
+    # the longest prefix that fits with the ellipsis (widths only grow with the prefix):
+    # a binary search, so a megabyte of text costs a few measures, not a million
+    lo, hi = 0, len(text)  # prefix lo fits (or is empty), prefix hi does not
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if text_width(text[:mid] + "…", size, bold) > width:
+            hi = mid
+        else:
+            lo = mid
+    return text[:lo] + "…"
 
 
 # --------------------------------------------------------------------------------------
