@@ -3,7 +3,7 @@
     JsonGuard                  ASGI middleware: every JSON request body is read once more
                                before the app sees it and refused with 422 when a number is
                                not finite (NaN, Infinity, 1e400), a string holds a lone
-                               surrogate or a control character, the nesting is deeper
+                               surrogate (not Unicode text), the nesting is deeper
                                than `max_json_depth` or it holds more than `max_json_values`
                                values; the refusal names the field (`body/...`)
     resolve_mapping(s, m)      the mapping a generate or run request names, checked against
@@ -40,7 +40,6 @@ _MULTI = re.compile(r"^multi:([0-9]{1,9})$")
 _FILE = re.compile(r"^([A-Za-z0-9_\-]{1,64})(\.json)?$")
 # A mapping file is small: a list of tasks, each a few patterns.
 MAX_MAPPING_FILE_BYTES = 1024 * 1024
-_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
 
 
 def _refuse_mapping(message: str, rule: str, status: int = 422) -> ApiError:
@@ -148,12 +147,12 @@ class BodyRefused(Exception):
 
 def _text_problem(text: str) -> str | None:
     if text.isascii():
-        return "a control character" if _CONTROL.search(text) else None
+        return None
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:
         return "a lone surrogate (not a Unicode character)"
-    return "a control character" if _CONTROL.search(text) else None
+    return None
 
 
 def check_json(data: Any, *, max_depth: int, max_values: int) -> None:

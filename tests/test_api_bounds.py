@@ -189,20 +189,25 @@ def test_deeply_nested_constant_values_are_refused(
     assert _jobs_left(job_tmp) == []
 
 
-def test_text_must_be_unicode_without_control_characters(api: TestClient) -> None:
+def test_text_must_be_unicode(api: TestClient) -> None:
     rev = _latest(api)
-    for text, problem in (("\\ud800", "surrogate"), ("a\\u0000b", "control"), ("\\u001b", "ctl")):
+    for text in ("\\ud800", "a\\udfffb", "\\ud800\\ud800"):
         raw = f'{{"base_revision": {rev}, "operations": [], "comment": "{text}"}}'
         r = api.post("/api/programs/PickAndPlace/operations", content=raw, headers=JSON)
         err = _refused(r, 422, "invalid_value", "text")
-        assert err["element"] == "body/comment", err
-        assert problem[:3] in err["message"] or "control" in err["message"]
-    # tabs and newlines are text
-    r = api.post(
-        "/api/programs/PickAndPlace/operations",
-        json={"base_revision": rev, "operations": [{"op": "batch", "ops": []}], "comment": "\tb\n"},
-    )
+        assert err["element"] == "body/comment" and "surrogate" in err["message"], err
+    raw = '{"base_revision": 1, "document": {"\\ud800": 1}}'
+    r = api.put("/api/programs/PickAndPlace", content=raw, headers=JSON)
+    assert _refused(r, 422, "invalid_value", "text")["element"] == "body/document"
+    # control characters are text (JSON escapes them): stored and answered as they came
+    ops = [{"op": "batch", "ops": []}]
+    comment = "a\x00b\x07\x1b\t\n\u2028\U0001f600"
+    body = {"base_revision": rev, "operations": ops, "comment": comment}
+    r = api.post("/api/programs/PickAndPlace/operations", json=body)
     assert r.status_code == 200, r.text
+    assert r.json()["info"]["comment"] == comment
+    revisions = api.get("/api/programs/PickAndPlace/revisions").json()
+    assert revisions[-1]["comment"] == comment
 
 
 def test_values_per_body_are_bounded(tmp_path: Path) -> None:

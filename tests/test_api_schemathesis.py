@@ -1,36 +1,79 @@
-"""schemathesis against the app's own OpenAPI: no 5xx, and every response conforms to the
-schema (status codes, content types, headers, bodies). Bounded in examples: every
-operation gets `EXAMPLES` valid and `EXAMPLES` invalid generated requests (several hundred
-in all). No time budget: one that ran out on a loaded machine left operations unfuzzed."""
+"""schemathesis against a live server process (`dualflow serve` on a free port, over
+HTTP): no 5xx, every response conforms to the OpenAPI (status codes, content types,
+headers, bodies), schema-valid requests are accepted (`positive_data_acceptance`), and a
+stateful phase chains operations through the links schemathesis infers (create a program,
+then read, edit, check, generate it). Bounded in examples, under a minute in all; the long
+run (≥ 20,000 cases, the CLI) is in docs/testing.md.
+
+`positive_data_acceptance` holds with one exception, the API's contract: a schema-valid
+request may be refused with 422 on what no schema can say (an operation on an element
+that does not exist, a program that fails checking, a mapping number above the server's
+setting), but never with `invalid_request` or `invalid_value`: those mean that the server
+enforces something its schema does not say."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
+import httpx
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
+from hypothesis.stateful import run_state_machine_as_test
 from schemathesis import GenerationMode
 from schemathesis.specs.openapi.checks import positive_data_acceptance
-from serverlib import TestClient, make_valid_program
-from serverlib import settings as server_settings
+from serverlib import ServerProcess, make_valid_program
 
-from server.app import create_app
+EXAMPLES = 12
+STATEFUL_RUNS = 15
+# A document's event stream never ends by itself, and a run's lasts as long as the run,
+# so no body can be read whole here; tests/test_api_events.py and tests/test_api_runs.py
+# cover them (their refusals included) against real servers.
+ENDLESS = r"/events$"
+# Refusals that mean "the schema did not say so": never the answer to schema-valid data.
+SCHEMA_REFUSALS = {"invalid_request", "invalid_value", "malformed_json"}
 
-EXAMPLES = 25
-# A document's event stream never ends by itself, so no body can be read whole here;
-# tests/test_api_events.py covers it (its refusals included) against a real server.
-ENDLESS = {"GET /api/programs/{name}/events", "GET /api/libraries/{name}/events"}
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+    server = ServerProcess(tmp_path_factory.mktemp("st") / "dualflow.db")
+    try:
+        with httpx.Client(base_url=server.url) as http:
+            make_valid_program(http)  # names that exist, for the cases that hit them
+            assert http.post("/api/libraries", json={"name": "mylib"}).status_code == 201
+        yield server
+    finally:
+        server.stop()
+    assert "Traceback" not in server.log.read_text(errors="replace")
 
 
-def _schema(tmp_path: Path) -> Any:
-    app = create_app(server_settings(tmp_path))
-    with TestClient(app) as http:
-        make_valid_program(http)  # names that exist, for the cases that hit them
-        http.post("/api/libraries", json={"name": "mylib"})
-    return schemathesis.openapi.from_asgi("/openapi.json", app)
+def _schema(server: ServerProcess) -> Any:
+    schema = schemathesis.openapi.from_url(f"{server.url}/openapi.json")
+    schema.config.update(base_url=server.url)
+    return schema.exclude(path_regex=ENDLESS)
+
+
+def _error_code(response: Any) -> str | None:
+    try:
+        body = response.json()
+    except ValueError:
+        return None
+    err = body.get("error") if isinstance(body, dict) else None
+    return err.get("code") if isinstance(err, dict) else None
+
+
+def _validate(case: Any, response: Any) -> None:
+    label = case.operation.label
+    assert response.status_code < 500, f"{label}: {response.status_code} {response.text[:500]}"
+    assert "Traceback" not in response.text
+    excluded = []
+    if response.status_code == 422 and _error_code(response) not in SCHEMA_REFUSALS:
+        excluded = [positive_data_acceptance]  # a refusal on what no schema can say
+    if response.status_code == 503 and _error_code(response) == "server_busy":
+        excluded = [positive_data_acceptance]  # the CPU pool was full: retry later
+    case.validate_response(response, excluded_checks=excluded)
 
 
 def _fuzz(operation: Any, mode: GenerationMode, counts: dict[str, int]) -> None:
@@ -46,25 +89,18 @@ def _fuzz(operation: Any, mode: GenerationMode, counts: dict[str, int]) -> None:
     )
     def run(case: Any) -> None:
         counts[label] = counts.get(label, 0) + 1
-        response = case.call()
-        assert response.status_code < 500, f"{label}: {response.status_code} {response.text}"
-        assert "Traceback" not in response.text
-        # Every other check runs. A schema-valid request may still be refused with 422 on
-        # what no schema can say (an operation on an element that does not exist, a
-        # document whose views disagree): that refusal is the API's contract.
-        case.validate_response(response, excluded_checks=[positive_data_acceptance])
+        _validate(case, case.call(timeout=30))
 
     run()
 
 
 @pytest.mark.slow  # fuzzing, bounded in examples (docs/testing.md)
 @pytest.mark.parametrize("mode", [GenerationMode.POSITIVE, GenerationMode.NEGATIVE])
-def test_api_conforms_to_its_openapi(tmp_path: Path, mode: GenerationMode) -> None:
-    schema = _schema(tmp_path)
+def test_api_conforms_to_its_openapi(live: ServerProcess, mode: GenerationMode) -> None:
+    schema = _schema(live)
     counts: dict[str, int] = {}
     failures: list[str] = []
     operations = [result.ok() for result in schema.get_all_operations()]
-    operations = [op for op in operations if op.label not in ENDLESS]
     assert len(operations) >= 16
     for operation in operations:
         try:
@@ -76,4 +112,39 @@ def test_api_conforms_to_its_openapi(tmp_path: Path, mode: GenerationMode) -> No
     assert failures == [], "\n\n".join(failures)
     total = sum(counts.values())
     print(f"{mode.value}: {total} cases over {len(counts)} operations")
-    assert total >= 8 * len(operations), counts
+    assert total >= 6 * len(operations), counts
+
+
+@pytest.mark.slow
+def test_api_stateful_sequences(live: ServerProcess) -> None:
+    schema = _schema(live)
+    machine = schema.as_state_machine()
+    calls: list[int] = []
+
+    class Checked(machine):  # type: ignore[misc, valid-type]
+        def call(self, case: Any, **kwargs: Any) -> Any:
+            calls.append(1)
+            return case.call(timeout=30, **kwargs)
+
+        def validate_response(self, response: Any, case: Any, *_: Any, **__: Any) -> None:
+            _validate(case, response)
+
+    run_state_machine_as_test(
+        Checked,
+        settings=settings(
+            max_examples=STATEFUL_RUNS,
+            stateful_step_count=6,
+            deadline=None,
+            database=None,
+            derandomize=True,
+            suppress_health_check=list(HealthCheck),
+        ),
+    )
+    assert len(calls) >= STATEFUL_RUNS
+
+
+def test_the_live_server_holds_after_fuzzing(live: ServerProcess) -> None:
+    with httpx.Client(base_url=live.url) as http:
+        assert http.get("/api/health").status_code == 200
+        assert http.get("/api/programs/P/check").json()["errors"] == 0
+
