@@ -414,6 +414,7 @@ def _fill(path: str, value: str) -> str:
     return re.sub(r"\{[^}]+\}", value, path)
 
 
+@pytest.mark.slow  # the corpus through ~40 operations (docs/testing.md)
 def test_hostile_documents_through_every_endpoint(api: TestClient, job_tmp: Path) -> None:
     operations = _operations(api)
     assert len(operations) >= 30
@@ -441,6 +442,7 @@ def test_hostile_documents_through_every_endpoint(api: TestClient, job_tmp: Path
     assert api.get("/api/health").status_code == 200
 
 
+@pytest.mark.slow
 def test_hostile_values_inside_valid_requests(tmp_path: Path, job_tmp: Path) -> None:
     with TestClient(create_app(settings(tmp_path))) as c:
         make_valid_program(c)

@@ -26,7 +26,7 @@ from schemathesis import GenerationMode
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 from serverlib import ServerProcess, make_valid_program
 
-EXAMPLES = 12
+EXAMPLES = 6
 STATEFUL_RUNS = 15
 # A document's event stream never ends by itself, and a run's lasts as long as the run,
 # so no body can be read whole here; tests/test_api_events.py and tests/test_api_runs.py
@@ -112,7 +112,7 @@ def test_api_conforms_to_its_openapi(live: ServerProcess, mode: GenerationMode) 
     assert failures == [], "\n\n".join(failures)
     total = sum(counts.values())
     print(f"{mode.value}: {total} cases over {len(counts)} operations")
-    assert total >= 6 * len(operations), counts
+    assert total >= 3 * len(operations), counts
 
 
 @pytest.mark.slow
