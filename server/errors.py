@@ -166,10 +166,9 @@ def install(app: FastAPI) -> None:
         if exc.status_code == 405:  # every method of the path, not the first route's only
             from .apischema import allowed_methods
 
-            headers = {
-                **(headers or {}),
-                "Allow": ", ".join(allowed_methods(request.app, request.scope)),
-            }
+            allow = allowed_methods(request.app, request.scope)
+            if allow:  # a path the OpenAPI documents; else Starlette's own
+                headers = {**(headers or {}), "Allow": ", ".join(allow)}
         return error_response(exc.status_code, ErrorInfo(code=code, message=message), headers)
 
     async def not_found(_: Request, exc: Exception) -> JSONResponse:

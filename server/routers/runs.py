@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Header, Query, Request
+from fastapi import Path as PathParam
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
@@ -86,7 +87,8 @@ def manager_of(request: Request) -> JobManager:
     return jobs
 
 
-RunId = Annotated[str, Field(max_length=64)]
+# A run's id as `submit` makes them (r<n>-<hex>); any other is unknown (404).
+RunId = Annotated[str, PathParam(min_length=1, max_length=64)]
 
 
 def _job(request: Request, run_id: str) -> Job:
@@ -96,7 +98,7 @@ def _job(request: Request, run_id: str) -> Job:
     return job
 
 
-def _known_job(request: Request, run_id: str) -> Job:
+def _known_job(request: Request, run_id: RunId) -> Job:
     """A dependency: the run, or 404 before any response (an event stream) starts."""
     return _job(request, run_id)
 
@@ -243,7 +245,7 @@ async def start_run(
 
 
 @router.get("/api/runs/{run_id}", operation_id="getRun", summary="A run's state and outcome")
-def get_run(request: Request, run_id: str) -> dict[str, Any]:
+def get_run(request: Request, run_id: RunId) -> dict[str, Any]:
     return _job(request, run_id).snapshot()
 
 
@@ -252,7 +254,7 @@ def get_run(request: Request, run_id: str) -> dict[str, Any]:
     operation_id="cancelRun",
     summary="Cancel a run: its state after cancelling (`cancelled`, or how it had ended)",
 )
-def cancel_run(request: Request, run_id: str) -> dict[str, Any]:
+def cancel_run(request: Request, run_id: RunId) -> dict[str, Any]:
     job = _job(request, run_id)
     manager_of(request).cancel(run_id)  # kills the process group, waits for it
     return job.snapshot()
@@ -302,7 +304,7 @@ async def run_events(
 )
 def get_trace(
     request: Request,
-    run_id: str,
+    run_id: RunId,
     format: Annotated[str, Query(pattern="^(npz|json)$")] = "npz",
     channels: Annotated[str | None, Query(max_length=4000)] = None,
     every: Annotated[int, Query(ge=1, le=1_000_000)] = 1,
