@@ -138,7 +138,9 @@ def test_api_stateful_sequences(live: ServerProcess, tmp_path: Path) -> None:
     cmd += ["--phases", "stateful", "--checks", "all", "--max-examples", str(STATEFUL_RUNS)]
     cmd += ["--exclude-path-regex", ENDLESS, "--request-timeout", "30"]
     env = {**os.environ, "NO_COLOR": "1"}
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, env=env)
+    done = subprocess.run(  # in tmp_path: the CLI writes its cache where it runs
+        cmd, capture_output=True, text=True, timeout=300, check=False, env=env, cwd=tmp_path
+    )
     out = done.stdout + done.stderr
     assert done.returncode == 0, out[-6000:]
     assert "Stateful" in out or "stateful" in out, out[-2000:]
