@@ -400,12 +400,13 @@ def _hostile_texts() -> dict[str, bytes]:
 HOSTILE_PATH_VALUES = ["%ED%A0%80", "%00", "%FF", "a" * 5000, "..%2F..%2Fetc", "NaN"]
 
 
-def _operations(api: TestClient) -> list[tuple[str, str]]:
+def _operations(api: TestClient) -> list[tuple[str, str, bool]]:
+    """(method, path, whether it takes a request body) of every documented operation."""
     paths = api.get("/openapi.json").json()["paths"]
     return [
-        (method.upper(), path)
+        (method.upper(), path, "requestBody" in op)
         for path, item in paths.items()
-        for method in item
+        for method, op in item.items()
         if method in ("get", "post", "put", "delete")
     ]
 
@@ -420,7 +421,7 @@ def test_hostile_documents_through_every_endpoint(api: TestClient, job_tmp: Path
     assert len(operations) >= 30
     texts = _hostile_texts()
     seen: dict[int, int] = {}
-    for method, template in operations:
+    for method, template, takes_body in operations:
         if template.endswith("/events"):
             continue  # endless streams: their refusals are tested in test_api_events.py
         path = _fill(template, "PickAndPlace" if "programs" in template else "std")
@@ -429,7 +430,8 @@ def test_hostile_documents_through_every_endpoint(api: TestClient, job_tmp: Path
                 r = api.request(method, path, content=data, headers=JSON)
                 seen[r.status_code] = seen.get(r.status_code, 0) + 1
                 assert r.status_code < 500, (method, path, name, r.text[:300])
-                assert r.status_code != 200 or name in ("empty", "null"), (method, path, name)
+                if takes_body:  # a route without a body (a logout) may ignore one
+                    assert r.status_code >= 400 or name in ("empty", "null"), (path, name)
                 if r.status_code >= 400:
                     error_of(r)
         for value in HOSTILE_PATH_VALUES:
