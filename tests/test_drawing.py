@@ -230,7 +230,7 @@ def test_the_pdf_has_a_page_per_part_with_the_instance_names(api: Any) -> None:
         "std · device type Servo · revision 0",
     ]
     every = _pdf(api.get("/api/libraries/std/drawing.pdf"))
-    assert len(every.pages) == 4  # Move, DMove, Grasp, Servo
+    assert len(every.pages) == 5  # Move, DMove, Grasp, Release, Servo
 
 
 def test_drawings_are_deterministic(api: Any) -> None:
@@ -318,13 +318,13 @@ def test_elements_without_a_box_are_placed_apart_from_the_stored_ones(api: Any) 
 
     # A parallel block with a box for one node inside it: the frame grows round it.
     lib = copy.deepcopy(STD)
-    lib["layout"] = {"Grasp.cf": {"Grasp.a16": {"x": 400.0, "y": 300.0}}}
+    lib["layout"] = {"Grasp.cf": {"Grasp.a21": {"x": 400.0, "y": 300.0}}}
     assert api.post("/api/libraries", json={"document": lib}).status_code == 201
     root = _svg(api.get("/api/libraries/std/drawing.svg", params={"part": "function:fn.Grasp"}))
     groups = _groups(root)
     _no_overlaps(groups, "cf")
-    frame = _outline(groups["Grasp.par14"])
-    for inner in ("Grasp.a16", "Grasp.s15", "Grasp.e17", "Grasp.w22", "Grasp.t19"):
+    frame = _outline(groups["Grasp.par19"])
+    for inner in ("Grasp.a21", "Grasp.s20", "Grasp.e22", "Grasp.w27", "Grasp.t24"):
         assert _inside(_outline(groups[inner]), frame), inner
 
 
