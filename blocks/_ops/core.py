@@ -74,16 +74,82 @@ def nodes_in_paths(cf: ControlFlowView, path_ids: set[str]) -> list[Any]:
     return list(found.values())
 
 
+# Lists shorter than this are searched; longer ones get an index (`EditorCore.find`).
+_INDEXED_FROM = 16
+
+
+class _Index:
+    """Positions by id of the items of one list, as far as `size` items; checked on every
+    hit (the item is still at that position), extended when the list grew at its end, and
+    rebuilt when it changed otherwise."""
+
+    __slots__ = ("items", "pos", "size")
+
+    def __init__(self, items: list[Any]) -> None:
+        self.items = items  # kept, so that id(items) stays this list's while indexed
+        self.pos: dict[str, int] = {}
+        self.size = 0
+        self.extend()
+
+    def extend(self) -> None:
+        items, pos = self.items, self.pos
+        for k in range(self.size, len(items)):
+            ident = getattr(items[k], "id", None)
+            if isinstance(ident, str):
+                pos.setdefault(ident, k)
+        self.size = len(items)
+
+    def get(self, ident: str) -> tuple[bool, Any | None]:
+        """(whether the answer is certain, the item)."""
+        items = self.items
+        k = self.pos.get(ident)
+        if k is None:
+            if len(items) > self.size:
+                self.extend()
+                k = self.pos.get(ident)
+            if k is None:
+                return False, None
+        if k < len(items) and getattr(items[k], "id", None) == ident:
+            return True, items[k]
+        return False, None
+
+
 class EditorCore:
     """The working copy of one `apply_ops` call and the look-ups its handlers share."""
 
-    def __init__(self, doc: Document, loader: LibraryLoader) -> None:
+    def __init__(
+        self, doc: Document, loader: LibraryLoader, data: dict[str, Any] | None = None
+    ) -> None:
+        """`data`: the JSON form of `doc` when the caller has it (saves dumping it again)."""
         self.doc = doc
         self.loader = loader
         self.created: list[str] = []
         self.ids: set[str] = set()
-        collect_ids(doc.model_dump(mode="json"), self.ids)
+        collect_ids(doc.model_dump(mode="json") if data is None else data, self.ids)
         self._ws: Workspace | None = None
+        self._indexes: dict[int, _Index] = {}
+
+    def find(self, items: list[Any], ident: str) -> Any | None:
+        """`find_by_id(items, ident)` in constant time for long lists of the document: the
+        first item whose id is `ident`. A miss or a stale position is answered by a
+        search (and the index rebuilt), so an index never answers wrong."""
+        if len(items) < _INDEXED_FROM:
+            return find_by_id(items, ident)
+        index = self._indexes.get(id(items))
+        if index is not None and index.items is items:
+            certain, found = index.get(ident)
+            if certain:
+                return found
+        found = find_by_id(items, ident)
+        if found is not None or index is None or index.items is not items:
+            index = _Index(items)
+            self._indexes[id(items)] = index
+            if found is not None:
+                # the index's answer is the first match too (ids are unique in a view)
+                certain, again = index.get(ident)
+                if not certain or again is not found:
+                    del self._indexes[id(items)]
+        return found
 
     def new_id(self, prefix: str) -> str:
         while True:
@@ -120,7 +186,7 @@ class EditorCore:
         return part
 
     def df_node(self, part: Part, ident: str) -> Any:
-        node = find_by_id(part.dataflow.nodes, ident)
+        node = self.find(part.dataflow.nodes, ident)
         if node is None:
             raise OperationError(
                 "unknown_element", f"no node {ident!r} in view {part.dataflow.id!r}", ident
@@ -128,7 +194,7 @@ class EditorCore:
         return node
 
     def cf_node(self, part: Part, ident: str) -> Any:
-        node = find_by_id(part.controlflow.nodes, ident)
+        node = self.find(part.controlflow.nodes, ident)
         if node is None:
             raise OperationError(
                 "unknown_element", f"no node {ident!r} in view {part.controlflow.id!r}", ident
@@ -152,7 +218,7 @@ class EditorCore:
         names: dict[str, str] = {}
         events: dict[str, list[str]] = {}
         for ident in action.instances:
-            node = find_by_id(part.dataflow.nodes, ident)
+            node = self.find(part.dataflow.nodes, ident)
             if isinstance(node, InstanceNode):
                 names[ident] = node.name
                 found = self.events_of(node.function)

@@ -107,7 +107,7 @@ def apply_ops(
     if isinstance(ops, BaseModel):
         ops = [ops]
     before = doc.model_dump(mode="json")
-    editor = Editor(Document.model_validate(before), loader)
+    editor = Editor(Document.model_validate(before), loader, before)
     for op in ops:
         editor.run(op)
     after = editor.doc.model_dump(mode="json")

@@ -14,7 +14,6 @@ from .._model import (
 from .core import (
     EditorCore,
     collect_ids,
-    find_by_id,
 )
 from .errors import OperationError
 from .schema import (
@@ -34,16 +33,13 @@ class Layout(EditorCore):
         v: DataFlowView | ControlFlowView = (
             part.dataflow if part.dataflow.id == view else part.controlflow
         )
-        if find_by_id([*v.nodes, *v.connections], element) is None:
+        if self.find(v.nodes, element) is None and self.find(v.connections, element) is None:
             raise OperationError("unknown_element", f"no element {element!r} in {view!r}", element)
 
     def _op_set_box(self, op: SetBox) -> None:
         self._layout_target(op.view, op.element)
-        boxes = dict(self.doc.layout.get(op.view, {}))
-        boxes[op.element] = op.box
-        layout = dict(self.doc.layout)
-        layout[op.view] = boxes
-        self.doc.layout = layout
+        # in place (as `drop_layout`): assigning a new mapping would validate every box
+        self.doc.layout.setdefault(op.view, {})[op.element] = op.box
 
     def _op_clear_box(self, op: ClearBox) -> None:
         if op.element not in self.doc.layout.get(op.view, {}):

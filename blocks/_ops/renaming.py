@@ -33,7 +33,8 @@ class Renaming(EditorCore):
             node = self.df_node(part, op.element)
             if not isinstance(node, (InstanceNode, DeviceNode, VariableNode)):
                 raise OperationError("wrong_kind", f"{op.element!r} has no name", op.element)
-            old = self.sigs(part)
+            # only an instance's name is part of its action's out-ports
+            old = self.sigs(part) if isinstance(node, InstanceNode) else {}
             node.name = self._name(part.dataflow, op.name, "", keep=node.id)
             if isinstance(node, InstanceNode):
                 self._fix_external(part, old)
