@@ -12,14 +12,17 @@
     max_event_replay    1000: revisions one stream replays on resumption; more: `reset`
     event_poll_s        0.2: how often a stream looks for new revisions in the database
     event_heartbeat_s   15: a comment on an idle stream this often (proxies keep it open)
+    max_drawing_blocks  10000: blocks (data-flow and control-flow nodes) of the parts one
+                    drawing (drawing.svg / drawing.pdf) may hold; more: 413 (a drawing
+                    costs about 0.6 KB of SVG and 0.5 ms per block, docs/performance.md)
 
 `Settings(...)` is the defaults and what it is given, nothing else. `Settings.from_env`
 adds the environment (pydantic-settings): each setting that has a variable names it as its
 validation alias, DUALFLOW_HOST, DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES,
 DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREAMS,
-DUALFLOW_MAX_EVENT_REPLAY (docs/api.md "Storage and settings"); the timings and
-`view3d_at_startup` have none (the timings are for tests). A bad value from the
-environment is a `ValidationError` (a `ValueError`) that names the variable.
+DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_MAX_DRAWING_BLOCKS (docs/api.md "Storage and
+settings"); the timings and `view3d_at_startup` have none (the timings are for tests). A
+bad value from the environment is a `ValidationError` (a `ValueError`) that names the variable.
 """
 
 from __future__ import annotations
@@ -74,6 +77,9 @@ class Settings(BaseSettings):
     max_event_replay: Annotated[
         int, Field(ge=1, le=1_000_000), _variable("DUALFLOW_MAX_EVENT_REPLAY")
     ] = 1000
+    max_drawing_blocks: Annotated[
+        int, Field(ge=1, le=10_000_000), _variable("DUALFLOW_MAX_DRAWING_BLOCKS")
+    ] = 10_000
     event_poll_s: Annotated[float, Field(gt=0, le=10)] = 0.2
     event_heartbeat_s: Annotated[float, Field(gt=0, le=300)] = 15.0
 

@@ -368,3 +368,29 @@ def test_the_routes_have_stable_operation_ids(api: Any) -> None:
         "getLibraryDrawingSvg",
         "getLibraryDrawingPdf",
     }
+
+
+def _blocks(doc: dict[str, Any]) -> int:
+    body = doc["body"]
+    return len(body["dataflow"]["nodes"]) + len(body["controlflow"]["nodes"])
+
+
+def test_a_drawing_over_the_block_bound_is_refused_naming_the_bound(tmp_path: Path) -> None:
+    n = _blocks(PICK)
+    with client(tmp_path, max_drawing_blocks=n - 1) as c:
+        assert c.post("/api/programs", json={"document": PICK}).status_code == 201
+        for ext in ("svg", "pdf"):
+            r = c.get(f"/api/programs/PickAndPlace/drawing.{ext}")
+            err = error_of(r)
+            assert (r.status_code, err["code"], err["rule"]) == (
+                413,
+                "drawing_too_large",
+                "max_drawing_blocks",
+            ), ext
+            assert f"{n} blocks" in err["message"]
+            assert f"max_drawing_blocks = {n - 1}" in err["message"]
+            assert err["element"] == "PickAndPlace"
+    with client(tmp_path / "at", max_drawing_blocks=n) as c:  # at the bound: drawn
+        assert c.post("/api/programs", json={"document": PICK}).status_code == 201
+        r = c.get("/api/programs/PickAndPlace/drawing.svg")
+        assert r.status_code == 200 and _svg(r).tag == f"{SVG}svg"

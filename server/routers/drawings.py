@@ -15,13 +15,13 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query, Response
 from pydantic import StringConstraints
 
-from blocks import Document, LibraryLoader, loads
+from blocks import Document, LibraryLoader, loads, parts
 
 from ..drawing import Page, UnknownPart, draw, part_keys, render_pdf, render_svg
 from ..errors import ERROR_RESPONSES, ApiError
 from ..storage import DocumentKind, Storage
 from ._documents import PLURAL, NamePath, RevisionQuery, _read, _ShippedLibrary
-from .deps import LoaderDep, StorageDep
+from .deps import LoaderDep, SettingsDep, StorageDep
 
 PART_PATTERN = r"^(program|function:[A-Za-z0-9_.:-]{1,64}|device_type:[A-Za-z0-9_.:-]{1,64})$"
 PART_HELP = (
@@ -63,16 +63,34 @@ def _load(
     return loads(rev.document), rev.meta.revision, False
 
 
+def _check_size(doc: Document, keys: list[str], bound: int) -> None:
+    """Refuse (413, rule `max_drawing_blocks`) a drawing whose parts hold more blocks than
+    the setting allows: drawing time and size grow with them (docs/drawing.md)."""
+    sizes = {p.key: len(p.dataflow.nodes) + len(p.controlflow.nodes) for p in parts(doc)}
+    blocks = sum(sizes.get(k, 0) for k in dict.fromkeys(keys))
+    if blocks > bound:
+        raise ApiError(
+            413,
+            "drawing_too_large",
+            f"{doc.kind} {doc.name!r}: the parts asked for hold {blocks} blocks, more than a"
+            f" drawing may hold (max_drawing_blocks = {bound}, DUALFLOW_MAX_DRAWING_BLOCKS);"
+            " draw fewer parts or raise the setting",
+            element=doc.name,
+            rule="max_drawing_blocks",
+        )
+
+
 def _pages(
     doc: Document,
     loader: LibraryLoader,
     keys: list[str] | None,
     number: int,
     shipped: bool,
+    max_blocks: int,
     first_only: bool = False,
 ) -> list[Page]:
     """The pages of the parts asked for (all, or the first for `first_only`, when none
-    is named); unknown parts are a structured 404."""
+    is named); unknown parts are a structured 404, too many blocks a 413."""
     known = part_keys(doc)
     if not keys:
         keys = known[:1] if first_only else known
@@ -85,6 +103,7 @@ def _pages(
             element=doc.name,
             rule="part",
         )
+    _check_size(doc, keys, max_blocks)
     try:
         return draw(doc, loader, keys, number, shipped)
     except UnknownPart as exc:
@@ -135,6 +154,11 @@ def _responses(media_type: str, what: str) -> dict[int | str, dict[str, Any]]:
             "model": ERROR_RESPONSES[404]["model"],
             "description": "Unknown document, revision or part (rule `part`)",
         },
+        413: {
+            "model": ERROR_RESPONSES[413]["model"],
+            "description": "The parts hold more blocks than a drawing may"
+            " (rule `max_drawing_blocks`, a setting)",
+        },
     }
 
 
@@ -157,6 +181,7 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         name: NamePath,
         storage: StorageDep,
         loader: LoaderDep,
+        settings: SettingsDep,
         revision: RevisionQuery = None,
         part: SvgPart = None,
     ) -> Response:
@@ -164,7 +189,9 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         if part is None and kind == "program":
             part = "program"
         keys = None if part is None else [part]
-        page = _pages(doc, loader, keys, number, shipped, first_only=True)[0]
+        page = _pages(
+            doc, loader, keys, number, shipped, settings.max_drawing_blocks, first_only=True
+        )[0]
         filename = f"{name}-{_slug(page.part)}-r{number}.svg"
         return _download(render_svg(page).encode("utf-8"), "image/svg+xml", filename)
 
@@ -183,11 +210,12 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         name: NamePath,
         storage: StorageDep,
         loader: LoaderDep,
+        settings: SettingsDep,
         revision: RevisionQuery = None,
         part: PdfParts = None,
     ) -> Response:
         doc, number, shipped = _load(storage, kind, name, revision)
-        pages = _pages(doc, loader, part, number, shipped)
+        pages = _pages(doc, loader, part, number, shipped, settings.max_drawing_blocks)
         suffix = f"-{_slug(pages[0].part)}" if len(pages) == 1 else ""
         filename = f"{name}{suffix}-r{number}.pdf"
         title = f"{doc.name} · revision {number}"
