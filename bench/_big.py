@@ -51,8 +51,10 @@ def big_program(blocks: int, name: str = "Big") -> Document:
     doc = program(name, p)
     df, cf = doc.body.dataflow, doc.body.controlflow
     doc.layout = {
-        df.id: {n.id: Box(x=(i % 100) * 200.0, y=(i // 100) * 120.0) for i, n in enumerate(df.nodes)},
-        cf.id: {n.id: Box(x=(i % 100) * 200.0, y=(i // 100) * 120.0) for i, n in enumerate(cf.nodes)},
+        view.id: {
+            n.id: Box(x=(i % 100) * 200.0, y=(i // 100) * 120.0) for i, n in enumerate(view.nodes)
+        }
+        for view in (df, cf)
     }
     return doc
 
@@ -67,12 +69,18 @@ def edit_batch(doc: Document, count: int, *, salt: int = 0) -> list[dict[str, An
         v = variables[i % len(variables)]
         turn = i % 3
         if turn == 0:
-            ops.append({"op": "set_box", "view": df.id, "element": v,
-                        "box": {"x": float(i + salt), "y": 7.0}})
+            ops.append(
+                {
+                    "op": "set_box",
+                    "view": df.id,
+                    "element": v,
+                    "box": {"x": float(i + salt), "y": 7.0},
+                }
+            )
         elif turn == 1:
-            ops.append({"op": "update_variable", "view": df.id, "node": v,
-                        "initial": float(i + salt)})
+            ops.append(
+                {"op": "update_variable", "view": df.id, "node": v, "initial": float(i + salt)}
+            )
         else:
-            ops.append({"op": "rename", "view": df.id, "element": v,
-                        "name": f"w{i}_{salt}"})
+            ops.append({"op": "rename", "view": df.id, "element": v, "name": f"w{i}_{salt}"})
     return ops

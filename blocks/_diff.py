@@ -173,7 +173,9 @@ def diff(before: JSON, after: JSON) -> Diff:
 
 
 def _diff_value(path: Path, a: JSON, b: JSON, out: list[Change]) -> None:
-    if same(a, b):
+    # `same` implies `==`; the built-in comparison rules out changed subtrees quickly, so
+    # that the strict walk runs once per unchanged subtree, not once per level above it.
+    if a == b and same(a, b):
         return
     if isinstance(a, dict) and isinstance(b, dict):
         if "kind" in a and "kind" in b and not same(a["kind"], b["kind"]):

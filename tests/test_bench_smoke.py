@@ -76,3 +76,15 @@ def test_check_generate_prints_figures() -> None:
     assert [r["instances"] for r in data["rows"]] == [5, 20]
     for row in data["rows"]:
         assert row["total_s"] > 0 and row["per_instance_us"] > 0 and row["files"] > 0
+
+
+def test_api_load_prints_figures() -> None:
+    text, data = bench("bench/api_load.py", "--quick")
+    assert "write storm" in text and "peak RSS" in text and "target" in text
+    assert [r["ops"] for r in data["batches"]] == [20, 60]
+    assert all(r["status"] == 200 and r["per_op_ms"] > 0 for r in data["batches"])
+    assert data["big_edit"]["status"] == 200
+    assert data["big_drawing"]["status"] in (200, 413)
+    assert data["storm"]["accepted"] > 0
+    assert data["reads"]["loaded"]["n"] > 0 and data["reads"]["idle"]["p95_s"] > 0
+    assert data["peak_rss_mb"] > 0
