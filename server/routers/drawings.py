@@ -10,12 +10,13 @@ layout (server/drawing, docs/drawing.md). Downloads, like the JSON export.
 
 from __future__ import annotations
 
+import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response
 from pydantic import StringConstraints
 
-from blocks import Document, LibraryLoader, loads, parts
+from blocks import Document, LibraryLoader, document_from_json, parts
 
 from ..drawing import Page, UnknownPart, draw, part_keys, render_pdf, render_svg
 from ..errors import ERROR_RESPONSES, ApiError
@@ -52,30 +53,74 @@ IDS: dict[DocumentKind, tuple[str, str]] = {
 
 
 def _load(
-    storage: Storage, kind: DocumentKind, name: str, revision: int | None
+    storage: Storage,
+    kind: DocumentKind,
+    name: str,
+    revision: int | None,
+    keys: list[str] | None,
+    bound: int,
+    first_only: bool = False,
 ) -> tuple[Document, int, bool]:
     """The document, its revision number (0 for a shipped library) and whether it is a
-    shipped one; unknown documents and revisions raise NotFound (404)."""
+    shipped one; unknown documents and revisions raise NotFound (404). A stored document
+    whose parts `keys` (None: all, or the first for `first_only`) hold more than `bound`
+    blocks is refused from its JSON, before the document is validated (which costs more
+    than the refusal, docs/performance.md)."""
     try:
         rev = _read(storage, kind, name, revision)
     except _ShippedLibrary as shipped:
         return shipped.doc, 0, True
-    return loads(rev.document), rev.meta.revision, False
+    raw = json.loads(rev.document)
+    sizes = _raw_sizes(raw)
+    wanted = keys or (list(sizes)[:1] if first_only else list(sizes))
+    _refuse_over(kind, name, sizes, wanted, bound)
+    return document_from_json(raw), rev.meta.revision, False
+
+
+def _raw_sizes(raw: Any) -> dict[str, int]:
+    """Blocks per part key in the JSON of a document, as `blocks.parts` names the parts
+    (whatever does not have the shape of the current format counts nothing)."""
+    sizes: dict[str, int] = {}
+
+    def count(views: Any) -> int:
+        if not isinstance(views, dict):
+            return 0
+        return sum(
+            len(v["nodes"])
+            for v in (views.get("dataflow"), views.get("controlflow"))
+            if isinstance(v, dict) and isinstance(v.get("nodes"), list)
+        )
+
+    if not isinstance(raw, dict):
+        return sizes
+    if isinstance(raw.get("body"), dict):
+        sizes["program"] = count(raw["body"])
+    for field, kind in (("functions", "function"), ("device_types", "device_type")):
+        for decl in raw.get(field) or []:
+            impl = decl.get("implementation") if isinstance(decl, dict) else None
+            if isinstance(impl, dict) and "dataflow" in impl and isinstance(decl.get("id"), str):
+                sizes[f"{kind}:{decl['id']}"] = count(impl)
+    return sizes
 
 
 def _check_size(doc: Document, keys: list[str], bound: int) -> None:
     """Refuse (413, rule `max_drawing_blocks`) a drawing whose parts hold more blocks than
     the setting allows: drawing time and size grow with them (docs/drawing.md)."""
     sizes = {p.key: len(p.dataflow.nodes) + len(p.controlflow.nodes) for p in parts(doc)}
+    _refuse_over(doc.kind, doc.name, sizes, keys, bound)
+
+
+def _refuse_over(kind: str, name: str, sizes: dict[str, int], keys: list[str], bound: int) -> None:
     blocks = sum(sizes.get(k, 0) for k in dict.fromkeys(keys))
     if blocks > bound:
+        doc_name = name
         raise ApiError(
             413,
             "drawing_too_large",
-            f"{doc.kind} {doc.name!r}: the parts asked for hold {blocks} blocks, more than a"
+            f"{kind} {doc_name!r}: the parts asked for hold {blocks} blocks, more than a"
             f" drawing may hold (max_drawing_blocks = {bound}, DUALFLOW_MAX_DRAWING_BLOCKS);"
             " draw fewer parts or raise the setting",
-            element=doc.name,
+            element=doc_name,
             rule="max_drawing_blocks",
         )
 
@@ -185,10 +230,12 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         revision: RevisionQuery = None,
         part: SvgPart = None,
     ) -> Response:
-        doc, number, shipped = _load(storage, kind, name, revision)
         if part is None and kind == "program":
             part = "program"
         keys = None if part is None else [part]
+        doc, number, shipped = _load(
+            storage, kind, name, revision, keys, settings.max_drawing_blocks, first_only=True
+        )
         page = _pages(
             doc, loader, keys, number, shipped, settings.max_drawing_blocks, first_only=True
         )[0]
@@ -214,7 +261,9 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         revision: RevisionQuery = None,
         part: PdfParts = None,
     ) -> Response:
-        doc, number, shipped = _load(storage, kind, name, revision)
+        doc, number, shipped = _load(
+            storage, kind, name, revision, part, settings.max_drawing_blocks
+        )
         pages = _pages(doc, loader, part, number, shipped, settings.max_drawing_blocks)
         suffix = f"-{_slug(pages[0].part)}" if len(pages) == 1 else ""
         filename = f"{name}{suffix}-r{number}.pdf"
