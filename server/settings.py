@@ -14,7 +14,7 @@
     event_heartbeat_s   15: a comment on an idle stream this often (proxies keep it open)
     max_drawing_blocks  10000: blocks (data-flow and control-flow nodes) of the parts one
                     drawing (drawing.svg / drawing.pdf) may hold; more: 413 (a drawing
-                    costs about 0.6 KB of SVG and 0.5 ms per block, docs/performance.md)
+                    costs about 0.6-1.8 KB of SVG per block, docs/performance.md)
 
 `Settings(...)` is the defaults and what it is given, nothing else. `Settings.from_env`
 adds the environment (pydantic-settings): each setting that has a variable names it as its
