@@ -19,14 +19,20 @@ Conventions (the same in every back end):
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal, get_args
 
 from blocks import SourceRef
 
-from .._common import Scalar, format_value, ref_text
+from .._common import CodegenError, Scalar, format_value, ref_text
 
 RUNNING, ENDED, ERROR = 0, -1, -2
+
+# The type of a function's control locals (result codes, error sites, event indices): an
+# INTEGER that a back end may hold as wide as the INTEGER slots of CONTROL_ROLES (the C
+# back end: int64_t). A data local (a leaf of an instance's port) has its leaf's Scalar.
+# Its name is no language type's name, so it never equals a data leaf's Scalar.
+CONTROL = Scalar("INTEGER", "(control)")
 
 # ---------------------------------------------------------------------------- expressions
 
@@ -35,6 +41,7 @@ RUNNING, ENDED, ERROR = 0, -1, -2
 class Const:
     value: Any
     scalar: Scalar
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -42,21 +49,27 @@ class Slot:
     """Read S[index]."""
 
     index: int
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
 class Local:
     name: str
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
 class Tick:
     """The current tick k (an integer)."""
 
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
+
 
 @dataclass(frozen=True)
 class Now:
     """NOW() = k * tick, REAL."""
+
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -68,6 +81,7 @@ class Table:
     index: Expr
     length: int
     site: int
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 UnOp = Literal["neg", "not"]
@@ -84,6 +98,7 @@ class Un:
     arg: Expr
     kind: str  # the operand's scalar kind (REAL, INTEGER, BOOLEAN)
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -100,6 +115,7 @@ class Bin:
     b: Expr
     kind: str
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -115,6 +131,7 @@ class Call:
     args: tuple[Expr, ...]
     kind: str  # the result's scalar kind
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -124,6 +141,7 @@ class Select:
     cond: Expr
     a: Expr
     b: Expr
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 @dataclass(frozen=True)
@@ -134,6 +152,7 @@ class CheckIndex:
     index: Expr
     length: int
     site: int
+    ref: SourceRef | None = field(default=None, compare=False, hash=False)
 
 
 Expr = Const | Slot | Local | Tick | Now | Table | Un | Bin | Call | Select | CheckIndex
@@ -171,6 +190,7 @@ class Assign:
     value: Expr
     check: Scalar | None = None
     site: int = -1
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -178,6 +198,7 @@ class If:
     cond: Expr
     then: list[Stmt]
     orelse: list[Stmt] = field(default_factory=list)
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -201,6 +222,7 @@ class Prim:
     events: list[str]
     site: int
     sites: dict[str, int] = field(default_factory=dict)  # code → site, for the body's errors
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -211,6 +233,7 @@ class Attempt:
     body: list[Stmt]
     error: str
     handler: list[Stmt]
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -218,6 +241,7 @@ class Raise:
     """Fail with error site `site` (inside an Attempt)."""
 
     site: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -226,6 +250,7 @@ class Log:
     commit publishes it (and detects write conflicts)."""
 
     entry: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 RequestKind = Literal["fork", "start", "abort", "end", "forward"]
@@ -245,6 +270,7 @@ class Request:
 
     kind: RequestKind
     args: tuple[Expr, ...]
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -252,11 +278,13 @@ class EventMark:
     """A control-flow transition was taken (event site `event`): logged in the trace."""
 
     event: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Return:
     value: Expr
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -266,6 +294,7 @@ class CallStmt:
     dst: str | None
     function: str
     args: tuple[Expr, ...] = ()
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -278,26 +307,31 @@ class Dispatch:
     pc: int
     cases: list[tuple[int, str, list[Stmt]]]  # (pc, label, body)
     result: str
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Goto:
     pc: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Stay:
     pc: int
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Leave:
     code: Expr
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 @dataclass
 class Comment:
     text: str
+    ref: SourceRef | None = field(default=None, compare=False)
 
 
 Stmt = (
@@ -362,8 +396,12 @@ class SlotDecl:
 
 @dataclass
 class Function:
+    """`locals` declares every local the body reads or writes (params aside), in the
+    order the lowering created them, each with its type: CONTROL, or a data leaf's
+    Scalar. `check_locals` checks it; the back ends declare their locals from it."""
+
     name: str
-    params: list[str]  # all INTEGER: the tick `k`, flags
+    params: list[str]  # all INTEGER (held as CONTROL): the tick `k`, flags
     locals: dict[str, Scalar]
     body: list[Stmt]
     comment: str = ""
@@ -500,6 +538,70 @@ class SeqProgram:
     notes: list[str] = field(default_factory=list)
 
 
+def expr_locals(e: Expr) -> Iterator[str]:
+    """The locals an expression reads, in evaluation order."""
+    if isinstance(e, Local):
+        yield e.name
+    elif isinstance(e, Table | CheckIndex):
+        yield from expr_locals(e.index)
+    elif isinstance(e, Un):
+        yield from expr_locals(e.arg)
+    elif isinstance(e, Bin):
+        yield from expr_locals(e.a)
+        yield from expr_locals(e.b)
+    elif isinstance(e, Call):
+        for a in e.args:
+            yield from expr_locals(a)
+    elif isinstance(e, Select):
+        yield from expr_locals(e.cond)
+        yield from expr_locals(e.a)
+        yield from expr_locals(e.b)
+
+
+def stmt_locals(s: Stmt) -> Iterator[str]:
+    """The locals one statement reads or writes itself (not those of the bodies it holds)."""
+    exprs: list[Expr] = []
+    if isinstance(s, Assign):
+        if isinstance(s.dst, LLocal):
+            yield s.dst.name
+        elif isinstance(s.dst, LTable):
+            exprs.append(s.dst.index)
+        exprs.append(s.value)
+    elif isinstance(s, If):
+        exprs.append(s.cond)
+    elif isinstance(s, Prim):
+        exprs += [e for es in s.inputs.values() for e in es]
+        yield from (n for names in s.outputs.values() for n in names)
+        yield s.event
+    elif isinstance(s, Attempt):
+        yield s.error
+    elif isinstance(s, Request | CallStmt):
+        exprs += s.args
+        if isinstance(s, CallStmt) and s.dst:
+            yield s.dst
+    elif isinstance(s, Return | Leave):
+        exprs.append(s.value if isinstance(s, Return) else s.code)
+    elif isinstance(s, Dispatch):
+        yield s.result
+    for e in exprs:
+        yield from expr_locals(e)
+
+
+def check_locals(prog: SeqProgram) -> SeqProgram:
+    """The IR is complete: every local a function reads or writes is one of its params or
+    declared in its `locals` (raises CodegenError naming the function and the local).
+    Returns the program (the pass driver runs it after the lowering)."""
+    for f in prog.functions.values():
+        known = set(f.params) | set(f.locals)
+        for s in walk(f.body):
+            for name in stmt_locals(s):
+                if name not in known:
+                    raise CodegenError(
+                        f"the local {name!r} of {f.name} is neither a param nor declared", f.ref
+                    )
+    return prog
+
+
 def walk(body: list[Stmt]) -> Iterator[Stmt]:
     """Every statement of a body, nested ones included, in order: a statement before the
     bodies it holds (an If's then and else, an Attempt's body and handler, a Dispatch's
@@ -516,6 +618,110 @@ def walk(body: list[Stmt]) -> Iterator[Stmt]:
         elif isinstance(s, Dispatch):
             for _pc, _label, case in s.cases:
                 yield from walk(case)
+
+
+def sub_exprs(e: Expr) -> tuple[Expr, ...]:
+    """The operands of an expression (its direct subexpressions), in evaluation order."""
+    if isinstance(e, Table | CheckIndex):
+        return (e.index,)
+    if isinstance(e, Un):
+        return (e.arg,)
+    if isinstance(e, Bin):
+        return (e.a, e.b)
+    if isinstance(e, Call):
+        return e.args
+    if isinstance(e, Select):
+        return (e.cond, e.a, e.b)
+    return ()
+
+
+def stmt_exprs(s: Stmt) -> list[Expr]:
+    """The expressions a statement holds itself (not those of the statements nested in
+    it): an Assign's value and table index, an If's condition, a Prim's inputs, ..."""
+    if isinstance(s, Assign):
+        return [s.value, s.dst.index] if isinstance(s.dst, LTable) else [s.value]
+    if isinstance(s, If):
+        return [s.cond]
+    if isinstance(s, Prim):
+        return [e for es in s.inputs.values() for e in es]
+    if isinstance(s, Request | CallStmt):
+        return list(s.args)
+    if isinstance(s, Return):
+        return [s.value]
+    if isinstance(s, Leave):
+        return [s.code]
+    return []
+
+
+def walk_expr(e: Expr) -> Iterator[Expr]:
+    """An expression and every subexpression of it, an operator before its operands."""
+    yield e
+    for x in sub_exprs(e):
+        yield from walk_expr(x)
+
+
+def stamp_expr(e: Expr, ref: SourceRef | None) -> Expr:
+    """`e` with `ref` on every node of it that has none (a copy where something changes:
+    expressions are immutable and may be shared, so a stamp never alters another use)."""
+    changes: dict[str, Any] = {}
+    if e.ref is None and ref is not None:
+        changes["ref"] = ref
+    if isinstance(e, Table | CheckIndex):
+        x = stamp_expr(e.index, ref)
+        if x is not e.index:
+            changes["index"] = x
+    elif isinstance(e, Un):
+        x = stamp_expr(e.arg, ref)
+        if x is not e.arg:
+            changes["arg"] = x
+    elif isinstance(e, Bin | Select):
+        names = ("a", "b") if isinstance(e, Bin) else ("cond", "a", "b")
+        for name in names:
+            old = getattr(e, name)
+            x = stamp_expr(old, ref)
+            if x is not old:
+                changes[name] = x
+    elif isinstance(e, Call):
+        args = tuple(stamp_expr(x, ref) for x in e.args)
+        if any(x is not y for x, y in zip(args, e.args, strict=True)):
+            changes["args"] = args
+    return replace(e, **changes) if changes else e
+
+
+def stamp(body: list[Stmt], ref: SourceRef | None) -> list[Stmt]:
+    """Give every statement of `body` that has no source reference yet the reference
+    `ref`, and every expression and nested statement without one the reference of the
+    statement holding it; returns `body`. The lowering stamps what it makes for a diagram
+    element with that element's reference, innermost element first, so what an inner
+    element stamped stays (docs/codegen.md, source locations). Statements are changed in
+    place, expressions replaced by stamped copies (they are immutable and may be shared)."""
+    for s in body:
+        if s.ref is None:
+            s.ref = ref
+        r = s.ref
+        if isinstance(s, Assign):
+            s.value = stamp_expr(s.value, r)
+            if isinstance(s.dst, LTable):
+                s.dst = replace(s.dst, index=stamp_expr(s.dst.index, r))
+        elif isinstance(s, If):
+            s.cond = stamp_expr(s.cond, r)
+            stamp(s.then, r)
+            stamp(s.orelse, r)
+        elif isinstance(s, Prim):
+            s.inputs = {p: [stamp_expr(e, r) for e in es] for p, es in s.inputs.items()}
+        elif isinstance(s, Request | CallStmt):
+            s.args = tuple(stamp_expr(e, r) for e in s.args)
+        elif isinstance(s, Return):
+            s.value = stamp_expr(s.value, r)
+        elif isinstance(s, Leave):
+            s.code = stamp_expr(s.code, r)
+        elif isinstance(s, Attempt):
+            stamp(s.body, r)
+            stamp(s.handler, r)
+        elif isinstance(s, Dispatch):
+            for _pc, _label, case in s.cases:
+                stamp(case, r)
+    return body
 
 
 # ---------------------------------------------------------------------------- printer
@@ -627,7 +833,10 @@ def stmt_lines(s: Stmt, ind: str, prog: SeqProgram | None = None) -> list[str]:
     raise TypeError(s)
 
 
-def print_seq(prog: SeqProgram) -> str:
+def print_seq(prog: SeqProgram, refs: bool = True) -> str:
+    """The program as text (`dualflow gen --dump lower`). `refs`: each function's
+    reference under its head, and `  @ref` after a statement whose source reference
+    differs from the one in force before it (docs/codegen.md, source locations)."""
     out = [f"sequential program {prog.name}  tick {prog.tick:g} s  root T{prog.root}", ""]
     out.append(f"slots ({len(prog.slots)}):")
     for s in prog.slots:
@@ -688,6 +897,47 @@ def print_seq(prog: SeqProgram) -> str:
         if f.locals:
             head += "  locals " + ", ".join(f"{n}:{s.kind}" for n, s in f.locals.items())
         out.append(head + (f"  # {f.comment}" if f.comment else ""))
+        if refs:
+            out.append(f"  @{ref_text(f.ref)}")
+        lines: list[str] = []
         for s in f.body:
-            out += stmt_lines(s, "  ", prog)
+            lines += stmt_lines(s, "  ", prog)
+        out += _with_refs(lines, f.body, ref_text(f.ref)) if refs else lines
     return "\n".join(out) + "\n"
+
+
+def _with_refs(lines: list[str], body: list[Stmt], current: str) -> list[str]:
+    """The printed lines of `body` with `  @ref` after the first line of each statement
+    whose reference differs from the one in force before it (in reading order)."""
+    firsts: dict[int, str] = {}
+    row = 0
+
+    def visit(stmts: list[Stmt], ind: str) -> None:
+        nonlocal row, current
+        for s in stmts:
+            text = ref_text(s.ref)
+            if text != current:
+                firsts[row] = text
+                current = text
+            row += 1  # the statement's own first line
+            if isinstance(s, If):
+                visit(s.then, ind + "  ")
+                if s.orelse:
+                    row += 1  # else:
+                    visit(s.orelse, ind + "  ")
+            elif isinstance(s, Attempt):
+                visit(s.body, ind + "  ")
+                row += 1  # on error
+                visit(s.handler, ind + "  ")
+            elif isinstance(s, Dispatch):
+                for _pc, _label, case in s.cases:
+                    row += 1  # pc N:
+                    visit(case, ind + "    ")
+            elif isinstance(s, Prim):
+                row += 2  # in, out
+            else:
+                row += len(stmt_lines(s, ind)) - 1
+
+    visit(body, "  ")
+    assert row == len(lines)
+    return [f"{line}  @{firsts[i]}" if i in firsts else line for i, line in enumerate(lines)]
