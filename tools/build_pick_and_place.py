@@ -95,10 +95,24 @@ def build() -> Editing:
         {"op": "connect", "view": df, "source": ep(touch, "right"), "sinks": [ep(grasp, "right")]}
     )
     to_p2 = move("MoveP2", P2, [x_axis, y_axis])
-    release = move("Release", [OPEN], [fingers])
+    release = b.gesture(
+        {"op": "add_instance", "view": df, "function": "std.Release", "name": "Release"}
+    )[0]
+    (opening,) = b.gesture(
+        {"op": "add_constant", "view": df, "type": "ARRAY 1 OF REAL", "value": [OPEN]}
+    )
+    b.gesture({"op": "connect", "view": df, "source": ep(opening), "sinks": [ep(release, "goal")]})
+    b.gesture(
+        {
+            "op": "connect",
+            "view": df,
+            "source": ep(release, "fingers"),
+            "sinks": [ep(fingers, "pos")],
+        }
+    )
 
     # Control flow: start → OpenF → MoveP1 → Grasp —grasped→ MoveP2 → Release → done;
-    # Grasp —missed→ error.
+    # Grasp —missed→ error; MoveP2 —lost→ error.
     (done,) = b.gesture(
         {"op": "add_flow_node", "view": cf, "node": {"kind": "terminal", "event": "done"}}
     )
@@ -121,6 +135,36 @@ def build() -> Editing:
                 "view": cf,
                 "source": {"node": source, "port": port},
                 "target": target,
+            }
+        )
+    # The carry watches the grip: a touch sensor that loses the object aborts MoveP2 with
+    # the external event `lost`, and the program ends with that error.
+    b.gesture(
+        {
+            "op": "add_external_event",
+            "view": cf,
+            "action": b.action_of(to_p2),
+            "name": "lost",
+            "condition": "NOT (touch.left AND touch.right)",
+        }
+    )
+    b.gesture(
+        {
+            "op": "connect_flow",
+            "view": cf,
+            "source": {"node": b.action_of(to_p2), "port": "lost"},
+            "target": failed,
+        }
+    )
+    # The squeeze limit of the fingers' Servo: set by the Grasp, lifted by the Release
+    # (docs/language.md §10.3, §10.4).
+    for inst in (grasp, release):
+        b.gesture(
+            {
+                "op": "connect",
+                "view": df,
+                "source": ep(inst, "u_min"),
+                "sinks": [ep(fingers, "u_min")],
             }
         )
 

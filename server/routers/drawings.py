@@ -20,6 +20,7 @@ from blocks import Document, LibraryLoader, document_from_json, parts
 
 from ..drawing import Page, UnknownPart, draw, part_keys, render_pdf, render_svg
 from ..errors import ERROR_RESPONSES, ApiError
+from ..pool import CpuSlot, busy_responses
 from ..storage import DocumentKind, Storage
 from ._documents import PLURAL, NamePath, RevisionQuery, _read, _ShippedLibrary
 from .deps import LoaderDep, SettingsDep, StorageDep
@@ -185,6 +186,7 @@ def _responses(media_type: str, what: str) -> dict[int | str, dict[str, Any]]:
     )
     return {
         **ERROR_RESPONSES,
+        **busy_responses(),
         200: {
             "content": {media_type: content},
             "description": what,
@@ -227,6 +229,7 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         storage: StorageDep,
         loader: LoaderDep,
         settings: SettingsDep,
+        _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: SvgPart = None,
     ) -> Response:
@@ -258,6 +261,7 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         storage: StorageDep,
         loader: LoaderDep,
         settings: SettingsDep,
+        _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: PdfParts = None,
     ) -> Response:

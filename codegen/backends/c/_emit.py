@@ -1129,7 +1129,7 @@ def _init_and_bind(
         f"{len(seq.errors)}, {len(seq.events)}, {z.ntasks}, {mapping.processors},",
         f"    {len(z.targets)},",
         "    THREADS, BLOCKS, PARTS, COMMIT, HAL, ERRORS, EVENTS, TASKS, START, TASK_FN,",
-        "    init_state, tick_fn, hal_out,",
+        "    init_state, tick_fn, hal_out, hal_zero,",
         f"    {ntrace}, TRACE, TRACE_NAMES, TRACE_KINDS,",
         "    DF_QCAP,",
         "};",
@@ -1216,6 +1216,8 @@ def hal_functions(em: CEmitter) -> list[str]:
             f"{ind}st = {call[h.symbol]}(hal, {h.channel});",
             f"{ind}if (st != P->hal_status[{j}]) {{",
             f"{ind}    P->hal_status[{j}] = st;",
+            *([f"{ind}    {em.slot(h.status)} = st; /* read by the actions reading it */"]
+              if h.status >= 0 else []),
             f"{ind}    if (st) {{",
             f"{ind}        df_rt_fault(P, k, {i}, st);",
             f"{ind}    }}",
@@ -1269,17 +1271,23 @@ def hal_functions(em: CEmitter) -> list[str]:
     body.append("            df_rt_commit(P, k);")
     body.append("        }")
     body.append("        /* 5. the plant reads the committed actuator values (held) */")
+    if acts:
+        body.append("        if (k < P->halt) { /* after an unhandled error: df_rt_tick */")
     for i, h in acts:
         body += [
-            f"        if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
-            f"            P->hal_u[{i}] = {em.slot(h.slot)};",
-            f"            if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
-            "                P->internal = DF_INT_HAL;",
-            "                return -1;",
+            f"            if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
+            f"                P->hal_u[{i}] = {em.slot(h.slot)};",
+            f"                if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            "                    P->internal = DF_INT_HAL;",
+            "                    return -1;",
+            "                }",
             "            }",
-            "        }",
         ]
-    body.append(f"        if ({em.slot(seq.threads[seq.root].status)} >= 2) {{")
+    if acts:
+        body.append("        }")
+    body.append(
+        f"        if ({em.slot(seq.threads[seq.root].status)} >= 2 && P->halt == DF_NEVER) {{"
+    )
     body.append("            return P->internal ? -1 : 1;")
     body.append("        }")
     body.append("    }")
@@ -1299,6 +1307,22 @@ def hal_functions(em: CEmitter) -> list[str]:
         c += [
             f"    P->hal_u[{i}] = {em.slot(h.slot)};{note(h)}",
             f"    if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            "        P->internal = DF_INT_HAL;",
+            "        return -1;",
+            "    }",
+        ]
+    c += ["    return 0;", "}", ""]
+    c += [
+        "/* the safe stop (docs/runtime.md): every actuator at zero */",
+        "static int hal_zero(df_prog *P, df_hal *hal)",
+        "{",
+    ]
+    if not acts:
+        c += ["    (void)P;", "    (void)hal;"]
+    for i, h in acts:
+        c += [
+            f"    P->hal_u[{i}] = 0.0;{note(h)}",
+            f"    if (df_hal_write_actuator(hal, {h.channel}, 0.0) < 0) {{",
             "        P->internal = DF_INT_HAL;",
             "        return -1;",
             "    }",
