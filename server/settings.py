@@ -12,6 +12,9 @@
     max_event_replay    1000: revisions one stream replays on resumption; more: `reset`
     event_poll_s        0.2: how often a stream looks for new revisions in the database
     event_heartbeat_s   15: a comment on an idle stream this often (proxies keep it open)
+    max_drawing_blocks  10000: blocks (data-flow and control-flow nodes) of the parts one
+                    drawing (drawing.svg / drawing.pdf) may hold; more: 413 (a drawing
+                    costs about 0.6-1.8 KB of SVG per block, docs/performance.md)
     allowed_hosts   []: more Host names the server answers to, besides the bound address,
                     localhost, 127.0.0.1 and [::1] (each with the port); `name` or
                     `name:port` (docs/security.md)
@@ -33,9 +36,9 @@
 adds the environment (pydantic-settings): each setting that has a variable names it as its
 validation alias, DUALFLOW_HOST, DUALFLOW_PORT, DUALFLOW_DB, DUALFLOW_MAX_BODY_BYTES,
 DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREAMS,
-DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_ALLOWED_HOSTS (a JSON list), DUALFLOW_AUTH,
-DUALFLOW_SECURE_COOKIE, DUALFLOW_MAX_PROCESSORS, DUALFLOW_MAPPINGS (empty = none),
-DUALFLOW_MAX_RUN_DURATION_S, DUALFLOW_MAX_JSON_DEPTH, DUALFLOW_MAX_JSON_VALUES,
+DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_MAX_DRAWING_BLOCKS, DUALFLOW_ALLOWED_HOSTS (a JSON
+list), DUALFLOW_AUTH, DUALFLOW_SECURE_COOKIE, DUALFLOW_MAX_PROCESSORS, DUALFLOW_MAPPINGS
+(empty = none), DUALFLOW_MAX_RUN_DURATION_S, DUALFLOW_MAX_JSON_DEPTH, DUALFLOW_MAX_JSON_VALUES,
 DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE (docs/api.md "Storage and settings", "Bounds");
 the timings and `view3d_at_startup` have none (the timings are for tests). A bad value from the
 environment is a `ValidationError` (a `ValueError`) that names the variable.
@@ -93,6 +96,9 @@ class Settings(BaseSettings):
     max_event_replay: Annotated[
         int, Field(ge=1, le=1_000_000), _variable("DUALFLOW_MAX_EVENT_REPLAY")
     ] = 1000
+    max_drawing_blocks: Annotated[
+        int, Field(ge=1, le=10_000_000), _variable("DUALFLOW_MAX_DRAWING_BLOCKS")
+    ] = 10_000
     event_poll_s: Annotated[float, Field(gt=0, le=10)] = 0.2
     # Bounds on the work of one request (server/bounds.py, server/pool.py)
     max_processors: Annotated[int, Field(ge=1, le=4096), _variable("DUALFLOW_MAX_PROCESSORS")] = 64

@@ -10,19 +10,20 @@ layout (server/drawing, docs/drawing.md). Downloads, like the JSON export.
 
 from __future__ import annotations
 
+import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response
 from pydantic import StringConstraints
 
-from blocks import Document, LibraryLoader, loads
+from blocks import Document, LibraryLoader, document_from_json, parts
 
 from ..drawing import Page, UnknownPart, draw, part_keys, render_pdf, render_svg
 from ..errors import ERROR_RESPONSES, ApiError
 from ..pool import CpuSlot, busy_responses
 from ..storage import DocumentKind, Storage
 from ._documents import PLURAL, NamePath, RevisionQuery, _read, _ShippedLibrary
-from .deps import LoaderDep, StorageDep
+from .deps import LoaderDep, SettingsDep, StorageDep
 
 PART_PATTERN = r"^(program|function:[A-Za-z0-9_.:-]{1,64}|device_type:[A-Za-z0-9_.:-]{1,64})$"
 PART_HELP = (
@@ -53,15 +54,76 @@ IDS: dict[DocumentKind, tuple[str, str]] = {
 
 
 def _load(
-    storage: Storage, kind: DocumentKind, name: str, revision: int | None
+    storage: Storage,
+    kind: DocumentKind,
+    name: str,
+    revision: int | None,
+    keys: list[str] | None,
+    bound: int,
+    first_only: bool = False,
 ) -> tuple[Document, int, bool]:
     """The document, its revision number (0 for a shipped library) and whether it is a
-    shipped one; unknown documents and revisions raise NotFound (404)."""
+    shipped one; unknown documents and revisions raise NotFound (404). A stored document
+    whose parts `keys` (None: all, or the first for `first_only`) hold more than `bound`
+    blocks is refused from its JSON, before the document is validated (which costs more
+    than the refusal, docs/performance.md)."""
     try:
         rev = _read(storage, kind, name, revision)
     except _ShippedLibrary as shipped:
         return shipped.doc, 0, True
-    return loads(rev.document), rev.meta.revision, False
+    raw = json.loads(rev.document)
+    sizes = _raw_sizes(raw)
+    wanted = keys or (list(sizes)[:1] if first_only else list(sizes))
+    _refuse_over(kind, name, sizes, wanted, bound)
+    return document_from_json(raw), rev.meta.revision, False
+
+
+def _raw_sizes(raw: Any) -> dict[str, int]:
+    """Blocks per part key in the JSON of a document, as `blocks.parts` names the parts
+    (whatever does not have the shape of the current format counts nothing)."""
+    sizes: dict[str, int] = {}
+
+    def count(views: Any) -> int:
+        if not isinstance(views, dict):
+            return 0
+        return sum(
+            len(v["nodes"])
+            for v in (views.get("dataflow"), views.get("controlflow"))
+            if isinstance(v, dict) and isinstance(v.get("nodes"), list)
+        )
+
+    if not isinstance(raw, dict):
+        return sizes
+    if isinstance(raw.get("body"), dict):
+        sizes["program"] = count(raw["body"])
+    for field, kind in (("functions", "function"), ("device_types", "device_type")):
+        for decl in raw.get(field) or []:
+            impl = decl.get("implementation") if isinstance(decl, dict) else None
+            if isinstance(impl, dict) and "dataflow" in impl and isinstance(decl.get("id"), str):
+                sizes[f"{kind}:{decl['id']}"] = count(impl)
+    return sizes
+
+
+def _check_size(doc: Document, keys: list[str], bound: int) -> None:
+    """Refuse (413, rule `max_drawing_blocks`) a drawing whose parts hold more blocks than
+    the setting allows: drawing time and size grow with them (docs/drawing.md)."""
+    sizes = {p.key: len(p.dataflow.nodes) + len(p.controlflow.nodes) for p in parts(doc)}
+    _refuse_over(doc.kind, doc.name, sizes, keys, bound)
+
+
+def _refuse_over(kind: str, name: str, sizes: dict[str, int], keys: list[str], bound: int) -> None:
+    blocks = sum(sizes.get(k, 0) for k in dict.fromkeys(keys))
+    if blocks > bound:
+        doc_name = name
+        raise ApiError(
+            413,
+            "drawing_too_large",
+            f"{kind} {doc_name!r}: the parts asked for hold {blocks} blocks, more than a"
+            f" drawing may hold (max_drawing_blocks = {bound}, DUALFLOW_MAX_DRAWING_BLOCKS);"
+            " draw fewer parts or raise the setting",
+            element=doc_name,
+            rule="max_drawing_blocks",
+        )
 
 
 def _pages(
@@ -70,10 +132,11 @@ def _pages(
     keys: list[str] | None,
     number: int,
     shipped: bool,
+    max_blocks: int,
     first_only: bool = False,
 ) -> list[Page]:
     """The pages of the parts asked for (all, or the first for `first_only`, when none
-    is named); unknown parts are a structured 404."""
+    is named); unknown parts are a structured 404, too many blocks a 413."""
     known = part_keys(doc)
     if not keys:
         keys = known[:1] if first_only else known
@@ -86,6 +149,7 @@ def _pages(
             element=doc.name,
             rule="part",
         )
+    _check_size(doc, keys, max_blocks)
     try:
         return draw(doc, loader, keys, number, shipped)
     except UnknownPart as exc:
@@ -137,6 +201,11 @@ def _responses(media_type: str, what: str) -> dict[int | str, dict[str, Any]]:
             "model": ERROR_RESPONSES[404]["model"],
             "description": "Unknown document, revision or part (rule `part`)",
         },
+        413: {
+            "model": ERROR_RESPONSES[413]["model"],
+            "description": "The parts hold more blocks than a drawing may"
+            " (rule `max_drawing_blocks`, a setting)",
+        },
     }
 
 
@@ -159,15 +228,20 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         name: NamePath,
         storage: StorageDep,
         loader: LoaderDep,
+        settings: SettingsDep,
         _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: SvgPart = None,
     ) -> Response:
-        doc, number, shipped = _load(storage, kind, name, revision)
         if part is None and kind == "program":
             part = "program"
         keys = None if part is None else [part]
-        page = _pages(doc, loader, keys, number, shipped, first_only=True)[0]
+        doc, number, shipped = _load(
+            storage, kind, name, revision, keys, settings.max_drawing_blocks, first_only=True
+        )
+        page = _pages(
+            doc, loader, keys, number, shipped, settings.max_drawing_blocks, first_only=True
+        )[0]
         filename = f"{name}-{_slug(page.part)}-r{number}.svg"
         return _download(render_svg(page).encode("utf-8"), "image/svg+xml", filename)
 
@@ -186,12 +260,15 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         name: NamePath,
         storage: StorageDep,
         loader: LoaderDep,
+        settings: SettingsDep,
         _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: PdfParts = None,
     ) -> Response:
-        doc, number, shipped = _load(storage, kind, name, revision)
-        pages = _pages(doc, loader, part, number, shipped)
+        doc, number, shipped = _load(
+            storage, kind, name, revision, part, settings.max_drawing_blocks
+        )
+        pages = _pages(doc, loader, part, number, shipped, settings.max_drawing_blocks)
         suffix = f"-{_slug(pages[0].part)}" if len(pages) == 1 else ""
         filename = f"{name}{suffix}-r{number}.pdf"
         title = f"{doc.name} · revision {number}"
