@@ -406,6 +406,22 @@ def test_N011_invalid_name() -> None:
     assert [d.ref.element for d in ds] == ["t.E", "a1", "v1"]
 
 
+def test_N011_instance_and_program_names_follow_the_same_rule() -> None:
+    """An instance and the program are named like everything else: the generated code
+    takes identifiers from them (docs/codegen.md §6)."""
+    doc = program("my program")
+    instance(doc, "i1", "Scale", "S 1")
+    instance(doc, "i2", "Scale", "OR")
+    instance(doc, "i3", "Scale", "k")  # a valid name, whatever the generated code calls k
+    ds = [d for d in check(doc) if d.code == "N011"]
+    assert [d.ref.element for d in ds] == ["doc", "i1", "i2"]
+    assert "the program 'my program' is not a valid name" in ds[0].message
+    assert "the instance 'S 1' is not a valid name" in ds[1].message
+    assert [d.ref.view for d in ds] == [None, "df", "df"]
+    lib = library("no-lib")
+    assert [d.ref.element for d in check(lib) if d.code == "N011"] == ["doc"]
+
+
 def test_library_is_checked_on_its_own() -> None:
     lib = library("lib")
     lib.functions[0].events = []

@@ -37,10 +37,10 @@ pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 def _compile(
-    doc: blocks.Document, mapping: str, provenance: bool = True
+    doc: blocks.Document, mapping: str, provenance: bool = True, check: bool = True
 ) -> tuple[Any, dict[str, str]]:
     """The passes with the C back end at the end: the mapped program and its files."""
-    c = compile_program(doc, language="c", mapping=mapping, provenance=provenance)
+    c = compile_program(doc, language="c", mapping=mapping, provenance=provenance, check=check)
     return c.mapped, c.files
 
 @pytest.fixture(scope="module")
@@ -169,7 +169,9 @@ def test_user_text_is_escaped(pp: blocks.Document, tmp_path: Path) -> None:
         if n.get("name") == "MoveP1":
             n["name"] = HOSTILE.replace("\n", "").replace(" ", "")
     doc = blocks.loads(json.dumps(data))
-    _m, files = _compile(doc, "sequential")
+    # the checker refuses both names (N011); the generator escapes them all the same
+    assert sorted(d.ref.element for d in blocks.check(doc) if d.code == "N011") == ["doc", "i13"]
+    _m, files = _compile(doc, "sequential", check=False)
     write_files(files, tmp_path)
     code = files["program.c"]
     assert "#include <x>" not in code.replace("/*", "\n/*").split("/*")[0]

@@ -55,7 +55,9 @@ def test_user_text_reaches_the_code_only_escaped() -> None:
     p.flow(s, "out", a)
     p.flow(a, "done", p.terminal("done"))
     doc = program('Evil\n"""import os', p)
-    code = compile_program(doc).files["program.py"]
+    # the checker refuses both names (N011); the generator escapes them all the same
+    assert [d.ref.element for d in blocks.check(doc) if d.code == "N011"] == ["doc", e]
+    code = compile_program(doc, check=False).files["program.py"]
     tree = ast.parse(code)  # still one valid module
     imports = sorted(
         {n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
@@ -67,7 +69,7 @@ def test_user_text_reaches_the_code_only_escaped() -> None:
     )
     assert "\nimport os" not in code
     # and the program still runs
-    r = simulate(doc, {"object": None, "duration": 0.01})
+    r = simulate(doc, {"object": None, "duration": 0.01}, check=False)
     assert r.outcome["event"] == "done"
 
 

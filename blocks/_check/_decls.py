@@ -156,6 +156,8 @@ def check(ctx: Context) -> Iterator[Diagnostic]:
 
 
 def _document(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
+    if not _name_ok(doc.name):
+        yield _bad_name(ctx, doc.kind, doc.name, element=doc.id)
     for name in ctx.ws.missing:
         imp = next(i for i in doc.imports if i.library == name)
         version = f" version {imp.version}" if imp.version else ""
@@ -662,6 +664,8 @@ def _part(ctx: Context, part: Part) -> Iterator[Diagnostic]:
     open_part = _has_open_ports(ctx, part)
     for node in part.dataflow.nodes:
         if isinstance(node, InstanceNode):
+            if not _name_ok(node.name):
+                yield _bad_name(ctx, "instance", node.name, view=view, element=node.id)
             if ctx.function(node.function, doc) is None:
                 why = _reference_problem(ctx, doc, node.function, "function")
                 yield ctx.diag(

@@ -25,7 +25,7 @@ from ..ir.seq import (
 )
 from ..ir.thr import Scope
 from ._expressions import _Compiler
-from ._state import C, LowerState, _ident, port_ref
+from ._state import C, LowerState, data_local, port_ref
 
 
 class Actions(LowerState):
@@ -96,7 +96,7 @@ class Actions(LowerState):
 
     def _instance(self, c: ResPart, t: int, ev_local: str) -> list[Stmt]:
         out: list[Stmt] = []
-        prefix = _ident(c.name)
+        name = c.name
         store_site = self.site("range", c.path, c.ref, "value out of the subrange")
         if c.impl == "generic":
             for pname, io in c.ports.items():
@@ -104,12 +104,12 @@ class Actions(LowerState):
                     for i, src in enumerate(io.srcs):
                         out.append(
                             Assign(
-                                LLocal(self.local(f"{prefix}_{pname}_{i}", io.scalars[i])),
+                                LLocal(self.local(data_local(name, pname, i), io.scalars[i])),
                                 self.read(src, t, io.scalars[i]),
                             )
                         )
             env = {
-                pname: [Local(f"{prefix}_{pname}_{i}") for i in range(len(io.srcs))]
+                pname: [Local(data_local(name, pname, i)) for i in range(len(io.srcs))]
                 for pname, io in c.ports.items()
                 if io.direction == "input"
             }
@@ -118,7 +118,7 @@ class Actions(LowerState):
                 io = c.ports[pname]
                 vals = _Compiler(self, c, t, env=env, types=c.input_types).leaves(typed)
                 for i, v in enumerate(vals):
-                    local = self.local(f"{prefix}_{pname}_{i}", io.scalars[i])
+                    local = self.local(data_local(name, pname, i), io.scalars[i])
                     results.append((LLocal(local), v, io.scalars[i]))
             for lv, v, sc in results:
                 out.append(
@@ -129,7 +129,7 @@ class Actions(LowerState):
                     continue
                 for i, dsts in enumerate(io.dsts):
                     for d in dsts:
-                        out += self.write(d, t, Local(f"{prefix}_{pname}_{i}"), store_site)
+                        out += self.write(d, t, Local(data_local(name, pname, i)), store_site)
             out.append(Assign(LLocal(self.control_local(ev_local)), C(0)))
             return out
         # a primitive: its body lives with the back end, under its symbol
@@ -142,7 +142,7 @@ class Actions(LowerState):
                 inputs[pname] = [self.read(s, t, io.scalars[i]) for i, s in enumerate(io.srcs)]
             else:
                 outputs[pname] = [
-                    self.local(f"{prefix}_{pname}_{i}", sc) for i, sc in enumerate(io.scalars)
+                    self.local(data_local(name, pname, i), sc) for i, sc in enumerate(io.scalars)
                 ]
                 if io.bidirectional:
                     inputs[pname] = [

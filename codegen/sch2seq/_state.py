@@ -179,13 +179,12 @@ def port_ref(ref: SourceRef, port: str) -> SourceRef:
     return ref.model_copy(update={"port": port})
 
 
-def _ident(name: str) -> str:
-    out = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in name)
-    if not out or out[0].isdigit() or not out.isascii():
-        out = "i_" + "".join(
-            ch if ch.isascii() and (ch.isalnum() or ch == "_") else "_" for ch in out
-        )
-    return out
+def data_local(instance: str, port: str, leaf: int) -> str:
+    """The local of one leaf of an instance's port: `<instance>.<port>.<leaf>`. Instance
+    and port names are identifiers (the checker's N011), so no two leaves share a name and
+    none equals a control local (`r`, `e`, `q`, ...); the back ends give each local an
+    identifier of its own (codegen/backends/names.py)."""
+    return f"{instance}.{port}.{leaf}"
 
 
 def _lang_type(s: Scalar) -> ty.Type:

@@ -65,6 +65,7 @@ from ...ir.seq import (
     stmt_locals,
     walk,
 )
+from ..names import ident, local_names
 from ..tables import Row, Tables, thread_tasks
 from ..tables import tables as declaration_tables
 from . import _prims
@@ -194,7 +195,7 @@ class CEmitter:
             if ty == "s":
                 self.str_off.append(self.str_off[-1] + s.scalar.capacity + 1)
         self.counts = counts
-        self.fnames = {name: "f_" + _ident(name) for name in seq.functions}
+        self.fnames = {name: "f_" + ident(name) for name in seq.functions}
         if len(set(self.fnames.values())) != len(self.fnames):
             raise CodegenError("two IR functions map to one C name")
         self.qcap = self._queue_capacity()
@@ -664,16 +665,7 @@ class CEmitter:
         for name in (n for s in walk(f.body) for n in stmt_locals(s)):
             if name not in locs:
                 raise CodegenError(f"the local {name!r} of {f.name} is not declared", f.ref)
-        cnames: dict[str, str] = {p: _param(p) for p in f.params}
-        used: set[str] = set(cnames.values())
-        for name in locs:
-            if name in cnames:
-                continue
-            c = "v_" + _ident(name)
-            while c in used:
-                c += "_"
-            used.add(c)
-            cnames[name] = c
+        cnames = local_names(f.params, locs)  # each in its namespace (backends/names.py)
         thread = f.thread
         task = self.thread_task.get(thread, 0)
         fn = _Fn(f.name, thread, task, locs, cnames)
@@ -682,7 +674,7 @@ class CEmitter:
         self.stmts(f.body, fn, body, "    ")
         if not (f.body and isinstance(f.body[-1], Return)):
             body.append("    return 0;")
-        params = "".join(f", int64_t {_param(p)}" for p in f.params)
+        params = "".join(f", int64_t {cnames[p]}" for p in f.params)
         head: list[str] = []
         if self.provenance:
             head.append(f"/* {comment(f.comment)} ({comment(ref_text(f.ref))}) */")
@@ -699,27 +691,15 @@ class CEmitter:
             if not _uses(body, name):
                 continue
             head.append(f"    {CTYPE[ty]} {name} = {({'b': 'false', 'd': '0.0'}).get(ty, '0')};")
-        unused = [p for p in f.params if not _uses(body, _param(p))]
+        unused = [p for p in f.params if not _uses(body, cnames[p])]
         for p in unused:
-            head.append(f"    (void){_param(p)};")
+            head.append(f"    (void){cnames[p]};")
         if not _uses(body, "P->") and not _uses(body, "(P"):
             head.append("    (void)P;")
         return [*head, *body, "}", ""]
 
 
 # -------------------------------------------------------------------------- helpers
-
-_IDENT_RE = re.compile(r"[^A-Za-z0-9_]")
-
-
-def _ident(name: str) -> str:
-    out = _IDENT_RE.sub("_", name.encode("ascii", "replace").decode("ascii"))
-    return out or "x"
-
-
-def _param(name: str) -> str:
-    return "k" if name == "k" else "a_" + _ident(name)
-
 
 _COMMENT_RE = re.compile(r"/\*.*?\*/")
 
@@ -937,7 +917,8 @@ def _code(em: CEmitter) -> list[str]:
     c: list[str] = []
     # prototypes and functions
     for fname in seq.functions:
-        params = "".join(f", int64_t {_param(p)}" for p in seq.functions[fname].params)
+        ps = seq.functions[fname].params
+        params = "".join(f", int64_t {n}" for n in local_names(ps, ()).values())
         c.append(f"static int64_t {em.fnames[fname]}(df_prog *P{params});")
     c.append("")
     for f in seq.functions.values():

@@ -9,13 +9,14 @@ machine `m` with the simulator's HAL (read_position, position_status, read_touch
 write_actuator, actuator_status, step).
 
 No user text reaches the code except as escaped comments and `repr` literals: every
-identifier is generated (react_S9, S[42]).
+identifier is generated (react_S9, S[42]), the params and locals of a function each in a
+namespace of its own (codegen/backends/names.py: `k`, `a_mode`, `v_r`, `v_Hold_x_0`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..._common import NEVER, ref_text
@@ -55,6 +56,7 @@ from ...ir.seq import (
     Tick,
     Un,
 )
+from ..names import local_names
 from ..tables import Row, tables, thread_tasks
 from .prims import BODIES
 
@@ -85,6 +87,7 @@ class _Ctx:
     thread_task: dict[int, int]
     thread: int = -1
     pc_slot: int = -1
+    result: str = ""  # the identifier of the innermost Dispatch's result local
     tmp: int = 0
     lines: list[str] = field(default_factory=list)
     ref: str = ""  # the source reference the last provenance comment named
@@ -97,6 +100,7 @@ class PythonEmitter:
         self.provenance = provenance
         self.thread_task = thread_tasks(mapping)
         self.function_thread: dict[str, int] = {}
+        self.names: dict[str, str] = {}  # IR local → identifier, of the function being written
         for f in prog.functions.values():
             self.function_thread[f.name] = self._thread_of_function(f.name)
 
@@ -113,7 +117,7 @@ class PythonEmitter:
         if isinstance(e, Slot):
             return f"S[{e.index}]"
         if isinstance(e, Local):
-            return e.name
+            return self.names[e.name]
         if isinstance(e, Tick):
             return "k"
         if isinstance(e, Now):
@@ -183,7 +187,7 @@ class PythonEmitter:
         if isinstance(lv, LSlot):
             return f"S[{lv.index}]"
         if isinstance(lv, LLocal):
-            return lv.name
+            return self.names[lv.name]
         assert isinstance(lv, LTable)
         return f"S[TB{lv.table}[_ck({self.expr(lv.index)}, {lv.length}, {lv.site})]]"
 
@@ -234,7 +238,7 @@ class PythonEmitter:
             out.append(f"{ind}try:")
             self.stmts(s.body, ind + "    ", out, ctx) if s.body else out.append(f"{ind}    pass")
             out.append(f"{ind}except DFError as _x:")
-            out.append(f"{ind}    {s.error} = _x.site")
+            out.append(f"{ind}    {self.names[s.error]} = _x.site")
             self.stmts(s.handler, ind + "    ", out, ctx)
         elif isinstance(s, Raise):
             out.append(f"{ind}raise DFError({s.site})")
@@ -256,10 +260,10 @@ class PythonEmitter:
             out.append(f"{ind}return {self.expr(s.value)}")
         elif isinstance(s, CallStmt):
             call = f"{s.function}({', '.join(self.expr(a) for a in s.args)})"
-            out.append(f"{ind}{s.dst} = {call}" if s.dst else f"{ind}{call}")
+            out.append(f"{ind}{self.names[s.dst]} = {call}" if s.dst else f"{ind}{call}")
         elif isinstance(s, Dispatch):
-            saved = ctx.pc_slot
-            ctx.pc_slot = s.pc
+            saved = ctx.pc_slot, ctx.result
+            ctx.pc_slot, ctx.result = s.pc, self.names[s.result]
             out.append(f"{ind}pc = S[{s.pc}]")
             out.append(f"{ind}while True:")
             first = True
@@ -272,19 +276,19 @@ class PythonEmitter:
                 out.append(f"{ind}        raise RuntimeError('internal: pc {pc} fell through')")
             kw = "else" if not first else "if True"
             out.append(f"{ind}    {kw}:")
-            out.append(f"{ind}        {s.result} = 0")
+            out.append(f"{ind}        {ctx.result} = 0")
             out.append(f"{ind}        break")
-            ctx.pc_slot = saved
+            ctx.pc_slot, ctx.result = saved
         elif isinstance(s, Goto):
             out.append(f"{ind}pc = {s.pc}")
             out.append(f"{ind}continue")
         elif isinstance(s, Stay):
             out.append(f"{ind}S[{ctx.pc_slot}] = {s.pc}")
-            out.append(f"{ind}r = 0")
+            out.append(f"{ind}{ctx.result} = 0")
             out.append(f"{ind}break")
         elif isinstance(s, Leave):
             out.append(f"{ind}S[{ctx.pc_slot}] = 0")
-            out.append(f"{ind}r = {self.expr(s.code)}")
+            out.append(f"{ind}{ctx.result} = {self.expr(s.code)}")
             out.append(f"{ind}break")
         elif isinstance(s, Comment):
             if self.provenance:
@@ -305,7 +309,10 @@ class PythonEmitter:
         ins = {port: [self.expr(e) for e in es] for port, es in p.inputs.items()}
         if self.provenance:
             out.append(f"{ind}# {comment(p.symbol + ' ' + p.instance)}")
-        for line in body(p, ins, tmp):
+        # the body sets the identifiers of its output and event locals
+        outs = {port: [self.names[n] for n in ns] for port, ns in p.outputs.items()}
+        named = replace(p, outputs=outs, event=self.names[p.event])
+        for line in body(named, ins, tmp):
             out.append(ind + line)
 
     # ---- the module --------------------------------------------------------------------
@@ -410,7 +417,8 @@ class PythonEmitter:
             thread = self.function_owner[name]
             ctx = _Ctx(prog, self.provenance, {-1: self.thread_task[thread]}, thread)
             out.append("")
-            params = ", ".join(f.params)
+            self.names = local_names(f.params, f.locals)  # namespaces: backends/names.py
+            params = ", ".join(self.names[p] for p in f.params)
             out.append(f"    def {name}({params}):")
             doc = comment(f.comment)
             if doc and self.provenance:
@@ -419,9 +427,9 @@ class PythonEmitter:
                 out.append(f"        # {comment(ref_text(f.ref))}")
                 ctx.ref = ref_text(f.ref)
             if "r" in f.locals:
-                out.append("        r = 0")
+                out.append(f"        {self.names['r']} = 0")
             if "ev" in f.locals:
-                out.append("        ev = -1")
+                out.append(f"        {self.names['ev']} = -1")
             body: list[str] = []
             self.stmts(f.body, "        ", body, ctx)
             if not body:
