@@ -34,7 +34,7 @@ KEYWORDS = {"AND", "ARRAY", "DIV", "FALSE", "MOD", "NOT", "OF", "OR", "TRUE"}
 TYPES = {"REAL", "INTEGER", "BOOLEAN", "CHAR", "STRING"}  # a record type must not redeclare one
 
 # Names the generated code or its languages have a use for.
-HOSTILE = """
+_HOSTILE = """
     k K _ __ main
     int char double float void bool _Bool true false NULL return if else for while do
     switch case default goto break continue static const struct union enum typedef sizeof
@@ -48,16 +48,16 @@ HOSTILE = """
     r e q q0 ev c mode pc st st0 u0 rp wa rec step recording barrier build simulate
     react_S0 react_T0 start_T0 arm_S0 abort_S0 task0 f_react_S0 v_r v_ev a_mode a_k t0 t1
     H1 A1 D1 df_prog df_log df_event df_request df_unchecked df_tables DF_PROGRAM hal tick_fn
-""".split()
+"""
+HOSTILE = _HOSTILE.split()
 
 _free = st.from_regex(NAME, fullmatch=True)
 names = st.one_of(st.sampled_from(HOSTILE), _free).filter(lambda n: n not in KEYWORDS)
 
 # The roles of the names in the program, all different from each other.
-ROLES = (
-    "program record f1 f2 counter rv attr inc inc_in inc_out pack pack_n pack_k "
-    "pack_real pack_int device mover"
-).split()
+_ROLES = """program record f1 f2 counter rv attr inc inc_in inc_out pack pack_n pack_k
+    pack_real pack_int device mover"""
+ROLES = _ROLES.split()
 
 
 def names_program(n: dict[str, str]) -> blocks.Document:
@@ -132,15 +132,27 @@ def _example(**given: str) -> dict[str, str]:
 @example(
     drawn=list(
         _example(
-            program="k", inc="int", inc_in="k", inc_out="return", pack="lambda", pack_n="None",
-            pack_k="S", counter="P", device="r", mover="pc", record="main", f1="_idiv",
-            f2="v_r", attr="NOW", rv="DFError",
+            program="k",
+            inc="int",
+            inc_in="k",
+            inc_out="return",
+            pack="lambda",
+            pack_n="None",
+            pack_k="S",
+            counter="P",
+            device="r",
+            mover="pc",
+            record="main",
+            f1="_idiv",
+            f2="v_r",
+            attr="NOW",
+            rv="DFError",
         ).values()
     )
 ).via("the issue's names: k, keywords, helpers")
-@example(
-    drawn=list(_example(inc="a_b", inc_in="c", pack="a", pack_real="b_c").values())
-).via("two port leaves whose plain names would be one: a_b.c and a.b_c")
+@example(drawn=list(_example(inc="a_b", inc_in="c", pack="a", pack_real="b_c").values())).via(
+    "two port leaves whose plain names would be one: a_b.c and a.b_c"
+)
 def test_any_valid_names_build_and_run_alike_in_both_back_ends(
     drawn: list[str], tmp_path_factory: pytest.TempPathFactory
 ) -> None:
