@@ -21,7 +21,7 @@ import blocks
 from blocks import expr as ex
 from blocks import types as ty
 from codegen.backends.c import _build
-from codegen.backends.c._emit import CTYPE, CEmitter, _Fn, c_string, comment
+from codegen.backends.c._emit import CTYPE, CEmitter, _Fn, _reads, _uses, c_string, comment
 from codegen.ir.seq import CallStmt, Dispatch, If, SeqProgram, Stmt
 from codegen.passes import compile_program
 from codegen.runs import run_directory, write_files
@@ -189,6 +189,18 @@ def test_user_text_is_escaped(pp: blocks.Document, tmp_path: Path) -> None:
         [str(b.path), str(params), "--ticks", "10"], capture_output=True, text=True, check=True
     )
     assert json.loads(proc.stdout.splitlines()[-1])["program"] == HOSTILE
+
+
+def test_the_usage_scan_reads_code_not_comments_or_string_literals() -> None:
+    """Which locals a function declares is read from its code: a user name in a
+    provenance comment or a STRING literal never makes a name look used or read."""
+    assert not _uses(["    x = 1; /* v_k k */"], "v_k")
+    assert not _uses(["    x = 1; /* P->r[0] */"], "P->")
+    assert not _uses(['    s = "v_k /* x"; y = 1; /* v_k */'], "v_k")
+    assert _uses(['    s = "a/*"; v_k = 1; /* b */'], "v_k")
+    assert _uses(['    /* "a */ v_k = 1; /* " */'], "v_k")
+    assert not _reads(['    v_k = 1; /* v_k + 1 */ s = "v_k";'], "v_k")
+    assert _reads(['    s = "*/"; y = v_k;'], "v_k")
 
 
 # ---- expressions -----------------------------------------------------------------------

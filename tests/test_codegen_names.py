@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 import blocks
 from blocks.build import Drawing, program
-from blocks.model import RecordField, RecordTypeDecl
+from blocks.model import EnumTypeDecl, RecordField, RecordTypeDecl
 from codegen import run
 
 pytestmark = [
@@ -56,18 +56,20 @@ names = st.one_of(st.sampled_from(HOSTILE), _free).filter(lambda n: n not in KEY
 
 # The roles of the names in the program, all different from each other.
 _ROLES = """program record f1 f2 counter rv attr inc inc_in inc_out pack pack_n pack_k
-    pack_real pack_int device mover"""
+    pack_real pack_int device mover enum e1 e2 ev"""
 ROLES = _ROLES.split()
 
 
 def names_program(n: dict[str, str]) -> blocks.Document:
     """Every 10 ms `inc` counts `counter` up, `pack` turns it into the record `rv`
     (with a constant and the attribute `attr`); meanwhile `mover` moves the fingers'
-    servo `device`; once it has, the program ends when the counter has reached 30."""
+    servo `device`; once it has, the program ends when the counter has reached 30. The
+    variable `ev` of the enumeration `enum` (`e1`, `e2`) holds `e2`."""
     p = Drawing()
     p.attr(n["attr"], "INTEGER", "2")
     counter = p.var(n["counter"], "INTEGER")
     rv = p.var(n["rv"], n["record"])
+    p.var(n["ev"], n["enum"], n["e2"])  # held: a slot with its initial value
     three = p.const("INTEGER", 3)
     inc = p.expr(
         n["inc"],
@@ -100,6 +102,7 @@ def names_program(n: dict[str, str]) -> blocks.Document:
     doc = program(n["program"], p)
     fields = [RecordField(name=n["f1"], type="REAL"), RecordField(name=n["f2"], type="INTEGER")]
     doc.types.append(RecordTypeDecl(id="ty1", name=n["record"], fields=fields))
+    doc.types.append(EnumTypeDecl(id="ty2", name=n["enum"], values=[n["e1"], n["e2"]]))
     return doc
 
 
@@ -157,8 +160,9 @@ def test_any_valid_names_build_and_run_alike_in_both_back_ends(
     drawn: list[str], tmp_path_factory: pytest.TempPathFactory
 ) -> None:
     n = dict(zip(ROLES, drawn, strict=True))
-    if n["record"] in TYPES:
-        n["record"] = n["record"].lower()  # still a name; `REAL` would redeclare a type
+    for t in ("record", "enum"):
+        if n[t] in TYPES:
+            n[t] = n[t].lower()  # still a name; `REAL` would redeclare a type
     doc = names_program(n)
     assert [d.format() for d in blocks.check(doc) if d.severity == "error"] == []
     traces = _run_both(doc, tmp_path_factory.mktemp("names"))
@@ -172,3 +176,4 @@ def test_any_valid_names_build_and_run_alike_in_both_back_ends(
     assert count[-1] >= 30 and np.all(np.diff(count) >= 0)
     assert py[f"{prog}.{n['rv']}.{n['f1']}"][-1] == count[-1] / 2.0
     assert py[f"{prog}.{n['rv']}.{n['f2']}"][-1] == 6
+    assert np.all(py[f"{prog}.{n['ev']}"] == 1)  # the enumeration's second value

@@ -701,13 +701,17 @@ class CEmitter:
 
 # -------------------------------------------------------------------------- helpers
 
-_COMMENT_RE = re.compile(r"/\*.*?\*/")
+# A comment or a string literal, whichever starts first: `c_string` escapes every `"`
+# inside a literal, so none holds one (a comment may).
+_NOT_CODE_RE = re.compile(r'/\*.*?\*/|"[^"]*"')
 
 
 def _without_comments(line: str) -> str:
-    """A generated line without its comments (provenance comments hold user text, which
-    must not make a name look used)."""
-    return _COMMENT_RE.sub("", line) if "/*" in line else line
+    """A generated line without its comments and string literals (provenance comments
+    and STRING values hold user text, which must not make a name look used)."""
+    if "/*" not in line and '"' not in line:
+        return line
+    return _NOT_CODE_RE.sub(lambda m: '""' if m.group().startswith('"') else " ", line)
 
 
 def _uses(lines: list[str], token: str) -> bool:
