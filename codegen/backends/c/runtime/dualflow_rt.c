@@ -637,6 +637,9 @@ void df_rt_commit(df_prog *P, int64_t k)
                 P->has_end = 1;
                 P->end_tick = k;
                 P->end_code = code;
+                if (code != 1 && P->halt == DF_NEVER) {
+                    P->halt = k; /* an error no node handled: the safe stop, at step 5 */
+                }
                 if (code == DF_ERROR) {
                     P->has_perr = 1;
                     P->perr.site = (int32_t)P->l[err[0]];
@@ -668,6 +671,9 @@ void df_rt_init(df_prog *P)
     P->k = 0;
     P->nerr = P->nlate = 0;
     P->has_end = P->has_perr = 0;
+    P->halt = DF_NEVER;
+    P->hold = 0;
+    P->finished = 0;
     P->internal = 0;
     P->nev = 0;
     P->ev_overflow = 0;
@@ -731,7 +737,12 @@ void df_rt_run_task(df_prog *P, int task, int64_t k)
 
 bool df_rt_finished(const df_prog *P)
 {
-    return P->l[P->T->threads[P->T->root].status] >= 2;
+    return P->finished != 0;
+}
+
+void df_rt_set_hold(df_prog *P, int64_t ticks)
+{
+    P->hold = ticks < 0 ? 0 : ticks;
 }
 
 /* ------------------------------------------------------------------ workers */
@@ -913,7 +924,20 @@ void df_rt_parallel(df_prog *P, int64_t k)
 
 int df_rt_tick(df_prog *P, df_hal *hal, int64_t k, int recording)
 {
-    return P->T->tick_fn(P, hal, k, recording);
+    int rc = P->T->tick_fn(P, hal, k, recording);
+    if (rc >= 0 && k >= P->halt) {
+        /* the safe stop: every actuator at zero, whatever the program still does */
+        if (k == P->halt && P->T->zero_commands(P, hal) < 0) {
+            return -1;
+        }
+        if (k >= P->halt + P->hold) {
+            rc = 1;
+        }
+    }
+    if (rc == 1) {
+        P->finished = 1;
+    }
+    return rc;
 }
 
 /* ------------------------------------------------------------------ the outcome */
