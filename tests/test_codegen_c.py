@@ -21,7 +21,7 @@ import blocks
 from blocks import expr as ex
 from blocks import types as ty
 from codegen.backends.c import _build
-from codegen.backends.c._emit import CTYPE, CEmitter, _Fn, c_string, comment
+from codegen.backends.c._emit import CTYPE, CEmitter, _Fn, _reads, _uses, c_string, comment
 from codegen.ir.seq import CallStmt, Dispatch, If, SeqProgram, Stmt
 from codegen.passes import compile_program
 from codegen.runs import run_directory, write_files
@@ -37,10 +37,10 @@ pytestmark = pytest.mark.usefixtures("c_toolchain")
 
 
 def _compile(
-    doc: blocks.Document, mapping: str, provenance: bool = True
+    doc: blocks.Document, mapping: str, provenance: bool = True, check: bool = True
 ) -> tuple[Any, dict[str, str]]:
     """The passes with the C back end at the end: the mapped program and its files."""
-    c = compile_program(doc, language="c", mapping=mapping, provenance=provenance)
+    c = compile_program(doc, language="c", mapping=mapping, provenance=provenance, check=check)
     return c.mapped, c.files
 
 @pytest.fixture(scope="module")
@@ -169,7 +169,9 @@ def test_user_text_is_escaped(pp: blocks.Document, tmp_path: Path) -> None:
         if n.get("name") == "MoveP1":
             n["name"] = HOSTILE.replace("\n", "").replace(" ", "")
     doc = blocks.loads(json.dumps(data))
-    _m, files = _compile(doc, "sequential")
+    # the checker refuses both names (N011); the generator escapes them all the same
+    assert sorted(d.ref.element for d in blocks.check(doc) if d.code == "N011") == ["doc", "i13"]
+    _m, files = _compile(doc, "sequential", check=False)
     write_files(files, tmp_path)
     code = files["program.c"]
     assert "#include <x>" not in code.replace("/*", "\n/*").split("/*")[0]
@@ -187,6 +189,18 @@ def test_user_text_is_escaped(pp: blocks.Document, tmp_path: Path) -> None:
         [str(b.path), str(params), "--ticks", "10"], capture_output=True, text=True, check=True
     )
     assert json.loads(proc.stdout.splitlines()[-1])["program"] == HOSTILE
+
+
+def test_the_usage_scan_reads_code_not_comments_or_string_literals() -> None:
+    """Which locals a function declares is read from its code: a user name in a
+    provenance comment or a STRING literal never makes a name look used or read."""
+    assert not _uses(["    x = 1; /* v_k k */"], "v_k")
+    assert not _uses(["    x = 1; /* P->r[0] */"], "P->")
+    assert not _uses(['    s = "v_k /* x"; y = 1; /* v_k */'], "v_k")
+    assert _uses(['    s = "a/*"; v_k = 1; /* b */'], "v_k")
+    assert _uses(['    /* "a */ v_k = 1; /* " */'], "v_k")
+    assert not _reads(['    v_k = 1; /* v_k + 1 */ s = "v_k";'], "v_k")
+    assert _reads(['    s = "*/"; y = v_k;'], "v_k")
 
 
 # ---- expressions -----------------------------------------------------------------------
