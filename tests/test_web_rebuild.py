@@ -127,6 +127,16 @@ class Session:
         box.press("Enter")
         wait_revision(self.page, r + 1)
 
+    def external_event(self, view_id: str, action: str, name: str, condition: str) -> None:
+        """Select the action, write the new event's name and condition, Enter: one revision."""
+        inspector = self.page.get_by_test_id("inspector")
+        node(self.page, view_id, action).click()
+        expect(inspector).to_have_attribute("data-element", action)
+        inspector.get_by_test_id("external-new-name").fill(name)
+        box = inspector.get_by_test_id("external-new-condition")
+        box.fill(condition)
+        self._sent(lambda: box.press("Enter"))
+
     def fit(self, view_id: str) -> None:
         weblib.fit(self.page, view_id)
 
@@ -179,29 +189,42 @@ def test_rebuild_pick_and_place_by_gestures_only(page: Any, live_server: Any) ->
         instances[name] = i = u.drop_new(f"function:{spec['function']}", df, 220, 40 + 100 * k)
         u.field(df, i, "inspector-name", name)
 
-    # The goals: constants typed and valued in the inspector, wired to each Move's goal.
-    goals = {"OpenF": "k10", "MoveP1": "k15", "MoveP2": "k27", "Release": "k33"}
+    # The grasp's wires (and the fingers' squeeze limit from the Grasp and the Release,
+    # docs/language.md §10.3, §10.4) before the goals' constants are dropped: a
+    # constant's type text lies left of the instances and could cover their inputs.
     u.fit(df)
-    for k, (move, kid) in enumerate(goals.items()):
-        spec = next(n for n in EXAMPLE["body"]["dataflow"]["nodes"] if n["id"] == kid)
+    u.wire(df, instances["Grasp"], "out:fingers", devices["fingers"], "in:pos")
+    u.wire(df, instances["Grasp"], "out:wrist", devices["xAxis"], "in:pos")
+    u.wire(df, devices["touch"], "out:left", instances["Grasp"], "in:left")
+    u.wire(df, devices["touch"], "out:right", instances["Grasp"], "in:right")
+    u.wire(df, instances["Grasp"], "out:u_min", devices["fingers"], "in:u_min")
+    u.wire(df, instances["Release"], "out:u_min", devices["fingers"], "in:u_min")
+
+    # The goals: constants typed and valued in the inspector, wired to each move's goal.
+    nodes = {n["id"]: n for n in EXAMPLE["body"]["dataflow"]["nodes"]}
+    goal_of = {
+        nodes[c["sinks"][0]["node"]].get("name"): nodes[c["source"]["node"]]
+        for c in EXAMPLE["body"]["dataflow"]["connections"]
+        if c["sinks"][0].get("path") == ["goal"]
+        and nodes[c["source"]["node"]]["kind"] == "constant"
+    }
+    for k, move in enumerate(["OpenF", "MoveP1", "MoveP2", "Release"]):
+        spec = goal_of[move]
         c = u.drop_new("constant:Constant", df, 60, 40 + 90 * k)
         u.field(df, c, "inspector-type", spec["type"])
         u.field(df, c, "inspector-value", json.dumps(spec["value"]))
         u.fit(df)
         u.wire(df, c, "out:", instances[move], "in:goal")
 
-    # The moves' positions: element connections (expansion) through the sub-port picker;
-    # OpenF's and Release's pos have one element, which is taken without asking.
+    # The moves' positions (open arrays, their length from the goal): element connections
+    # (expansion) through the sub-port picker; OpenF's pos has one element, which is taken
+    # without asking.
     u.wire(df, instances["OpenF"], "out:pos", devices["fingers"], "in:pos")
     u.wire(df, instances["MoveP1"], "out:pos", devices["xAxis"], "in:pos", pick="pos[0]")
     u.wire(df, instances["MoveP1"], "out:pos", devices["yAxis"], "in:pos", pick="pos[1]")
-    u.wire(df, instances["Grasp"], "out:fingers", devices["fingers"], "in:pos")
-    u.wire(df, instances["Grasp"], "out:wrist", devices["xAxis"], "in:pos")
-    u.wire(df, devices["touch"], "out:left", instances["Grasp"], "in:left")
-    u.wire(df, devices["touch"], "out:right", instances["Grasp"], "in:right")
     u.wire(df, instances["MoveP2"], "out:pos", devices["xAxis"], "in:pos", pick="pos[0]")
     u.wire(df, instances["MoveP2"], "out:pos", devices["yAxis"], "in:pos", pick="pos[1]")
-    u.wire(df, instances["Release"], "out:pos", devices["fingers"], "in:pos")
+    u.wire(df, instances["Release"], "out:fingers", devices["fingers"], "in:pos")
 
     # The control flow: two terminals, then the sequence and the grasp's miss.
     flow = store_doc(page)["body"]["controlflow"]["nodes"]
@@ -221,13 +244,17 @@ def test_rebuild_pick_and_place_by_gestures_only(page: Any, live_server: Any) ->
     u.wire(cf, action["MoveP2"], "out:done", action["Release"], "in")
     u.wire(cf, action["Release"], "out:done", done, "in")
     u.wire(cf, action["Grasp"], "out:missed", error, "in")
+    # The carry watches the grip: an external event of MoveP2, written in the inspector.
+    u.external_event(cf, action["MoveP2"], "lost", "NOT (touch.left AND touch.right)")
+    u.fit(cf)
+    u.wire(cf, action["MoveP2"], "out:lost", error, "in")
 
     expect(page.get_by_test_id("diagnostic-count")).to_have_text("none")
     built = live_server.document("PickAndPlace2")["document"]
     assert normal(built) == normal(EXAMPLE)
 
     # It runs: on the nominal scenario and with the object displaced by 10 mm.
-    p2 = next(n["value"] for n in EXAMPLE["body"]["dataflow"]["nodes"] if n["id"] == "k27")
+    p2 = goal_of["MoveP2"]["value"]
     with live_server.http() as h:
         for scenario in ("nominal", "dx_plus10"):
             r = h.post("/api/runs", json={"program": "PickAndPlace2", "scenario": scenario})

@@ -274,17 +274,48 @@ function FlowNodeInspector({ view, node }: { view: string; node: ControlFlowNode
         <>
           <h3>Action</h3>
           <p data-testid="inspector-runs">runs <Counterparts ids={counterparts(editor.store.ws!.partOfView(view)!, `${view}/${node.id}`)} /></p>
-          {(node.external ?? []).map((x) => <p key={x.id}>external event {x.name}: {x.condition ?? x.source}</p>)}
-          {!ro && (
-            <button onClick={() => void editor.run("add external event", [{ op: "add_external_event", view, action: node.id, name: `abort${(node.external ?? []).length + 1}`, condition: "FALSE" }])}>
-              add external event
-            </button>
-          )}
+          {(node.external ?? []).map((x) => (
+            <div key={x.id} data-testid={`external-${x.name}`}>
+              <Field label="external event" value={x.name} onCommit={ro ? undefined : (v) => void editor.rename(view, x.id, v)} />
+              <p>{x.condition !== undefined && x.condition !== null ? `when ${x.condition}` : `on ${x.source}`}</p>
+            </div>
+          ))}
+          {!ro && <ExternalEventForm view={view} action={node.id} count={(node.external ?? []).length} />}
         </>
       );
     default:
       return <h3>{node.kind}</h3>;
   }
+}
+
+/** A new external event of an action (docs/language.md §8): its name and the condition
+ * that aborts the action, added as one gesture. */
+function ExternalEventForm(props: { view: string; action: string; count: number }) {
+  const { editor } = useEditor();
+  const [name, setName] = useState("");
+  const [condition, setCondition] = useState("");
+  const add = () => {
+    const n = name.trim() || `abort${props.count + 1}`;
+    void editor.run(`add external event ${n}`, [
+      { op: "add_external_event", view: props.view, action: props.action, name: n, condition: condition.trim() || "FALSE" },
+    ]);
+    setName("");
+    setCondition("");
+  };
+  return (
+    <>
+      <label className="field">
+        <span>new event</span>
+        <input value={name} placeholder={`abort${props.count + 1}`} data-testid="external-new-name" onChange={(e) => setName(e.target.value)} />
+      </label>
+      <label className="field">
+        <span>when</span>
+        <input value={condition} placeholder="FALSE" data-testid="external-new-condition" onChange={(e) => setCondition(e.target.value)}
+          onKeyDown={(e) => { if (e.key === "Enter") add(); }} />
+      </label>
+      <button data-testid="external-add" onClick={add}>add external event</button>
+    </>
+  );
 }
 
 function Declarations() {
