@@ -171,6 +171,23 @@ def mid_move_faults() -> dict[str, dict[str, Any]]:
                 "faults": [fault],
                 "expect": error(kind, f"{axis}Axis"),
             }
+    # The object's faults mid-move: taken out of the fingers while carried (the touch
+    # sensors lose it: MoveP2's external event lost), moved away during the move to P1
+    # (the fingers close on nothing: Grasp's missed).
+    out["object_missing_carrying"] = {
+        "doc": "At 6.007 s, while the object is carried to P2, it is taken out of the "
+        "fingers: the touch sensors lose it, the carry ends with the error lost and every "
+        "actuator is at zero from the next tick, for the hold of 0.5 s.",
+        "faults": [{"kind": "object_missing", "at": 6.007}],
+        "expect": error("lost", "MoveP2"),
+    }
+    out["object_displaced_moving"] = {
+        "doc": "At 2.013 s, during the move to P1, the object is moved 60 mm in +x, beyond "
+        "the grasp's reach: the fingers close on nothing and the program ends with the "
+        "error missed.",
+        "faults": [{"kind": "object_displaced", "channel": 0, "at": 2.013, "value": 0.06}],
+        "expect": error("missed", "Grasp"),
+    }
     return out
 
 
