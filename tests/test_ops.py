@@ -790,6 +790,20 @@ def test_a_failing_operation_leaves_the_document_untouched() -> None:
     assert dumps(c.doc) == before
 
 
+def test_a_number_is_no_boolean_at_any_depth() -> None:
+    # The schema says boolean: 0 or 1 are refused as in the schema, in a batch too (a
+    # lax parse took 0 for false, which schemathesis reported as ST201).
+    c = Chain()
+    for ops in (
+        [{"op": "add_function", "name": "F", "generic": 0}],
+        [{"op": "batch", "ops": [{"op": "add_function", "name": "F", "generic": 1}]}],
+    ):
+        with pytest.raises(OperationError) as info:
+            parse_operations(ops)
+        assert info.value.code == "invalid" and "generic" in str(info.value)
+    assert parse_operations([{"op": "add_function", "name": "F", "generic": True}])
+
+
 def test_views_are_checked() -> None:
     c = Chain()
     fails(c.doc, "unknown_view", {"op": "add_variable", "view": "nope", "type": "REAL"})

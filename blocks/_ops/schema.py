@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, TypeAdapter, ValidationError
 
 from .._diff import Diff
 from .._model import (
@@ -42,7 +42,7 @@ class PortSpec(_Op):
     name: Name
     type: TypeText
     flow: Literal["discrete", "continuous"] = "discrete"
-    bidirectional: bool = False
+    bidirectional: StrictBool = False
     doc: str = ""
 
 
@@ -211,7 +211,7 @@ class AddFunction(_Op):
     outputs: list[PortSpec] = []
     events: list[Name] = ["done"]
     attributes: list[AttributeSpec] = []
-    generic: bool = False
+    generic: StrictBool = False
 
 
 class UpdateFunction(_Op):
@@ -229,7 +229,7 @@ class UpdateFunction(_Op):
     outputs: list[PortSpec] | None = None
     events: list[Name] | None = None
     events_renamed: dict[Name, Name] = {}
-    generic: bool | None = None
+    generic: StrictBool | None = None
 
 
 class RemoveFunction(_Op):
