@@ -163,13 +163,19 @@ def install(app: FastAPI) -> None:
         )
         message = exc.detail if isinstance(exc.detail, str) else "request refused"
         headers = exc.headers
-        if exc.status_code == 405:  # every method of the path, not the first route's only
+        status = exc.status_code
+        if status in (404, 405):  # every method of the path, not the first route's only
             from .apischema import allowed_methods
 
             allow = allowed_methods(request.app, request.scope)
-            if allow:  # a path the OpenAPI documents; else Starlette's own
+            # A documented path asked with a method it does not take: 405, also when the
+            # request fell through to the editor's mount at `/` (GET /api/runs).
+            if allow and request.method not in allow:
+                status, code = 405, "method_not_allowed"
+                message = f"{request.method} is not allowed here; allowed: {', '.join(allow)}"
+            if allow and status == 405:  # a path the OpenAPI documents; else Starlette's own
                 headers = {**(headers or {}), "Allow": ", ".join(allow)}
-        return error_response(exc.status_code, ErrorInfo(code=code, message=message), headers)
+        return error_response(status, ErrorInfo(code=code, message=message), headers)
 
     async def not_found(_: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, NotFound)

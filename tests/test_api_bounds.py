@@ -244,6 +244,15 @@ def test_405_and_options_list_every_method_of_the_path(
         assert r.headers["allow"] == allow, (method, r.headers)
 
 
+def test_a_get_on_a_path_without_get_is_405_not_the_editors_404(api: TestClient) -> None:
+    # A GET that no API route takes falls through to the editor's mount at `/`; on a
+    # documented path it is still the API's 405 with the path's methods (ST204).
+    r = api.get("/api/runs")
+    _refused(r, 405, "method_not_allowed")
+    assert r.headers["allow"] == "POST"
+    assert api.get("/api/nothing").status_code == 404
+
+
 def test_the_openapi_requires_every_discriminator(api: TestClient) -> None:
     schemas = api.get("/openapi.json").json()["components"]["schemas"]
     with_op = {k: v for k, v in schemas.items() if "op" in v.get("properties", {})}
@@ -261,7 +270,14 @@ def test_the_openapi_requires_every_discriminator(api: TestClient) -> None:
 
 
 def _long_run(api: TestClient, language: str = "python") -> str:
-    scenario = {"name": "long", "duration": 3000.0, "object": None}
+    # Fingers that close at 1 µm/s: the grasp never ends, so the run lasts until it is
+    # cancelled (without an object a normal grasp misses at 7 s and the run ends by itself).
+    scenario = {
+        "name": "long",
+        "duration": 3000.0,
+        "object": None,
+        "attributes": {"Grasp.v_close": "0.000001"},
+    }
     body = {"program": "PickAndPlace", "language": language, "scenario": scenario}
     r = api.post("/api/runs", json=body)
     assert r.status_code == 202, r.text

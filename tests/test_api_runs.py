@@ -159,7 +159,14 @@ def test_nominal_run_streams_progress_then_outcome(api: TestClient) -> None:
 
 
 def test_cancel_kills_the_child(api: TestClient) -> None:
-    long_run = {"name": "long", "duration": 3000.0, "object": None}
+    # Fingers that close at 1 µm/s: the grasp never ends, so the run lasts until it is
+    # cancelled (without an object a normal grasp misses at 7 s and the run ends by itself).
+    long_run = {
+        "name": "long",
+        "duration": 3000.0,
+        "object": None,
+        "attributes": {"Grasp.v_close": "0.000001"},
+    }
     r = api.post("/api/runs", json={"program": "PickAndPlace", "scenario": long_run})
     assert r.status_code == 202, r.text
     run_id = r.json()["id"]

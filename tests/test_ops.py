@@ -793,7 +793,6 @@ def test_a_failing_operation_leaves_the_document_untouched() -> None:
 def test_a_number_is_no_boolean_at_any_depth() -> None:
     # The schema says boolean: 0 or 1 are refused as in the schema, in a batch too (a
     # lax parse took 0 for false, which schemathesis reported as ST201).
-    c = Chain()
     for ops in (
         [{"op": "add_function", "name": "F", "generic": 0}],
         [{"op": "batch", "ops": [{"op": "add_function", "name": "F", "generic": 1}]}],
