@@ -15,7 +15,6 @@ from codegenlib import safe_stop_problems
 
 import blocks
 from codegen.passes import compile_program
-from codegen.runs import run as run_any
 from codegen.runs import run_directory, write_files
 from machine import load_scenario
 
@@ -56,20 +55,17 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Any:
         if key not in cache:
             path = SCEN / f"{scenario}.json"
             trace = tmp / f"{lang}-{mapping}-{scenario}.npz"
-            if lang == "c":
-                sc = load_scenario(path)
-                # one generated directory serves every scenario without attribute overrides
-                where = f"{mapping}-{scenario}" if sc.attributes else mapping
-                if where not in dirs:
-                    d = tmp / f"c-{where}"
-                    compiled = compile_program(
-                        doc, language="c", mapping=mapping, overrides=dict(sc.attributes)
-                    )
-                    write_files(compiled.files, d)
-                    dirs[where] = d
-                out = run_directory(dirs[where], "c", path, trace=trace)
-            else:
-                out = run_any(doc, path, language=lang, mapping=mapping, trace=trace).outcome
+            sc = load_scenario(path)
+            # one generated directory serves every scenario without attribute overrides
+            where = f"{lang}-{mapping}-{scenario}" if sc.attributes else f"{lang}-{mapping}"
+            if where not in dirs:
+                d = tmp / where
+                compiled = compile_program(
+                    doc, language=lang, mapping=mapping, overrides=dict(sc.attributes)
+                )
+                write_files(compiled.files, d)
+                dirs[where] = d
+            out = run_directory(dirs[where], lang, path, trace=trace)
             with np.load(trace) as z:
                 cache[key] = (out, {k: z[k] for k in z.files if k != "meta"})
         return cache[key]

@@ -38,6 +38,22 @@ FAULTS = sorted(
 )
 
 
+# The faults run here, through `dualflow run` by every mapping: one scenario of each
+# fault kind. tests/test_codegen_c_runs.py judges every fault scenario by every mapping
+# in C and shows each Python trace equal to the C one, bit for bit.
+THREADED_FAULTS = {
+    "no_object",
+    "sensor_dead_moving",
+    "sensor_stuck_carrying",
+    "actuator_dead_carrying",
+    "actuator_saturated_moving",
+    "object_missing_carrying",
+    "slippery",
+}
+assert not THREADED_FAULTS - set(FAULTS), THREADED_FAULTS - set(FAULTS)
+FAULTS = sorted(THREADED_FAULTS)
+
+
 @pytest.fixture(scope="module")
 def runs(
     tmp_path_factory: pytest.TempPathFactory,
@@ -140,8 +156,8 @@ def test_every_fault_ends_with_error_its_code_and_element_and_every_actuator_at_
 def test_every_fault_stops_the_machine_from_the_error_tick_for_the_hold(
     runs: Any, scenario: str, mapping: str
 ) -> None:
-    """docs/runtime.md, "The safe stop", judged from the Python trace of every mapping (the
-    shipped faults and those in the middle of moves): every command exactly 0 from the
+    """docs/runtime.md, "The safe stop", judged from the Python trace of every mapping (a
+    fault of each kind, shipped and in the middle of moves): every command exactly 0 from the
     error's tick to the end, the run held for the scenario's hold, the faulted axis
     coasting less than 0.2 mm, no command growing while its sensor is faulted; the
     mappings' traces identical."""
