@@ -23,9 +23,9 @@ import re
 from pathlib import Path
 from typing import Any
 
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.types import ASGIApp, Receive, Scope, Send
 
-from .errors import ApiError, ErrorDetail, ErrorInfo, error_response
+from .errors import ApiError, ErrorDetail, ErrorInfo, error_response, replaying
 from .settings import Settings
 
 # The mapping names a request may give: the built-in ones, `multi:N`, or a mapping file's
@@ -250,13 +250,4 @@ class JsonGuard:
                 )
                 await error_response(422, info)(scope, receive, send)
                 return
-        replayed = False
-
-        async def replay() -> Message:
-            nonlocal replayed
-            if not replayed:
-                replayed = True
-                return {"type": "http.request", "body": body, "more_body": False}
-            return await receive()
-
-        await self.app(scope, replay, send)
+        await self.app(scope, replaying(body, receive), send)

@@ -289,16 +289,7 @@ class BodySizeLimit:
             if not message.get("more_body", False):
                 break
         body = b"".join(chunks)
-        replayed = False
-
-        async def replay() -> Message:
-            nonlocal replayed
-            if not replayed:
-                replayed = True
-                return {"type": "http.request", "body": body, "more_body": False}
-            return await receive()
-
-        await self.app(scope, replay, send)
+        await self.app(scope, replaying(body, receive), send)
 
 
 class LastResort:
@@ -326,3 +317,18 @@ class LastResort:
             log.exception("internal error on %s %s", scope.get("method"), scope.get("path"))
             if not started:
                 await _send_error(send, 500, "internal_error", "internal error: see the server log")
+
+
+def replaying(body: bytes, receive: Receive) -> Receive:
+    """A `receive` that hands on a body already read whole (by a middleware that had to
+    look at it first), then the rest of the connection's messages."""
+    replayed = False
+
+    async def replay() -> Message:
+        nonlocal replayed
+        if not replayed:
+            replayed = True
+            return {"type": "http.request", "body": body, "more_body": False}
+        return await receive()
+
+    return replay
