@@ -1,8 +1,9 @@
 """Storage of programs and libraries with their full revision history.
 
-`Storage` is the interface the handlers see; `SqliteStorage` is the embedded default. A
-PostgreSQL implementation only has to provide the same methods (and a branch in
-`open_storage`); nothing above this module changes.
+`Storage` is the interface the handlers see; `SqliteStorage` is the embedded default,
+`server/storage_pg.py` the PostgreSQL implementation of the same methods (`open_storage`
+picks one by the URL); nothing above this module changes. Both have their schema from the
+versioned steps of `server/migrations.py`.
 
 Every change is a new revision numbered 1, 2, … per document. A write names the revision
 it is based on and is refused with `StaleRevision` when that is no longer the latest; the
@@ -202,61 +203,25 @@ def sqlite_path(url: str) -> Path:
     return Path(url)
 
 
+def is_postgres_url(url: str) -> bool:
+    return url.startswith(("postgresql://", "postgres://"))
+
+
 def open_storage(url: str) -> Storage:
-    """The storage named by a database URL or path."""
-    if url.startswith(("postgresql:", "postgres:")):
-        raise ValueError("PostgreSQL storage is not available yet; use a SQLite file")
+    """The storage named by a database URL or path: `postgresql://…` is PostgreSQL
+    (server/storage_pg.py), anything else a SQLite file."""
+    if is_postgres_url(url):
+        from .storage_pg import PostgresStorage  # imports this module; needs psycopg
+
+        return PostgresStorage(url)
     return SqliteStorage(sqlite_path(url))
 
 
 # --------------------------------------------------------------------------------------
 # SQLite
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (
-    key   TEXT PRIMARY KEY,
-    value TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS documents (
-    kind       TEXT NOT NULL CHECK (kind IN ('program', 'library')),
-    name       TEXT NOT NULL,
-    latest     INTEGER NOT NULL CHECK (latest >= 1),
-    created_at TEXT NOT NULL,
-    updated_at TEXT NOT NULL,
-    PRIMARY KEY (kind, name)
-);
-CREATE TABLE IF NOT EXISTS revisions (
-    kind          TEXT NOT NULL,
-    name          TEXT NOT NULL,
-    revision      INTEGER NOT NULL CHECK (revision >= 1),
-    created_at    TEXT NOT NULL,
-    change        TEXT NOT NULL,
-    author        TEXT,
-    comment       TEXT,
-    operations    TEXT,
-    restored_from INTEGER,
-    document      TEXT NOT NULL,
-    PRIMARY KEY (kind, name, revision),
-    FOREIGN KEY (kind, name) REFERENCES documents (kind, name)
-);
--- accounts (server/auth.py, docs/security.md): added to older databases on open, as every
--- table here (IF NOT EXISTS). `password` is an argon2id hash, `secret` a SHA-256 digest
-CREATE TABLE IF NOT EXISTS users (
-    name       TEXT PRIMARY KEY,
-    password   TEXT NOT NULL,
-    created_at TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS credentials (
-    secret     TEXT PRIMARY KEY,
-    kind       TEXT NOT NULL CHECK (kind IN ('token', 'session')),
-    user       TEXT NOT NULL REFERENCES users (name) ON DELETE CASCADE,
-    label      TEXT,
-    created_at TEXT NOT NULL,
-    expires_at TEXT
-);
-"""
-
-SCHEMA_VERSION = "1"
+# The schema (tables meta, documents, revisions, users, credentials) is created and
+# upgraded by the versioned steps of server/migrations.py, shared with PostgreSQL.
 
 
 def _now() -> str:
@@ -278,14 +243,10 @@ class SqliteStorage:
         self._connections_lock = threading.Lock()
         self._write_lock = threading.Lock()
         self._generation = 0
-        with self._write() as con:
-            for statement in _SCHEMA.split(";"):
-                if statement.strip():
-                    con.execute(statement)  # idempotent: IF NOT EXISTS
-            con.execute(
-                "INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)",
-                (SCHEMA_VERSION,),
-            )
+        from .migrations import upgrade_sqlite  # imports this module
+
+        with self._write_lock:
+            upgrade_sqlite(self._connection())
 
     # -- connections -------------------------------------------------------------------
 

@@ -5,13 +5,18 @@ machine shows signs of life (docs/testing.md)."""
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 from needs import need_cc, need_make
+
+if TYPE_CHECKING:
+    from pglib import Cluster
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -25,6 +30,49 @@ def c_toolchain() -> None:
     """gcc and make, as the C back end's tests need them."""
     need_cc()
     need_make()
+
+
+# --------------------------------------------------------------------------------------
+# The two databases (docs/testing.md, "Both databases"): one throwaway PostgreSQL cluster
+# per session (per xdist worker), started on first use; a fresh database in it per test.
+
+
+@pytest.fixture(scope="session")
+def pg_cluster() -> Iterator[Cluster]:
+    from pglib import Cluster
+
+    # Not under pytest's tmp_path: its directories are private to root, and the cluster
+    # runs as the `postgres` user there (tests/pglib.py).
+    cluster = Cluster.start(Path(tempfile.mkdtemp(prefix="dualflow-pg-")))
+    yield cluster
+    cluster.stop()
+
+
+@pytest.fixture
+def pg_url(pg_cluster: Cluster) -> str:
+    """A fresh, migrated PostgreSQL database of this test's own."""
+    return pg_cluster.new_database()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """The URL of a fresh database of each kind: a SQLite file, a PostgreSQL database."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'db' / 'dualflow.db'}"
+    return str(request.getfixturevalue("pg_url"))
+
+
+@pytest.fixture
+def both_databases(database_url: str) -> Iterator[str]:
+    """Runs a test on both databases: tests/serverlib.py's apps, storages and server
+    processes use this test's database (`pytestmark = pytest.mark.usefixtures(...)`)."""
+    import serverlib
+
+    serverlib.DATABASE_URL = database_url
+    try:
+        yield database_url
+    finally:
+        serverlib.DATABASE_URL = None
 
 
 @pytest.fixture(autouse=True)

@@ -1,5 +1,8 @@
-"""Helpers for the server tests: an app on a per-test SQLite file, a real server in a
-subprocess on a free 127.0.0.1 port, and small programs that pass the checker."""
+"""Helpers for the server tests: an app on a per-test database, a real server in a
+subprocess on a free 127.0.0.1 port, and small programs that pass the checker.
+
+The database is a SQLite file in the test's tmp_path, or the test's PostgreSQL database
+while `DATABASE_URL` is set (the `both_databases` fixture of tests/conftest.py does)."""
 
 from __future__ import annotations
 
@@ -23,15 +26,23 @@ from fastapi.testclient import TestClient  # noqa: E402
 
 from server.app import create_app  # noqa: E402
 from server.settings import Settings  # noqa: E402
-from server.storage import SqliteStorage  # noqa: E402
+from server.storage import Storage, open_storage  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+
+# The database of the running test when it is not its SQLite file (tests/conftest.py)
+DATABASE_URL: str | None = None
+
+
+def database(tmp_path: Path) -> str:
+    """The running test's database: its URL, or its SQLite file in tmp_path."""
+    return DATABASE_URL or str(tmp_path / "dualflow.db")
 
 
 def settings(tmp_path: Path, **overrides: Any) -> Settings:
     # allowed_hosts: TestClient sends `Host: testserver` (server/guard.py refuses others)
     values: dict[str, Any] = {
-        "database": str(tmp_path / "dualflow.db"),
+        "database": database(tmp_path),
         "examples_dir": None,
         "allowed_hosts": ["testserver"],
     }
@@ -43,8 +54,8 @@ def client(tmp_path: Path, **overrides: Any) -> TestClient:
     return TestClient(create_app(settings(tmp_path, **overrides)))
 
 
-def storage(tmp_path: Path) -> SqliteStorage:
-    return SqliteStorage(tmp_path / "dualflow.db")
+def storage(tmp_path: Path) -> Storage:
+    return open_storage(database(tmp_path))
 
 
 def error_of(response: httpx.Response) -> dict[str, Any]:
@@ -96,11 +107,12 @@ def free_port() -> int:
 
 
 class ServerProcess:
-    """`python -m server.cli_serve serve` on a free port, as a child process."""
+    """`python -m server.cli_serve serve` on a free port, as a child process, on a SQLite
+    file or a database URL (its log beside the file, else in `log`)."""
 
     def __init__(
         self,
-        db: Path,
+        db: Path | str,
         *,
         seed: bool = False,
         log: Path | None = None,
@@ -109,7 +121,10 @@ class ServerProcess:
         self.db = db
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        self.log = log or db.with_suffix(".log")
+        if log is None:
+            assert isinstance(db, Path), "a server on a database URL needs a log file"
+            log = db.with_suffix(".log")
+        self.log = log
         args = [
             sys.executable,
             "-m",
@@ -165,8 +180,10 @@ class ServerProcess:
 
 
 @contextmanager
-def running_server(db: Path, *, seed: bool = False) -> Iterator[ServerProcess]:
-    server = ServerProcess(db, seed=seed)
+def running_server(
+    db: Path | str, *, seed: bool = False, log: Path | None = None
+) -> Iterator[ServerProcess]:
+    server = ServerProcess(db, seed=seed, log=log)
     try:
         yield server
     finally:

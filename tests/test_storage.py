@@ -1,4 +1,6 @@
-"""The SQLite storage: revisions, the base-revision check, durability settings, URLs."""
+"""The storage on both databases (SQLite and PostgreSQL, tests/conftest.py's
+`database_url`): revisions, the base-revision check, two storages on one database,
+migrations; SQLite's durability settings and URLs."""
 
 from __future__ import annotations
 
@@ -8,7 +10,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from serverlib import free_port
 
+from server import migrations
 from server.storage import (
     AlreadyExists,
     NewRevision,
@@ -16,6 +20,7 @@ from server.storage import (
     SqliteStorage,
     StaleRevision,
     Storage,
+    StorageError,
     open_storage,
     sqlite_path,
 )
@@ -38,17 +43,24 @@ def _new(
 
 
 @pytest.fixture
-def store(tmp_path: Path) -> Iterator[SqliteStorage]:
+def store(database_url: str) -> Iterator[Storage]:
+    s = open_storage(database_url)
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def sqlite_store(tmp_path: Path) -> Iterator[SqliteStorage]:
     s = SqliteStorage(tmp_path / "db" / "dualflow.db")
     yield s
     s.close()
 
 
-def test_is_a_storage(store: SqliteStorage) -> None:
+def test_is_a_storage(store: Storage) -> None:
     assert isinstance(store, Storage)
 
 
-def test_revisions_are_numbered_from_one(store: SqliteStorage) -> None:
+def test_revisions_are_numbered_from_one(store: Storage) -> None:
     meta = store.create("program", "P", _new("a", author="ann", comment="first"))
     assert (meta.revision, meta.author, meta.comment) == (1, "ann", "first")
     ops = [{"op": "set_box"}]
@@ -65,7 +77,7 @@ def test_revisions_are_numbered_from_one(store: SqliteStorage) -> None:
 
 
 def test_revisions_after_come_in_order_without_documents_in_pages(
-    store: SqliteStorage,
+    store: Storage,
 ) -> None:
     store.create("program", "P", _new("doc"))
     for i in range(1, 6):
@@ -86,7 +98,7 @@ def test_revisions_after_come_in_order_without_documents_in_pages(
         store.revisions_after("program", "Q", 0, limit=10, max_bytes=1 << 20)
 
 
-def test_stale_base_is_refused_and_nothing_is_written(store: SqliteStorage) -> None:
+def test_stale_base_is_refused_and_nothing_is_written(store: Storage) -> None:
     store.create("program", "P", _new("a"))
     store.commit("program", "P", 1, _new("b"))
     with pytest.raises(StaleRevision) as info:
@@ -96,7 +108,7 @@ def test_stale_base_is_refused_and_nothing_is_written(store: SqliteStorage) -> N
     assert [store.get_revision("program", "P", n).document for n in (1, 2)] == ["a", "b"]
 
 
-def test_unknown_documents_and_revisions(store: SqliteStorage) -> None:
+def test_unknown_documents_and_revisions(store: Storage) -> None:
     with pytest.raises(NotFound):
         store.get_revision("program", "Nope")
     with pytest.raises(NotFound):
@@ -109,7 +121,7 @@ def test_unknown_documents_and_revisions(store: SqliteStorage) -> None:
     assert info.value.revision == 7
 
 
-def test_names_are_per_kind_and_unique(store: SqliteStorage) -> None:
+def test_names_are_per_kind_and_unique(store: Storage) -> None:
     store.create("program", "X", _new("p"))
     store.create("library", "X", _new("l"))
     with pytest.raises(AlreadyExists):
@@ -120,7 +132,7 @@ def test_names_are_per_kind_and_unique(store: SqliteStorage) -> None:
     assert (summary.kind, summary.latest_revision) == ("library", 1)
 
 
-def test_concurrent_commits_on_one_base_admit_exactly_one(store: SqliteStorage) -> None:
+def test_concurrent_commits_on_one_base_admit_exactly_one(store: Storage) -> None:
     store.create("program", "P", _new("0"))
     results: list[str] = []
     barrier = threading.Barrier(8)
@@ -142,9 +154,9 @@ def test_concurrent_commits_on_one_base_admit_exactly_one(store: SqliteStorage) 
     assert store.latest_revision("program", "P") == 2
 
 
-def test_two_storages_on_one_file_see_each_other(tmp_path: Path) -> None:
-    a = SqliteStorage(tmp_path / "x.db")
-    b = SqliteStorage(tmp_path / "x.db")
+def test_two_storages_on_one_database_see_each_other(database_url: str) -> None:
+    a = open_storage(database_url)
+    b = open_storage(database_url)
     a.create("program", "P", _new("a"))
     b.commit("program", "P", 1, _new("b"))
     with pytest.raises(StaleRevision):
@@ -154,7 +166,8 @@ def test_two_storages_on_one_file_see_each_other(tmp_path: Path) -> None:
     b.close()
 
 
-def test_durability_pragmas(store: SqliteStorage) -> None:
+def test_durability_pragmas(sqlite_store: SqliteStorage) -> None:
+    store = sqlite_store
     store.create("program", "P", _new("a"))
     con = sqlite3.connect(store.path)
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
@@ -163,19 +176,19 @@ def test_durability_pragmas(store: SqliteStorage) -> None:
     assert own.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
 
 
-def test_meta(store: SqliteStorage) -> None:
+def test_meta(store: Storage) -> None:
     assert store.get_meta("seeded") is None
     store.set_meta("seeded", "a")
     store.set_meta("seeded", "b")
     assert store.get_meta("seeded") == "b"
 
 
-def test_reopening_keeps_everything(tmp_path: Path) -> None:
-    s = SqliteStorage(tmp_path / "x.db")
+def test_reopening_keeps_everything(database_url: str) -> None:
+    s = open_storage(database_url)
     s.create("program", "P", _new("a"))
     s.commit("program", "P", 1, _new("b"))
     s.close()
-    s = SqliteStorage(tmp_path / "x.db")
+    s = open_storage(database_url)
     assert [r.revision for r in s.list_revisions("program", "P")] == [1, 2]
     s.close()
 
@@ -201,6 +214,97 @@ def test_bad_database_urls(url: str) -> None:
         sqlite_path(url)
 
 
-def test_postgres_is_not_there_yet() -> None:
-    with pytest.raises(ValueError, match="PostgreSQL"):
-        open_storage("postgresql://localhost/dualflow")
+def test_postgres_urls_open_postgres(pg_url: str) -> None:
+    from server.storage_pg import PostgresStorage, redacted
+
+    s = open_storage(pg_url)
+    assert isinstance(s, PostgresStorage)
+    s.close()
+    assert redacted("postgresql://ann:secret@db.example:5433/dualflow") == (
+        "postgresql://ann@db.example:5433/dualflow"
+    )
+
+
+def test_an_unreachable_postgres_is_a_storage_error() -> None:
+    with pytest.raises(StorageError, match="cannot connect"):
+        open_storage(f"postgresql://nobody@127.0.0.1:{free_port()}/none?connect_timeout=2")
+
+
+def test_accounts_and_credentials(store: Storage) -> None:
+    assert store.count_users() == 0
+    assert store.set_user("ann", "h1") is True
+    assert store.set_user("ann", "h2") is False
+    assert (store.user_password("ann"), store.user_password("bob"), store.count_users()) == (
+        "h2",
+        None,
+        1,
+    )
+    store.add_credential("s1", "token", "ann", "ci", None)
+    store.add_credential("s2", "session", "ann", None, "2000-01-01T00:00:00+00:00")
+    now = "2026-01-01T00:00:00+00:00"
+    assert store.credential_user("s1", "token", now) == "ann"
+    assert store.credential_user("s1", "session", now) is None
+    assert store.credential_user("s2", "session", now) is None  # expired
+    store.delete_credential("s1")
+    assert store.credential_user("s1", "token", now) is None
+
+
+def test_documents_list_in_byte_order(store: Storage) -> None:
+    for name in ("b", "B", "a_", "A"):
+        store.create("program", name, _new(name))
+    assert [d.name for d in store.list_documents("program")] == ["A", "B", "a_", "b"]
+
+
+def test_migrations_are_recorded_and_applied_once(database_url: str) -> None:
+    s = open_storage(database_url)
+    s.close()
+    s = open_storage(database_url)  # a second open applies nothing
+    s.close()
+    versions = _migration_rows(database_url)
+    assert versions == [step.version for step in migrations.STEPS]
+
+
+def test_a_sqlite_file_from_before_the_version_table_is_taken_as_it_is(tmp_path: Path) -> None:
+    path = tmp_path / "old.db"
+    con = sqlite3.connect(path)
+    con.executescript(
+        "CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+        "CREATE TABLE documents (kind TEXT NOT NULL, name TEXT NOT NULL, latest INTEGER NOT"
+        " NULL, created_at TEXT NOT NULL, updated_at TEXT NOT NULL, PRIMARY KEY (kind, name));"
+        "INSERT INTO documents VALUES ('program', 'Old', 1, '2026-01-01T00:00:00+00:00',"
+        " '2026-01-01T00:00:00+00:00');"
+    )
+    con.close()
+    s = SqliteStorage(path)
+    assert [d.name for d in s.list_documents("program")] == ["Old"]
+    assert s.count_users() == 0  # the tables added since are there
+    s.close()
+    assert _migration_rows(f"sqlite:///{path}") == [1]
+
+
+def test_a_newer_schema_is_refused(database_url: str) -> None:
+    open_storage(database_url).close()
+    _execute(
+        database_url,
+        "INSERT INTO schema_migrations (version, name, applied_at) VALUES (999, 'x', 'now')",
+    )
+    with pytest.raises(migrations.SchemaTooNew, match="version 999"):
+        open_storage(database_url)
+
+
+def _execute(url: str, sql: str) -> list[tuple[object, ...]]:
+    if url.startswith("sqlite:"):
+        con = sqlite3.connect(sqlite_path(url), isolation_level=None)
+        rows = con.execute(sql).fetchall()
+        con.close()
+        return rows
+    import psycopg
+
+    with psycopg.connect(url, autocommit=True) as pg:
+        cur = pg.execute(sql)
+        return cur.fetchall() if cur.description else []
+
+
+def _migration_rows(url: str) -> list[int]:
+    rows = _execute(url, "SELECT version FROM schema_migrations ORDER BY version")
+    return [int(str(r[0])) for r in rows]

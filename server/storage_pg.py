@@ -1,0 +1,402 @@
+"""The PostgreSQL storage: the `Storage` of server/storage.py on psycopg 3 and its pool.
+
+    PostgresStorage(url)    a pool of connections to `postgresql://user@host/db`; the
+                            schema upgraded on open (server/migrations.py)
+    ChangeFeed              one LISTEN connection per server process: every accepted
+                            write's notification, handed to the event streams
+                            (server/events.py)
+
+Every write is one transaction. `commit` locks the document's row (`SELECT … FOR UPDATE`)
+and checks `base_revision` against it, so of several processes writing on one base one
+wins and the others get `StaleRevision` (409) once it committed; revision numbers are
+`latest + 1` under that lock, gap-free per document. Each accepted write sends
+`NOTIFY dualflow_revisions` in its own transaction, so the notification goes out exactly
+when the revision is visible (and never for a rolled-back one). Reads are one transaction
+each (READ COMMITTED: a stored revision never changes). Acknowledged writes are durable
+as PostgreSQL commits them (`synchronous_commit` as the server is configured, on by
+default).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from datetime import datetime
+from typing import Any
+
+import psycopg
+from psycopg_pool import ConnectionPool
+
+from .migrations import upgrade_postgres
+from .storage import (
+    AlreadyExists,
+    CredentialKind,
+    DocumentKind,
+    DocumentSummary,
+    NewRevision,
+    NotFound,
+    Revision,
+    RevisionChange,
+    RevisionMeta,
+    StaleRevision,
+    StorageError,
+    _now,
+)
+
+log = logging.getLogger(__name__)
+
+CHANNEL = "dualflow_revisions"
+
+
+def redacted(url: str) -> str:
+    """The URL without its password (for logs and /api/health)."""
+    try:
+        info = psycopg.conninfo.conninfo_to_dict(url)
+    except psycopg.ProgrammingError:
+        return "postgresql://…"
+    host = info.get("host") or "localhost"
+    port = f":{info['port']}" if info.get("port") else ""
+    user = f"{info['user']}@" if info.get("user") else ""
+    return f"postgresql://{user}{host}{port}/{info.get('dbname') or ''}"
+
+
+class PostgresStorage:
+    """PostgreSQL through a psycopg connection pool (`pool_size` connections at most)."""
+
+    def __init__(self, url: str, *, pool_size: int = 8, timeout_s: float = 30.0) -> None:
+        self.url = url
+        try:
+            with psycopg.connect(url, autocommit=True, connect_timeout=10) as con:
+                upgrade_postgres(con)
+        except psycopg.OperationalError as exc:
+            raise StorageError(f"cannot connect to {redacted(url)}: {exc}") from exc
+        self._pool = ConnectionPool(
+            url, min_size=1, max_size=pool_size, timeout=timeout_s, open=True, name="dualflow"
+        )
+
+    @property
+    def description(self) -> str:
+        return redacted(self.url)
+
+    def close(self) -> None:
+        self._pool.close()
+
+    @contextmanager
+    def _tx(self) -> Iterator[psycopg.Connection[Any]]:
+        """One transaction on a pooled connection: committed on success, else rolled back."""
+        with self._pool.connection() as con:
+            yield con
+
+    def server_version(self) -> str:
+        with self._tx() as con:
+            row = con.execute("SHOW server_version").fetchone()
+        return str(row[0]) if row else "?"
+
+    # -- reading -----------------------------------------------------------------------
+
+    def list_documents(self, kind: DocumentKind) -> list[DocumentSummary]:
+        with self._tx() as con:
+            rows = con.execute(
+                "SELECT name, latest, created_at, updated_at FROM documents"
+                ' WHERE kind = %s ORDER BY name COLLATE "C"',
+                (kind,),
+            ).fetchall()
+        return [
+            DocumentSummary(
+                kind=kind,
+                name=name,
+                latest_revision=int(latest),
+                created_at=datetime.fromisoformat(created),
+                updated_at=datetime.fromisoformat(updated),
+            )
+            for name, latest, created, updated in rows
+        ]
+
+    @staticmethod
+    def _latest(
+        con: psycopg.Connection[Any], kind: DocumentKind, name: str, *, lock: bool = False
+    ) -> int:
+        row = con.execute(
+            "SELECT latest FROM documents WHERE kind = %s AND name = %s"
+            + (" FOR UPDATE" if lock else ""),
+            (kind, name),
+        ).fetchone()
+        if row is None:
+            raise NotFound(kind, name)
+        return int(row[0])
+
+    def latest_revision(self, kind: DocumentKind, name: str) -> int:
+        with self._tx() as con:
+            return self._latest(con, kind, name)
+
+    _COLUMNS = "revision, created_at, change, author, comment, operations, restored_from"
+
+    @staticmethod
+    def _meta_of(
+        kind: DocumentKind, name: str, row: tuple[Any, ...], ops: list[Any] | None
+    ) -> RevisionMeta:
+        revision, created, change, author, comment, _, restored_from = row[:7]
+        return RevisionMeta(
+            kind=kind,
+            name=name,
+            revision=int(revision),
+            created_at=datetime.fromisoformat(created),
+            change=change,
+            author=author,
+            comment=comment,
+            operation_count=len(ops) if ops is not None else 0,
+            restored_from=restored_from,
+        )
+
+    def get_revision(self, kind: DocumentKind, name: str, revision: int | None = None) -> Revision:
+        with self._tx() as con:
+            if revision is None:
+                revision = self._latest(con, kind, name)
+            row = con.execute(
+                f"SELECT {self._COLUMNS}, document FROM revisions"
+                " WHERE kind = %s AND name = %s AND revision = %s",
+                (kind, name, revision),
+            ).fetchone()
+            if row is None:
+                self._latest(con, kind, name)  # NotFound for the document itself first
+                raise NotFound(kind, name, revision)
+        ops = json.loads(row[5]) if row[5] is not None else None
+        return Revision(meta=self._meta_of(kind, name, row, ops), document=row[7], operations=ops)
+
+    def list_revisions(self, kind: DocumentKind, name: str) -> list[RevisionMeta]:
+        with self._tx() as con:
+            self._latest(con, kind, name)
+            rows = con.execute(
+                f"SELECT {self._COLUMNS} FROM revisions"
+                " WHERE kind = %s AND name = %s ORDER BY revision",
+                (kind, name),
+            ).fetchall()
+        return [
+            self._meta_of(kind, name, row, json.loads(row[5]) if row[5] is not None else None)
+            for row in rows
+        ]
+
+    def revisions_after(
+        self, kind: DocumentKind, name: str, after: int, *, limit: int, max_bytes: int
+    ) -> list[RevisionChange]:
+        out: list[RevisionChange] = []
+        size = 0
+        with self._tx() as con:
+            self._latest(con, kind, name)
+            rows = con.execute(
+                f"SELECT {self._COLUMNS} FROM revisions"
+                " WHERE kind = %s AND name = %s AND revision > %s ORDER BY revision LIMIT %s",
+                (kind, name, after, limit),
+            ).fetchall()
+        for row in rows:
+            if int(row[0]) != after + len(out) + 1 or (out and size > max_bytes):
+                break  # revisions are numbered without gaps: never cross one
+            size += len(row[5] or "")
+            ops = json.loads(row[5]) if row[5] is not None else None
+            out.append(RevisionChange(meta=self._meta_of(kind, name, row, ops), operations=ops))
+        return out
+
+    # -- writing -----------------------------------------------------------------------
+
+    @staticmethod
+    def _insert(
+        con: psycopg.Connection[Any],
+        kind: DocumentKind,
+        name: str,
+        revision: int,
+        new: NewRevision,
+    ) -> RevisionMeta:
+        now = _now()
+        ops = json.dumps(new.operations, ensure_ascii=False) if new.operations is not None else None
+        con.execute(
+            "INSERT INTO revisions (kind, name, revision, created_at, change, author, comment,"
+            " operations, restored_from, document)"
+            " VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)",
+            (
+                kind,
+                name,
+                revision,
+                now,
+                new.change,
+                new.author,
+                new.comment,
+                ops,
+                new.restored_from,
+                new.document,
+            ),
+        )
+        payload = json.dumps({"kind": kind, "name": name, "revision": revision})
+        con.execute("SELECT pg_notify(%s, %s)", (CHANNEL, payload))  # sent on commit
+        return RevisionMeta(
+            kind=kind,
+            name=name,
+            revision=revision,
+            created_at=datetime.fromisoformat(now),
+            change=new.change,
+            author=new.author,
+            comment=new.comment,
+            operation_count=len(new.operations) if new.operations is not None else 0,
+            restored_from=new.restored_from,
+        )
+
+    def create(self, kind: DocumentKind, name: str, new: NewRevision) -> RevisionMeta:
+        with self._tx() as con:
+            now = _now()
+            # a concurrent create of the same name waits on the key, then inserts nothing
+            inserted = con.execute(
+                "INSERT INTO documents (kind, name, latest, created_at, updated_at)"
+                " VALUES (%s, %s, 1, %s, %s) ON CONFLICT (kind, name) DO NOTHING",
+                (kind, name, now, now),
+            ).rowcount
+            if inserted != 1:
+                raise AlreadyExists(kind, name, self._latest(con, kind, name))
+            return self._insert(con, kind, name, 1, new)
+
+    def commit(
+        self, kind: DocumentKind, name: str, base_revision: int, new: NewRevision
+    ) -> RevisionMeta:
+        with self._tx() as con:
+            current = self._latest(con, kind, name, lock=True)  # held until commit
+            if current != base_revision:
+                raise StaleRevision(kind, name, base_revision, current)
+            meta = self._insert(con, kind, name, current + 1, new)
+            con.execute(
+                "UPDATE documents SET latest = %s, updated_at = %s WHERE kind = %s AND name = %s",
+                (current + 1, meta.created_at.isoformat(), kind, name),
+            )
+            return meta
+
+    # -- metadata ----------------------------------------------------------------------
+
+    def get_meta(self, key: str) -> str | None:
+        with self._tx() as con:
+            row = con.execute("SELECT value FROM meta WHERE key = %s", (key,)).fetchone()
+        return None if row is None else str(row[0])
+
+    def set_meta(self, key: str, value: str) -> None:
+        with self._tx() as con:
+            con.execute(
+                "INSERT INTO meta (key, value) VALUES (%s, %s)"
+                " ON CONFLICT (key) DO UPDATE SET value = excluded.value",
+                (key, value),
+            )
+
+    # -- accounts ----------------------------------------------------------------------
+
+    def set_user(self, name: str, password_hash: str) -> bool:
+        """Add a user or replace its password hash; whether the user is new."""
+        with self._tx() as con:
+            row = con.execute(
+                "INSERT INTO users (name, password, created_at) VALUES (%s, %s, %s)"
+                " ON CONFLICT (name) DO UPDATE SET password = excluded.password"
+                " RETURNING (xmax = 0)",  # true when inserted, false when updated
+                (name, password_hash, _now()),
+            ).fetchone()
+        return bool(row and row[0])
+
+    def user_password(self, name: str) -> str | None:
+        with self._tx() as con:
+            row = con.execute("SELECT password FROM users WHERE name = %s", (name,)).fetchone()
+        return None if row is None else str(row[0])
+
+    def count_users(self) -> int:
+        with self._tx() as con:
+            row = con.execute("SELECT count(*) FROM users").fetchone()
+        return int(row[0]) if row else 0
+
+    def add_credential(
+        self,
+        secret: str,
+        kind: CredentialKind,
+        user: str,
+        label: str | None,
+        expires_at: str | None,
+    ) -> None:
+        with self._tx() as con:
+            con.execute(
+                'INSERT INTO credentials (secret, kind, "user", label, created_at, expires_at)'
+                " VALUES (%s, %s, %s, %s, %s, %s)",
+                (secret, kind, user, label, _now(), expires_at),
+            )
+
+    def credential_user(self, secret: str, kind: CredentialKind, now: str) -> str | None:
+        """The user of an unexpired credential (`now` and `expires_at` are ISO UTC)."""
+        with self._tx() as con:
+            row = con.execute(
+                'SELECT "user" FROM credentials WHERE secret = %s AND kind = %s'
+                " AND (expires_at IS NULL OR expires_at > %s)",
+                (secret, kind, now),
+            ).fetchone()
+        return None if row is None else str(row[0])
+
+    def delete_credential(self, secret: str) -> None:
+        with self._tx() as con:
+            con.execute("DELETE FROM credentials WHERE secret = %s", (secret,))
+
+    # -- change events -----------------------------------------------------------------
+
+    def change_feed(self) -> ChangeFeed:
+        return ChangeFeed(self.url)
+
+
+Listener = Callable[[DocumentKind | None, str | None], None]
+
+
+class ChangeFeed:
+    """A thread with one connection that LISTENs on the revisions channel and calls every
+    listener with (kind, name) of each accepted write, from any process; with
+    (None, None) after it (re)connected, when notifications may have been missed, so that
+    every stream looks at the database again. `stop` ends it."""
+
+    def __init__(self, url: str, *, reconnect_s: float = 1.0) -> None:
+        self.url = url
+        self._reconnect_s = reconnect_s
+        self._listeners: list[Listener] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._listening = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="dualflow-listen", daemon=True)
+
+    def add_listener(self, listener: Listener) -> None:
+        with self._lock:
+            self._listeners.append(listener)
+
+    def start(self, timeout_s: float = 10.0) -> None:
+        self._thread.start()
+        self._listening.wait(timeout_s)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def _emit(self, kind: DocumentKind | None, name: str | None) -> None:
+        with self._lock:
+            listeners = list(self._listeners)
+        for listener in listeners:
+            try:
+                listener(kind, name)
+            except Exception:  # pragma: no cover - a listener's bug must not end the feed
+                log.exception("change listener failed")
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                with psycopg.connect(self.url, autocommit=True, connect_timeout=10) as con:
+                    con.execute(f"LISTEN {CHANNEL}")
+                    self._listening.set()
+                    self._emit(None, None)  # anything missed while not listening
+                    while not self._stop.is_set():
+                        for note in con.notifies(timeout=0.5):
+                            self._deliver(note.payload)
+            except psycopg.Error as exc:
+                log.warning("change feed: %s; listening again in %.1f s", exc, self._reconnect_s)
+                self._stop.wait(self._reconnect_s)
+
+    def _deliver(self, payload: str) -> None:
+        with contextlib.suppress(ValueError, KeyError, TypeError):
+            data = json.loads(payload)
+            self._emit(data["kind"], data["name"])
