@@ -25,6 +25,7 @@ from .events import EventStreams
 from .jobs import Job, JobManager
 from .pool import CpuPool
 from .ports import PortsCache
+from .processes import ProcessInfo
 from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
 from .seed import seed
 from .settings import Settings
@@ -49,7 +50,10 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     store: Storage = storage if storage is not None else open_storage(settings.database)
     seed(store, settings.examples_dir)
     jobs = JobManager()  # runs: child processes, stopped at shutdown
-    streams = EventStreams(settings.max_event_streams)  # GET …/events, ended at shutdown
+    # GET …/events, ended at shutdown; woken by the database's notifications when it
+    # sends them (PostgreSQL: server/storage_pg.py), else polling it (server/events.py)
+    change_feed = getattr(store, "change_feed", None)
+    streams = EventStreams(settings.max_event_streams, change_feed() if change_feed else None)
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
@@ -81,6 +85,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         redoc_url=None,
     )
     app.state.settings = settings
+    app.state.process = ProcessInfo.current(settings.url)  # runs' owner (server/processes.py)
     app.state.storage = store
     app.state.jobs = jobs
     app.state.event_streams = streams

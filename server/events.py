@@ -13,15 +13,23 @@ revisions (metadata and operations, never the documents), so revisions written b
 server process on the same SQLite file arrive too. Event ids are revision numbers and each
 stream keeps its own cursor, so every revision is sent once per stream, in order, with no
 gap (`Storage.revisions_after` never crosses a gap).
+
+On PostgreSQL the streams are woken instead: every accepted write, in whichever server
+process, sends a notification (`NOTIFY`, server/storage_pg.py), the process's one change
+feed hears it and `ChangeSignals` wakes the streams of that document, which then read the
+new revisions from the database as above. The notification carries no revision, only the
+wake-up, so a lost one costs latency, never an event: a woken stream still reads what is
+after its cursor, and every `FEED_FALLBACK_S` it looks at the database unwoken.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import threading
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 from fastapi.concurrency import run_in_threadpool
 from fastapi.sse import ServerSentEvent
@@ -35,6 +43,8 @@ RETRY_MS = 1000
 # this many bytes of JSON (but always one), so that a stream never holds much at once.
 PAGE_REVISIONS = 64
 PAGE_BYTES = 4 * 1024 * 1024
+# With a change feed: how often a stream reads the latest revision without a wake-up.
+FEED_FALLBACK_S = 5.0
 
 
 class TooManyStreams(Exception):
@@ -46,16 +56,67 @@ class TooManyStreams(Exception):
         self.limit = limit
 
 
+class Feed(Protocol):
+    """A source of change notifications across processes (server/storage_pg.py)."""
+
+    def add_listener(self, listener: Callable[[DocumentKind | None, str | None], None]) -> None: ...
+
+    def start(self) -> None: ...
+
+    def stop(self) -> None: ...
+
+
+class ChangeSignals:
+    """Wake-ups of the streams of each document, set from any thread: `notify(kind, name)`
+    wakes that document's streams, `notify(None, None)` every stream."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._waiting: dict[tuple[str, str], set[tuple[asyncio.AbstractEventLoop, asyncio.Event]]]
+        self._waiting = {}
+
+    def subscribe(self, kind: DocumentKind, name: str) -> asyncio.Event:
+        event = asyncio.Event()
+        with self._lock:
+            self._waiting.setdefault((kind, name), set()).add((asyncio.get_running_loop(), event))
+        return event
+
+    def unsubscribe(self, kind: DocumentKind, name: str, event: asyncio.Event) -> None:
+        with self._lock:
+            waiting = self._waiting.get((kind, name), set())
+            waiting -= {entry for entry in waiting if entry[1] is event}
+            if not waiting:
+                self._waiting.pop((kind, name), None)
+
+    def notify(self, kind: DocumentKind | None, name: str | None) -> None:
+        with self._lock:
+            if kind is None or name is None:
+                woken = [entry for entries in self._waiting.values() for entry in entries]
+            else:
+                woken = list(self._waiting.get((kind, name), ()))
+        for loop, event in woken:
+            with contextlib.suppress(RuntimeError):  # a loop that has closed meanwhile
+                loop.call_soon_threadsafe(event.set)
+
+
 class EventStreams:
     """The open event streams of one app. `open` and `release` are called by the route
     (a dependency held for the whole response); `close` makes every stream end within
-    one poll interval and refuses new ones (the app is shutting down)."""
+    one poll interval and refuses new ones (the app is shutting down). With a `feed`
+    (PostgreSQL), the streams are woken by its notifications (`signals`); the feed starts
+    with the first stream and stops at `close`."""
 
-    def __init__(self, limit: int) -> None:
+    def __init__(self, limit: int, feed: Feed | None = None) -> None:
         self.limit = limit
         self._open = 0
         self._lock = threading.Lock()
         self._closing = threading.Event()
+        self._feed = feed
+        self._feed_started = False
+        self.signals: ChangeSignals | None = None
+        if feed is not None:
+            self.signals = ChangeSignals()
+            feed.add_listener(self.signals.notify)
 
     @property
     def count(self) -> int:
@@ -72,6 +133,10 @@ class EventStreams:
             if self._open >= self.limit:
                 raise TooManyStreams(self.limit)
             self._open += 1
+            start_feed = self._feed is not None and not self._feed_started
+            self._feed_started = True
+        if start_feed and self._feed is not None:
+            self._feed.start()  # LISTEN before the stream reads where it starts
 
     def release(self) -> None:
         with self._lock:
@@ -79,6 +144,10 @@ class EventStreams:
 
     def close(self) -> None:
         self._closing.set()
+        with self._lock:
+            stop_feed = self._feed is not None and self._feed_started
+        if stop_feed and self._feed is not None:
+            self._feed.stop()
 
 
 @dataclass(frozen=True)
@@ -155,10 +224,35 @@ async def document_events(
 ) -> AsyncIterator[ServerSentEvent]:
     """The events of one stream, until the client goes away or the app shuts down."""
     kind, name = start.kind, start.name
+    signals = streams.signals
+    wake = signals.subscribe(kind, name) if signals is not None else None
+    try:
+        async for event in _events(storage, streams, start, poll_s, heartbeat_s, wake):
+            if event is not None:
+                yield event
+            elif await is_disconnected():
+                return
+    finally:
+        if signals is not None and wake is not None:
+            signals.unsubscribe(kind, name, wake)
+
+
+async def _events(
+    storage: Storage,
+    streams: EventStreams,
+    start: StreamStart,
+    poll_s: float,
+    heartbeat_s: float,
+    wake: asyncio.Event | None,
+) -> AsyncIterator[ServerSentEvent | None]:
+    """The events of `document_events`, with None after each wait (the caller looks
+    whether the client is still there)."""
+    kind, name = start.kind, start.name
     loop = asyncio.get_running_loop()
     yield _first_event(start)
     cursor, known = start.cursor, start.latest
     quiet_since = loop.time()
+    last_read = -FEED_FALLBACK_S  # the first wait reads: a write just before subscribing
     while not streams.closing:
         while cursor < known and not streams.closing:
             page = await run_in_threadpool(
@@ -180,7 +274,16 @@ async def document_events(
         if loop.time() - quiet_since >= heartbeat_s:
             yield ServerSentEvent(comment="heartbeat")
             quiet_since = loop.time()
-        await asyncio.sleep(poll_s)
-        if streams.closing or await is_disconnected():
+        if wake is None:
+            await asyncio.sleep(poll_s)
+        else:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(wake.wait(), poll_s)
+        yield None
+        if streams.closing:
             return
-        known = await run_in_threadpool(storage.latest_revision, kind, name)
+        if wake is None or wake.is_set() or loop.time() - last_read >= FEED_FALLBACK_S:
+            if wake is not None:
+                wake.clear()  # before the read: a change after it wakes the stream again
+            last_read = loop.time()
+            known = await run_in_threadpool(storage.latest_revision, kind, name)

@@ -155,6 +155,19 @@ def upgrade_sqlite(con: sqlite3.Connection) -> list[int]:
     return applied
 
 
+def schema_version(storage: Any) -> int:
+    """The version of a storage's database (one read: it also shows the database answers)."""
+    from .storage import SqliteStorage
+
+    if isinstance(storage, SqliteStorage):
+        with storage._read() as con:
+            row = con.execute("SELECT max(version) FROM schema_migrations").fetchone()
+    else:
+        with storage._tx() as con:  # PostgresStorage
+            row = con.execute("SELECT max(version) FROM schema_migrations").fetchone()
+    return int(row[0] or 0)
+
+
 # -- PostgreSQL ------------------------------------------------------------------------
 
 

@@ -259,6 +259,27 @@ class RestoreRequest(_Wire):
     comment: Comment | None = None
 
 
+class DatabaseHealth(_Wire):
+    """The database this process serves from, as it answered the health check."""
+
+    kind: Literal["sqlite", "postgresql"]
+    location: str = Field(description="the SQLite file, or the PostgreSQL URL without password")
+    schema_version: int = Field(description="the schema's migration version (server/migrations.py)")
+    server_version: str | None = Field(description="PostgreSQL's version; None for SQLite")
+
+
+class ProcessHealth(_Wire):
+    """Which server process answered (several may serve one database, docs/deploy.md)."""
+
+    id: str
+    pid: int
+    host: str
+    url: str
+    started_at: str
+
+
 class HealthInfo(_Wire):
     status: Literal["ok"]
     version: str
+    database: DatabaseHealth
+    process: ProcessHealth

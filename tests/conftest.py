@@ -49,9 +49,12 @@ def pg_cluster() -> Iterator[Cluster]:
 
 
 @pytest.fixture
-def pg_url(pg_cluster: Cluster) -> str:
-    """A fresh, migrated PostgreSQL database of this test's own."""
-    return pg_cluster.new_database()
+def pg_url(pg_cluster: Cluster) -> Iterator[str]:
+    """A fresh, migrated PostgreSQL database of this test's own, dropped after the test
+    with whatever connections an app that was never shut down still holds."""
+    url = pg_cluster.new_database()
+    yield url
+    pg_cluster.drop_database(url)
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])

@@ -25,7 +25,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
-def api(tmp_path: Path) -> Iterator[Any]:
+def api(tmp_path: Path, both_databases: str) -> Iterator[Any]:
+    """The app on each database: every test of this fixture runs on SQLite and PostgreSQL
+    (docs/testing.md, "Both databases")."""
     with client(tmp_path) as c:
         yield c
 

@@ -18,11 +18,16 @@ from typing import Any
 
 import httpx
 import pytest
+import serverlib
 from fastapi import FastAPI
 from serverlib import ServerProcess, error_of, free_port, settings
 
 from server.app import create_app
 from server.serving import Server, server_for
+
+# Every test on SQLite and PostgreSQL (docs/testing.md, "Both databases"): on PostgreSQL
+# the streams are woken by the database's notifications instead of polling it.
+pytestmark = pytest.mark.usefixtures("both_databases")
 
 DEADLINE_S = 60.0  # the machine may be loaded: a deadline, never a measure
 TIMEOUT = httpx.Timeout(DEADLINE_S)
@@ -401,11 +406,11 @@ def test_open_streams_end_when_the_server_shuts_down(tmp_path: Path) -> None:
 
 
 # --------------------------------------------------------------------------------------
-# Two server processes on one SQLite file
+# Two server processes on one database (a SQLite file, a PostgreSQL database)
 
 
 def test_a_stream_on_one_process_sees_the_writes_through_another(tmp_path: Path) -> None:
-    db = tmp_path / "shared.db"
+    db = serverlib.DATABASE_URL or tmp_path / "shared.db"
     a = ServerProcess(db, log=tmp_path / "a.log")
     try:
         b = ServerProcess(db, log=tmp_path / "b.log")

@@ -19,7 +19,8 @@ HISTORY = "/api/programs/P/history"
 
 
 @pytest.fixture
-def api(tmp_path: Path) -> Iterator[Any]:
+def api(tmp_path: Path, both_databases: str) -> Iterator[Any]:
+    """On SQLite and PostgreSQL (docs/testing.md, "Both databases")."""
     with client(tmp_path) as c:
         c.post("/api/programs", json={"name": "P"})
         yield c

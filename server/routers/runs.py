@@ -39,6 +39,7 @@ from ..bounds import MAPPING_DESCRIPTION, MAPPING_PATTERN, check_duration, resol
 from ..errors import ERROR_RESPONSES, ApiError
 from ..jobs import TERMINAL, Job, JobManager, QueueFull, Reservation
 from ..pool import CpuSlot, busy_responses
+from ..processes import RUN_ELSEWHERE, record_run, unknown_run
 from ..settings import Settings
 from ..storage import Storage
 from ..wire import NAME_PATTERN, ErrorBody
@@ -52,7 +53,7 @@ from .codegen import (
 )
 from .deps import LoaderDep, SettingsDep, StorageDep
 
-router = APIRouter(tags=["runs"], responses=ERROR_RESPONSES)
+router = APIRouter(tags=["runs"], responses={**ERROR_RESPONSES, 421: RUN_ELSEWHERE})
 
 
 class RunRequest(BaseModel):
@@ -93,8 +94,8 @@ RunId = Annotated[str, PathParam(min_length=1, max_length=64)]
 
 def _job(request: Request, run_id: str) -> Job:
     job = manager_of(request).get(run_id)
-    if job is None:
-        raise ApiError(404, "not_found", f"no run {run_id[:64]!r}", element="run_id", rule="run")
+    if job is None:  # 404, or 421 when another server process owns it (server/processes.py)
+        raise unknown_run(request.app.state.storage, request.app.state.process, run_id)
     return job
 
 
@@ -241,6 +242,8 @@ async def start_run(
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
+    # the owner, for the other server processes on this database (server/processes.py)
+    await run_in_threadpool(record_run, storage, job.id, request.app.state.process)
     return RunCreated(id=job.id, state=job.state)
 
 

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..errors import ERROR_RESPONSES, ApiError
 from ..jobs import Job
+from ..processes import RUN_ELSEWHERE, unknown_run
 from ..view3d.proxy import client_index, proxy, subprotocol
 from ..view3d.service import NoTrace, View3D
 from ..view3d.traces import RunTrace
@@ -28,6 +29,7 @@ router = APIRouter(
     responses={
         **ERROR_RESPONSES,
         503: {"model": ErrorBody, "description": "The 3D view's viser server cannot start"},
+        421: RUN_ELSEWHERE,
     },
 )
 
@@ -49,8 +51,8 @@ def _started(view: View3D) -> int:
 
 def _job(request: Request, run_id: str) -> Job:
     job = request.app.state.jobs.get(run_id)
-    if job is None:
-        raise ApiError(404, "not_found", f"no run {run_id!r}", element=run_id, rule="run")
+    if job is None:  # 404, or 421 when another server process owns it (server/processes.py)
+        raise unknown_run(request.app.state.storage, request.app.state.process, run_id)
     assert isinstance(job, Job)
     return job
 
