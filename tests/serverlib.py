@@ -117,6 +117,8 @@ class ServerProcess:
         seed: bool = False,
         log: Path | None = None,
         extra: tuple[str, ...] = (),
+        env: dict[str, str] | None = None,
+        wait: bool = True,
     ) -> None:
         self.db = db
         self.port = free_port()
@@ -141,13 +143,14 @@ class ServerProcess:
             args.append("--no-seed")
         args.extend(extra)  # e.g. --auth (then /api/health answers 401: the server is up)
         self._log_file = self.log.open("ab")
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        environ = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.proc = subprocess.Popen(
-            args, cwd=ROOT, stdout=self._log_file, stderr=subprocess.STDOUT, env=env
+            args, cwd=ROOT, stdout=self._log_file, stderr=subprocess.STDOUT, env=environ
         )
-        self._wait_ready()
+        if wait:  # else the caller calls wait_ready (several servers start side by side)
+            self.wait_ready()
 
-    def _wait_ready(self, timeout_s: float = 30.0) -> None:
+    def wait_ready(self, timeout_s: float = 30.0) -> None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
