@@ -28,10 +28,12 @@ editor: web/dist/index.html
 
 # What the tests need from the machine, from Debian's packages when missing: a C compiler
 # and make for the C back end, Chromium for the browser tests (Debian's, never a
-# downloaded one: Playwright drives /usr/bin/chromium). tests/needs.py fails a test that
-# still finds one missing, saying what to install.
+# downloaded one: Playwright drives /usr/bin/chromium), PostgreSQL's server programs for
+# the tests on PostgreSQL (a throwaway cluster, tests/pglib.py). tests/needs.py fails a
+# test that still finds one missing, saying what to install.
 APT_NEEDS := $(if $(shell command -v gcc),,gcc) $(if $(shell command -v make),,make) \
-	$(if $(wildcard /usr/bin/chromium),,chromium)
+	$(if $(wildcard /usr/bin/chromium),,chromium) \
+	$(if $(wildcard /usr/lib/postgresql/*/bin/initdb),,postgresql)
 tools:
 	@if [ -n "$(strip $(APT_NEEDS))" ]; then \
 		echo "installing with apt-get: $(strip $(APT_NEEDS))"; \

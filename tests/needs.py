@@ -8,6 +8,7 @@ instead; docs/testing.md lists these skips.
 
 from __future__ import annotations
 
+import glob
 import os
 import shutil
 
@@ -36,3 +37,25 @@ def need_cc() -> None:
 def need_make() -> None:
     if shutil.which("make") is None:
         unavailable("make (apt-get install make)")
+
+
+def postgres_bin(name: str) -> str | None:
+    """A PostgreSQL server program: Debian's /usr/lib/postgresql/<version>/bin (the newest
+    version), else PATH."""
+    for found in sorted(glob.glob(f"/usr/lib/postgresql/*/bin/{name}"), reverse=True):
+        return found
+    return shutil.which(name)
+
+
+def need_postgres() -> tuple[str, str]:
+    """initdb and pg_ctl for the throwaway cluster of the tests (tests/pglib.py). Missing,
+    they fail the test whoever runs it, never a skip: the storage and API tests are the
+    suite's half on PostgreSQL (docs/testing.md, "Both databases")."""
+    initdb, pg_ctl = postgres_bin("initdb"), postgres_bin("pg_ctl")
+    if initdb is None or pg_ctl is None:
+        pytest.fail(
+            "the test suite needs PostgreSQL's initdb and pg_ctl (apt-get install postgresql;"
+            " `make tools` does)",
+            pytrace=False,
+        )
+    return initdb, pg_ctl

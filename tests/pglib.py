@@ -5,17 +5,19 @@
     cluster.new_database()  a fresh database with the schema, copied from a template
                             database that was migrated once (CREATE DATABASE … TEMPLATE),
                             so a test pays a few milliseconds, not a migration
-    postgres_bin(name)      a PostgreSQL program: /usr/lib/postgresql/*/bin, then PATH
 
-The cluster trades durability for speed (`fsync=off`): the tests kill server processes,
-never PostgreSQL itself. As root (a container), the cluster runs as the `postgres` user,
-since PostgreSQL refuses to run as root. tests/conftest.py starts one per test session
+PostgreSQL's programs come from tests/needs.py (`need_postgres`: a failure naming the
+package when they are missing; `make tools` installs it).
+
+The tests' cluster trades durability for speed (`fsync=off`): the tests kill server
+processes, never PostgreSQL itself (bench/write_storm_db.py starts a durable one). As
+root (a container), the cluster runs as the `postgres` user, since PostgreSQL refuses to
+run as root. tests/conftest.py starts one per test session
 (one per xdist worker) on first use and stops it at the end.
 """
 
 from __future__ import annotations
 
-import glob
 import itertools
 import os
 import shutil
@@ -24,25 +26,8 @@ import time
 from pathlib import Path
 
 import psycopg
-from needs import unavailable
+from needs import need_postgres
 from serverlib import free_port
-
-APT = "PostgreSQL (apt-get install postgresql; `make tools` does)"
-
-
-def postgres_bin(name: str) -> str | None:
-    for found in sorted(glob.glob(f"/usr/lib/postgresql/*/bin/{name}"), reverse=True):
-        return found
-    return shutil.which(name)
-
-
-def need_postgres() -> tuple[str, str]:
-    """initdb and pg_ctl, or a failure (a skip outside `make test`) naming the package."""
-    initdb, pg_ctl = postgres_bin("initdb"), postgres_bin("pg_ctl")
-    if initdb is None or pg_ctl is None:
-        unavailable(APT)
-    assert initdb and pg_ctl
-    return initdb, pg_ctl
 
 
 class Cluster:
@@ -61,7 +46,9 @@ class Cluster:
         return f"postgresql://postgres@127.0.0.1:{self.port}/{database}"
 
     @classmethod
-    def start(cls, root: Path) -> Cluster:
+    def start(cls, root: Path, *, durable: bool = False) -> Cluster:
+        """A new cluster; `durable` keeps PostgreSQL's defaults (fsync, synchronous
+        commit) as a benchmark against SQLite's synchronous=FULL needs."""
         initdb, pg_ctl = need_postgres()
         owner = "postgres" if os.geteuid() == 0 else None
         root.mkdir(parents=True, exist_ok=True)
@@ -82,10 +69,10 @@ class Cluster:
                 "--no-sync",
             ]
         )
-        options = (
-            f"-p {cluster.port} -k {root} -c listen_addresses=127.0.0.1 -c fsync=off"
-            " -c synchronous_commit=off -c full_page_writes=off -c max_connections=200"
-        )
+        options = f"-p {cluster.port} -k {root} -c listen_addresses=127.0.0.1"
+        options += " -c max_connections=200"
+        if not durable:
+            options += " -c fsync=off -c synchronous_commit=off -c full_page_writes=off"
         cluster._run(
             [
                 pg_ctl,

@@ -1,6 +1,7 @@
-"""Issue 16's acceptance on a real PostgreSQL: two server processes on one database,
-4 writers on each with retry on 409, an editor's event stream on each; then a second
-storm on the same two processes in which one is killed (SIGKILL) half-way.
+"""Issue 16's acceptance on a real PostgreSQL: the two-process set-up of docs/deploy.md
+(without its proxy: the client switches), then on it two server processes on one
+database, 4 writers on each with retry on 409, an editor's event stream on each; then a
+second storm on the same two processes in which one is killed (SIGKILL) half-way.
 tests/stormlib.py says what is checked.
 
 The default run writes STORM_OPS operations per writer (kept small: the suite's budget);
@@ -16,8 +17,10 @@ from typing import Any
 
 import httpx
 import pytest
-from serverlib import ServerProcess
+from serverlib import ServerProcess, make_valid_program
 from stormlib import start_servers, storm, verify
+
+from server.cli import main as cli_main
 
 WRITERS_EACH = 4
 STORM_OPS = int(os.environ.get("DUALFLOW_STORM_OPS", "12"))
@@ -27,13 +30,43 @@ STORM_OPS = int(os.environ.get("DUALFLOW_STORM_OPS", "12"))
 def servers(
     pg_cluster: Any, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[dict[str, ServerProcess]]:
-    """Two server processes, A and B, on one fresh PostgreSQL database (both tests)."""
+    """Two server processes, A and B, on one fresh PostgreSQL database, started as
+    docs/deploy.md starts them (`dualflow db upgrade`, then `dualflow serve --db`)."""
     url = pg_cluster.new_database()
+    assert cli_main(["db", "upgrade", "--db", url]) == 0
     started = start_servers(url, tmp_path_factory.mktemp("storm"))
     yield started
     for s in started.values():
         s.stop()
     pg_cluster.drop_database(url)
+
+
+def test_the_two_process_example_of_the_deploy_page(servers: dict[str, ServerProcess]) -> None:
+    with (
+        httpx.Client(base_url=servers["A"].url, timeout=60) as a,
+        httpx.Client(base_url=servers["B"].url, timeout=60) as b,
+    ):
+        health = [a.get("/api/health").json(), b.get("/api/health").json()]
+        assert [h["database"]["kind"] for h in health] == ["postgresql"] * 2
+        assert health[0]["database"]["location"] == health[1]["database"]["location"]
+        assert health[0]["process"]["pid"] != health[1]["process"]["pid"]
+        assert a.post("/api/programs", json={"name": "Shared"}).status_code == 201
+        ops = [{"op": "set_box", "view": "cf2", "element": "s3", "box": {"x": 5, "y": 5}}]
+        r = b.post("/api/programs/Shared/operations", json={"base_revision": 1, "operations": ops})
+        assert r.status_code == 200, r.text
+        assert a.get("/api/programs/Shared").json() == b.get("/api/programs/Shared").json()
+        stale = a.post(
+            "/api/programs/Shared/operations", json={"base_revision": 1, "operations": ops}
+        )
+        assert stale.status_code == 409 and stale.json()["error"]["current_revision"] == 2
+        # a run started on A is A's: B names A (docs/deploy.md, "Runs")
+        make_valid_program(a, "Runnable")
+        r = a.post("/api/runs", json={"program": "Runnable", "scenario": "nominal"})
+        assert r.status_code == 202, r.text
+        run = r.json()["id"]
+        assert a.get(f"/api/runs/{run}").status_code == 200
+        elsewhere = b.get(f"/api/runs/{run}").json()["error"]
+        assert elsewhere["code"] == "run_elsewhere" and servers["A"].url in elsewhere["message"]
 
 
 def test_two_processes_lose_no_update_and_stream_every_change_once(
