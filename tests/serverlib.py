@@ -96,6 +96,22 @@ def make_valid_program(http: httpx.Client | TestClient, name: str = "P") -> dict
     return result
 
 
+def get_answers(api: TestClient, kinds: dict[str, list[str]]) -> dict[str, Any]:
+    """Every GET answer about every stored document, keyed by its path."""
+    out: dict[str, Any] = {}
+    for kind, names in kinds.items():
+        base = f"/api/{kind}"
+        out[base] = api.get(base).json()
+        for name in names:
+            history = api.get(f"{base}/{name}/revisions").json()
+            out[f"{base}/{name}/revisions"] = history
+            out[f"{base}/{name}/export"] = api.get(f"{base}/{name}/export").text
+            for h in history:
+                path = f"{base}/{name}?revision={h['revision']}"
+                out[path] = api.get(path).json()
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # A real server
 

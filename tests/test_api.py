@@ -11,11 +11,20 @@ from typing import Any
 
 import httpx
 import pytest
-from serverlib import TestClient, client, error_of, make_valid_program, running_server, settings
+from serverlib import (
+    TestClient,
+    client,
+    error_of,
+    get_answers,
+    make_valid_program,
+    running_server,
+    settings,
+)
 
 import blocks
 from blocks import new_program, parse_operations
 from server.app import create_app
+from server.cli import main as dualflow_main
 from server.cli_serve import main as cli_main
 from server.settings import Settings
 from server.storage import SqliteStorage
@@ -565,7 +574,11 @@ def _build_script() -> Any:
     return module
 
 
-def test_pick_and_place_built_over_http_equals_the_example(tmp_path: Path) -> None:
+def test_pick_and_place_built_over_http_equals_the_example(
+    tmp_path: Path, pg_url: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Then `dualflow db copy` of that SQLite file, PickAndPlace's full history, into
+    PostgreSQL: identical GET answers (issue 16; docs/deploy.md)."""
     script = _build_script()
     gestures: list[list[dict[str, Any]]] = script.operations()
     start = new_program(script.NAME, script.DOC)
@@ -589,3 +602,13 @@ def test_pick_and_place_built_over_http_equals_the_example(tmp_path: Path) -> No
         assert r.json()["diagnostics"] == []
         exported = http.get(f"/api/programs/{name}/export").text
     assert exported == example
+    db = tmp_path / "dualflow.db"
+    assert dualflow_main(["db", "copy", "--from", f"sqlite:///{db}", "--to", pg_url]) == 0
+    assert "copied 1 programs" in capsys.readouterr().out
+    kinds = {"programs": [name], "libraries": []}
+    with TestClient(create_app(settings(tmp_path, database=str(db)))) as api:
+        before = get_answers(api, kinds)
+    with TestClient(create_app(settings(tmp_path, database=pg_url))) as api:
+        after = get_answers(api, kinds)
+    assert len(before[f"/api/programs/{name}/revisions"]) == 1 + len(gestures)
+    assert after == before

@@ -6,10 +6,9 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
 
 import pytest
-from serverlib import TestClient, client, error_of, settings
+from serverlib import TestClient, client, error_of, get_answers, settings
 
 from server import migrations
 from server.app import create_app
@@ -60,22 +59,6 @@ def test_db_upgrade_names_a_database_it_cannot_open(
     assert "cannot open" in capsys.readouterr().err
 
 
-def _answers(api: TestClient, kinds: dict[str, list[str]]) -> dict[str, Any]:
-    """Every GET answer about every stored document, keyed by its path."""
-    out: dict[str, Any] = {}
-    for kind, names in kinds.items():
-        base = f"/api/{kind}"
-        out[base] = api.get(base).json()
-        for name in names:
-            history = api.get(f"{base}/{name}/revisions").json()
-            out[f"{base}/{name}/revisions"] = history
-            out[f"{base}/{name}/export"] = api.get(f"{base}/{name}/export").text
-            for h in history:
-                path = f"{base}/{name}?revision={h['revision']}"
-                out[path] = api.get(path).json()
-    return out
-
-
 def test_db_copy_gives_identical_answers(
     tmp_path: Path, pg_url: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -106,9 +89,9 @@ def test_db_copy_gives_identical_answers(
     assert cli_main(["db", "copy", "--from", f"sqlite:///{source}", "--to", pg_url]) == 0
     assert "copied" in capsys.readouterr().out
     with TestClient(create_app(settings(tmp_path, database=str(source)))) as api:
-        before = _answers(api, kinds)
+        before = get_answers(api, kinds)
     with TestClient(create_app(settings(tmp_path, database=pg_url))) as api:
-        after = _answers(api, kinds)
+        after = get_answers(api, kinds)
     assert after == before
     copied = open_storage(pg_url)
     assert copied.user_password("ann") == "hash"

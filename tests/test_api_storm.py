@@ -22,6 +22,8 @@ from stormlib import start_servers, storm, verify
 
 from server.cli import main as cli_main
 
+pytestmark = pytest.mark.slow  # two server processes, storms of writes (docs/testing.md)
+
 WRITERS_EACH = 4
 STORM_OPS = int(os.environ.get("DUALFLOW_STORM_OPS", "12"))
 
