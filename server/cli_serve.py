@@ -21,7 +21,7 @@ from typing import Any
 from blocks import dumps, package_libraries
 
 from .settings import DEFAULT_DATABASE, Settings
-from .storage import NotFound, StorageError, open_storage, sqlite_path
+from .storage import NotFound, StorageError, is_postgres_url, open_storage, sqlite_path
 
 
 def serve(args: argparse.Namespace) -> int:
@@ -126,17 +126,21 @@ def _stored(args: argparse.Namespace, url: str, kind: str) -> tuple[str | None, 
     """The document text and its revision, or (None, exit code) after an error line.
     Stored libraries come first, then the shipped ones, as for the API."""
     try:
-        path = sqlite_path(url)
+        path = None if is_postgres_url(url) else sqlite_path(url)
     except ValueError as exc:
         print(f"dualflow export: {exc}", file=sys.stderr)
         return None, 2
-    if not path.is_file():
+    if path is not None and not path.is_file():
         shipped = _shipped_text(kind, args.name, args.rev)
         if shipped is not None:
             return shipped, 0
         print(f"dualflow export: no database at {path}", file=sys.stderr)
         return None, 2
-    storage = open_storage(url)
+    try:
+        storage = open_storage(url)
+    except StorageError as exc:
+        print(f"dualflow export: {exc}", file=sys.stderr)
+        return None, 2
     try:
         revision = storage.get_revision(kind, args.name, args.rev)
     except NotFound as exc:
@@ -172,7 +176,8 @@ def register(subparsers: Any) -> None:
         "--db",
         default=None,
         metavar="URL",
-        help=f"SQLite file or sqlite:///path URL (default {DEFAULT_DATABASE}, or $DUALFLOW_DB)",
+        help="SQLite file, sqlite:///path URL or postgresql://user@host/db URL"
+        f" (default {DEFAULT_DATABASE}, or $DUALFLOW_DB)",
     )
     p.add_argument("--no-seed", action="store_true", help="do not seed a fresh database")
     p.add_argument(

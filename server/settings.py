@@ -3,7 +3,8 @@
     host            127.0.0.1 (never all interfaces unless asked)
     port            8000
     database        var/dualflow.db (relative to the working directory), or a
-                    `sqlite:///relative/path` / `sqlite:////absolute/path` URL
+                    `sqlite:///relative/path` / `sqlite:////absolute/path` URL, or a
+                    `postgresql://user@host/db` URL (server/storage_pg.py, docs/deploy.md)
     max_body_bytes  5 MiB
     examples_dir    the project's examples/ (seeded into a fresh database); None = no seeding
     view3d_port     8081: the 3D view's viser server (127.0.0.1; 0 = any free port; a busy

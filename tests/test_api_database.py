@@ -93,6 +93,9 @@ def test_db_copy_gives_identical_answers(
     with TestClient(create_app(settings(tmp_path, database=pg_url))) as api:
         after = get_answers(api, kinds)
     assert after == before
+    # `dualflow export` reads PostgreSQL as it reads SQLite
+    assert cli_main(["export", "P", "--db", pg_url]) == 0
+    assert capsys.readouterr().out == before["/api/programs/P/export"]
     copied = open_storage(pg_url)
     assert copied.user_password("ann") == "hash"
     assert copied.get_meta("seeded") is not None  # a copy is not seeded again
