@@ -337,6 +337,9 @@ def test_an_older_database_gets_the_account_tables_on_open(tmp_path: Path) -> No
     con = storage._connection()
     con.execute("DROP TABLE credentials")
     con.execute("DROP TABLE users")
+    # a file from before the accounts is from before the version table too (the
+    # accounts' tables are part of the baseline, server/migrations.py)
+    con.execute("DROP TABLE schema_migrations")
     storage.close()
     storage = SqliteStorage(tmp_path / "old.db")
     assert storage.count_users() == 0
