@@ -25,10 +25,13 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ._model import Document
+from ._model import MAX_ELEMENTS, Document, Name
 
 JSON = Any
-Path = list[str]
+# Keys of objects and record ids; a document's paths are a few steps deep.
+Path = Annotated[list[Name], Field(max_length=64)]
+Key = Name
+Index = Annotated[int, Field(ge=0, le=MAX_ELEMENTS)]
 
 
 class DiffError(ValueError):
@@ -50,8 +53,8 @@ class AddRecord(_Change):
 
     kind: Literal["add"] = "add"
     path: Path
-    key: str
-    index: int
+    key: Key
+    index: Index
     value: JSON
 
 
@@ -60,8 +63,8 @@ class RemoveRecord(_Change):
 
     kind: Literal["remove"] = "remove"
     path: Path
-    key: str
-    index: int
+    key: Key
+    index: Index
     value: JSON
 
 
@@ -82,7 +85,8 @@ class Diff(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    changes: list[Change] = []
+    # Bounded for requests (`apply_diff`); a diff of two whole documents stays below it.
+    changes: Annotated[list[Change], Field(max_length=10 * MAX_ELEMENTS)] = []
 
     def __bool__(self) -> bool:
         return bool(self.changes)
@@ -103,6 +107,7 @@ class Diff(BaseModel):
     def removed(self) -> list[str]:
         """Ids of the records removed (that existed before the diff)."""
         return _touched(self)[2]
+
 
 
 # --------------------------------------------------------------------------------------
@@ -167,7 +172,8 @@ def diff(before: JSON, after: JSON) -> Diff:
     """The changes that turn `before` into `after` (documents or their JSON trees)."""
     a = before.model_dump(mode="json") if isinstance(before, BaseModel) else before
     b = after.model_dump(mode="json") if isinstance(after, BaseModel) else after
-    changes: list[Change] = []
+    # Bounded for requests (`apply_diff`); a diff of two whole documents stays below it.
+    changes: Annotated[list[Change], Field(max_length=10 * MAX_ELEMENTS)] = []
     _diff_value([], a, b, changes)
     return Diff(changes=changes)
 
@@ -253,7 +259,8 @@ def _diff_collection(path: Path, a: JSON, b: JSON, out: list[Change]) -> None:
 
 def invert(d: Diff) -> Diff:
     """The diff that undoes `d` (applied to the result of `d`)."""
-    changes: list[Change] = []
+    # Bounded for requests (`apply_diff`); a diff of two whole documents stays below it.
+    changes: Annotated[list[Change], Field(max_length=10 * MAX_ELEMENTS)] = []
     for c in reversed(d.changes):
         if isinstance(c, AddRecord):
             changes.append(RemoveRecord(path=c.path, key=c.key, index=c.index, value=c.value))

@@ -24,6 +24,18 @@ Id = Annotated[str, StringConstraints(min_length=1, max_length=64, pattern=r"^[A
 Name = Annotated[str, StringConstraints(min_length=1, max_length=64)]
 TypeText = Annotated[str, StringConstraints(min_length=1, max_length=200)]
 ExprText = Annotated[str, StringConstraints(max_length=2000)]
+# Every size and count of a document has a bound (docs/api.md "Bounds"), said in the
+# JSON Schema: generous for what people draw, small enough that no single field makes the
+# server do unbounded work.
+MAX_ITEMS = 1_000  # ports, fields, attributes, events, enum values, branches, conditions
+MAX_DECLS = 10_000  # declarations of one kind in a document; instances of one action
+MAX_ELEMENTS = 1_000_000  # nodes and connections of a view (the JSON body bound is the same)
+MAX_PATH = 64  # steps of a port path; `uses` entries are bounded by MAX_ELEMENTS
+MAX_INDEX = 1_000_000  # an array index (array lengths are at most that)
+DocText = Annotated[str, StringConstraints(max_length=10_000)]
+VersionText = Annotated[str, StringConstraints(max_length=64)]
+# Layout coordinates and sizes, in the editor's pixels.
+Coordinate = Annotated[float, Field(ge=-1e9, le=1e9)]
 # A JSON literal: the value of a constant, a type default, a variable's initial value.
 Value = Any
 
@@ -40,7 +52,7 @@ class EnumTypeDecl(_Element):
     id: Id
     kind: Literal["enum"] = "enum"
     name: Name
-    values: list[Name]
+    values: Annotated[list[Name], Field(max_length=MAX_ITEMS)]
     default: Name | None = None
 
 
@@ -64,7 +76,7 @@ class RecordTypeDecl(_Element):
     id: Id
     kind: Literal["record"] = "record"
     name: Name
-    fields: list[RecordField]
+    fields: Annotated[list[RecordField], Field(max_length=MAX_ITEMS)]
 
 
 class ArrayTypeDecl(_Element):
@@ -105,7 +117,7 @@ class AttributeDecl(_Element):
     type: TypeText
     mode: Literal["local", "global"] = "global"
     value: ExprText | None = None
-    doc: str = ""
+    doc: DocText = ""
 
 
 # --------------------------------------------------------------------------------------
@@ -119,7 +131,7 @@ class PortDecl(_Element):
     flow: Literal["discrete", "continuous"] = "discrete"
     # Outputs only: read when an execution starts (an IN-OUT parameter).
     bidirectional: bool = False
-    doc: str = ""
+    doc: DocText = ""
 
 
 class FieldDecl(_Element):
@@ -132,7 +144,7 @@ class FieldDecl(_Element):
     type: TypeText
     direction: Literal["in", "out", "inout"] = "inout"
     flow: Literal["discrete", "continuous"] = "continuous"
-    doc: str = ""
+    doc: DocText = ""
 
 
 class PrimitiveImpl(_Element):
@@ -155,12 +167,12 @@ Implementation = Annotated[PrimitiveImpl | CompositeImpl, Field(discriminator="k
 class FunctionDecl(_Element):
     id: Id
     name: Name
-    doc: str = ""
-    inputs: list[PortDecl] = []
-    outputs: list[PortDecl] = []
+    doc: DocText = ""
+    inputs: Annotated[list[PortDecl], Field(max_length=MAX_ITEMS)] = []
+    outputs: Annotated[list[PortDecl], Field(max_length=MAX_ITEMS)] = []
     # Termination events; the first is the normal one. `error` is implicit (docs/language.md §9.5).
-    events: list[Name] = ["done"]
-    attributes: list[AttributeDecl] = []
+    events: Annotated[list[Name], Field(max_length=MAX_ITEMS)] = ["done"]
+    attributes: Annotated[list[AttributeDecl], Field(max_length=MAX_ITEMS)] = []
     # A generic function (the expression evaluator) takes its ports and formulas from
     # each instance (`Instance.generic`).
     generic: bool = False
@@ -170,9 +182,9 @@ class FunctionDecl(_Element):
 class DeviceTypeDecl(_Element):
     id: Id
     name: Name
-    doc: str = ""
-    fields: list[FieldDecl] = []
-    attributes: list[AttributeDecl] = []
+    doc: DocText = ""
+    fields: Annotated[list[FieldDecl], Field(max_length=MAX_ITEMS)] = []
+    attributes: Annotated[list[AttributeDecl], Field(max_length=MAX_ITEMS)] = []
     implementation: Implementation | None = None
 
 
@@ -188,8 +200,8 @@ class GenericOutput(_Element):
 class GenericSpec(_Element):
     """Ports and formulas of one expression-evaluator instance."""
 
-    inputs: list[PortDecl] = []
-    outputs: list[GenericOutput] = []
+    inputs: Annotated[list[PortDecl], Field(max_length=MAX_ITEMS)] = []
+    outputs: Annotated[list[GenericOutput], Field(max_length=MAX_ITEMS)] = []
 
 
 class InstanceNode(_Element):
@@ -199,7 +211,7 @@ class InstanceNode(_Element):
     # A declaration reference: `Name` (this document) or `lib.Name` (an import).
     function: Name
     # Attribute settings: constant expressions over the attributes visible here.
-    attributes: dict[Name, ExprText] = {}
+    attributes: Annotated[dict[Name, ExprText], Field(max_length=MAX_ITEMS)] = {}
     # The length of the interface's open arrays (`ARRAY OF T`: one length per instance,
     # e.g. the number of axes of a Move); None = inferred from the connections.
     array_length: Annotated[int, Field(ge=1, le=100_000)] | None = None
@@ -211,7 +223,7 @@ class DeviceNode(_Element):
     kind: Literal["device"] = "device"
     name: Name
     device_type: Name
-    attributes: dict[Name, ExprText] = {}
+    attributes: Annotated[dict[Name, ExprText], Field(max_length=MAX_ITEMS)] = {}
 
 
 class VariableNode(_Element):
@@ -243,7 +255,7 @@ DataFlowNode = Annotated[
     Field(discriminator="kind"),
 ]
 
-PathStep = str | Annotated[int, Field(ge=0)]
+PathStep = Name | Annotated[int, Field(ge=0, le=MAX_INDEX)]
 
 
 class Endpoint(_Element):
@@ -251,19 +263,19 @@ class Endpoint(_Element):
     `["pos", "x"]`; a variable itself has the empty path)."""
 
     node: Id
-    path: list[PathStep] = []
+    path: Annotated[list[PathStep], Field(max_length=MAX_PATH)] = []
 
 
 class Connection(_Element):
     id: Id
     source: Endpoint
-    sinks: Annotated[list[Endpoint], Field(min_length=1)]
+    sinks: Annotated[list[Endpoint], Field(min_length=1, max_length=MAX_DECLS)]
 
 
 class DataFlowView(_Element):
     id: Id
-    nodes: list[DataFlowNode] = []
-    connections: list[Connection] = []
+    nodes: Annotated[list[DataFlowNode], Field(max_length=MAX_ELEMENTS)] = []
+    connections: Annotated[list[Connection], Field(max_length=MAX_ELEMENTS)] = []
 
 
 # --------------------------------------------------------------------------------------
@@ -293,8 +305,8 @@ class ExternalEvent(_Element):
 class ActionNode(_ScopedNode):
     kind: Literal["action"] = "action"
     # One function instance, or one whole data-triggered set (data-flow node ids).
-    instances: list[Id]
-    external: list[ExternalEvent] = []
+    instances: Annotated[list[Id], Field(max_length=MAX_DECLS)]
+    external: Annotated[list[ExternalEvent], Field(max_length=MAX_ITEMS)] = []
 
 
 class CaseBranch(_Element):
@@ -304,7 +316,7 @@ class CaseBranch(_Element):
 
 class CaseNode(_ScopedNode):
     kind: Literal["case"] = "case"
-    branches: list[CaseBranch] = []
+    branches: Annotated[list[CaseBranch], Field(max_length=MAX_ITEMS)] = []
 
 
 class WaitCondition(_Element):
@@ -315,7 +327,7 @@ class WaitCondition(_Element):
 
 class WaitNode(_ScopedNode):
     kind: Literal["wait"] = "wait"
-    conditions: list[WaitCondition] = []
+    conditions: Annotated[list[WaitCondition], Field(max_length=MAX_ITEMS)] = []
 
 
 class ParallelPath(_Element):
@@ -326,7 +338,7 @@ class ParallelPath(_Element):
 class ParallelNode(_ScopedNode):
     kind: Literal["parallel"] = "parallel"
     join: Literal["all", "first"] = "all"
-    paths: list[ParallelPath] = []
+    paths: Annotated[list[ParallelPath], Field(max_length=64)] = []
 
 
 class TimerTrigger(_Element):
@@ -392,10 +404,10 @@ class FlowConnection(_Element):
 
 class ControlFlowView(_Element):
     id: Id
-    nodes: list[ControlFlowNode] = []
-    connections: list[FlowConnection] = []
+    nodes: Annotated[list[ControlFlowNode], Field(max_length=MAX_ELEMENTS)] = []
+    connections: Annotated[list[FlowConnection], Field(max_length=MAX_ELEMENTS)] = []
     # Device nodes of the part's data-flow view, initialised in this order (docs/language.md §8.2).
-    uses: list[Id] = []
+    uses: Annotated[list[Id], Field(max_length=MAX_ELEMENTS)] = []
 
 
 # --------------------------------------------------------------------------------------
@@ -404,14 +416,14 @@ class ControlFlowView(_Element):
 
 class Import(_Element):
     library: Name
-    version: str = ""
+    version: VersionText = ""
 
 
 class Box(_Element):
-    x: float
-    y: float
-    w: float | None = None
-    h: float | None = None
+    x: Coordinate
+    y: Coordinate
+    w: Coordinate | None = None
+    h: Coordinate | None = None
 
 
 class Body(_Element):
@@ -423,23 +435,26 @@ class Body(_Element):
 
 class Document(_Element):
     format: Literal["dualflow"] = FORMAT
-    format_version: int = FORMAT_VERSION
+    format_version: Annotated[int, Field(ge=1, le=1_000)] = FORMAT_VERSION
     kind: Literal["program", "library"]
     id: Id = "doc"
     name: Name
-    version: str = ""
-    doc: str = ""
+    version: VersionText = ""
+    doc: DocText = ""
     # The next free element number; ids are never handed out twice by the operations.
-    next_id: Annotated[int, Field(ge=1)] = 1
-    imports: list[Import] = []
-    types: list[TypeDecl] = []
-    attributes: list[AttributeDecl] = []
-    functions: list[FunctionDecl] = []
-    device_types: list[DeviceTypeDecl] = []
+    next_id: Annotated[int, Field(ge=1, le=2**53)] = 1
+    imports: Annotated[list[Import], Field(max_length=MAX_ITEMS)] = []
+    types: Annotated[list[TypeDecl], Field(max_length=MAX_DECLS)] = []
+    attributes: Annotated[list[AttributeDecl], Field(max_length=MAX_DECLS)] = []
+    functions: Annotated[list[FunctionDecl], Field(max_length=MAX_DECLS)] = []
+    device_types: Annotated[list[DeviceTypeDecl], Field(max_length=MAX_DECLS)] = []
     # Programs only; a library holds declarations alone.
     body: Body | None = None
     # view id → element id → box. Not logical content.
-    layout: dict[Id, dict[Id, Box]] = {}
+    layout: Annotated[
+        dict[Id, Annotated[dict[Id, Box], Field(max_length=MAX_ELEMENTS)]],
+        Field(max_length=MAX_DECLS),
+    ] = {}
 
 
 CompositeImpl.model_rebuild()

@@ -265,6 +265,92 @@ def test_the_openapi_requires_every_discriminator(api: TestClient) -> None:
     _refused(r, 422, "invalid_request")
 
 
+_BOUNDS = {
+    "string": {"maxLength", "enum", "const", "format"},
+    "array": {"maxItems"},
+    "number": {"maximum", "exclusiveMaximum", "enum", "const"},
+    "integer": {"maximum", "exclusiveMaximum", "enum", "const"},
+}
+
+
+def _unbounded(spec: dict[str, Any]) -> list[str]:
+    """Every string, array, number and map a request can carry (bodies and parameters,
+    through every $ref) that its schema leaves without an upper bound. A bound said on a
+    union applies to its members (a header `str | None` with maxLength)."""
+    comps = spec["components"]["schemas"]
+    seen: set[str] = set()
+    out: list[str] = []
+
+    def walk(node: Any, where: str, inherited: set[str]) -> None:
+        if isinstance(node, list):
+            for i, item in enumerate(node):
+                walk(item, f"{where}[{i}]", inherited)
+            return
+        if not isinstance(node, dict):
+            return
+        if "$ref" in node:
+            name = node["$ref"].rsplit("/", 1)[-1]
+            if name not in seen:
+                seen.add(name)
+                walk(comps[name], name, set())
+            return
+        keys = set(node) | inherited
+        kind = node.get("type")
+        if kind in _BOUNDS and not _BOUNDS[kind] & keys:
+            out.append(f"{where}: {kind}")
+        extra = node.get("additionalProperties")
+        if kind == "object" and isinstance(extra, dict) and extra and "maxProperties" not in keys:
+            out.append(f"{where}: map")
+        for key, value in node.items():
+            if key == "properties":
+                for name, sub in value.items():
+                    walk(sub, f"{where}.{name}", set())
+            elif key in ("anyOf", "oneOf", "allOf"):
+                walk(value, f"{where}/{key}", set(node) - {"type", key})
+            elif isinstance(value, dict | list) and key not in ("default", "examples"):
+                walk(value, f"{where}/{key}", set())
+
+    for path, item in spec["paths"].items():
+        for method, op in item.items():
+            if not isinstance(op, dict):
+                continue
+            for p in op.get("parameters", []):
+                walk(p.get("schema", {}), f"{method.upper()} {path} {p['name']}", set())
+            for body in op.get("requestBody", {}).get("content", {}).values():
+                walk(body.get("schema", {}), f"{method.upper()} {path} body", set())
+    return out
+
+
+def test_every_size_and_count_a_request_carries_has_a_bound_in_the_schema(
+    api: TestClient,
+) -> None:
+    spec = api.get("/openapi.json").json()
+    assert _unbounded(spec) == []
+    # the walk sees what it must: a field without its bound is found
+    spec["components"]["schemas"]["Box"]["properties"]["x"].pop("maximum")
+    assert _unbounded(spec) == ["Box.x: number"]
+
+
+@pytest.mark.parametrize(
+    ("operation", "element"),
+    [
+        ({"op": "add_function", "name": "F", "doc": "d" * 10_001}, "doc"),
+        ({"op": "add_function", "name": "F", "events": [f"e{i}" for i in range(1_001)]}, "events"),
+        ({"op": "set_box", "view": "df1", "element": "n1", "box": {"x": 1e10, "y": 0}}, "x"),
+        ({"op": "batch", "label": "l" * 201, "ops": []}, "label"),
+    ],
+)
+def test_a_value_beyond_its_bound_is_refused_naming_the_field(
+    api: TestClient, operation: dict[str, Any], element: str
+) -> None:
+    r = api.post(
+        "/api/programs/PickAndPlace/operations",
+        json={"base_revision": _latest(api), "operations": [operation]},
+    )
+    err = _refused(r, 422, "invalid_request")
+    assert element in json.dumps(err), err
+
+
 # --------------------------------------------------------------------------------------
 # Runs: the queue, cancelling
 

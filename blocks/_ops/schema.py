@@ -9,9 +9,13 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, TypeAdapter, Vali
 
 from .._diff import Diff
 from .._model import (
+    MAX_DECLS,
+    MAX_ELEMENTS,
+    MAX_ITEMS,
     AliasTypeDecl,
     ArrayTypeDecl,
     Box,
+    DocText,
     Endpoint,
     EnumTypeDecl,
     ExprText,
@@ -24,6 +28,7 @@ from .._model import (
     Trigger,
     TypeText,
     Value,
+    VersionText,
 )
 from .errors import OperationError
 
@@ -43,7 +48,7 @@ class PortSpec(_Op):
     type: TypeText
     flow: Literal["discrete", "continuous"] = "discrete"
     bidirectional: StrictBool = False
-    doc: str = ""
+    doc: DocText = ""
 
 
 class FieldSpec(_Op):
@@ -52,7 +57,7 @@ class FieldSpec(_Op):
     type: TypeText
     direction: Literal["in", "out", "inout"] = "inout"
     flow: Literal["discrete", "continuous"] = "continuous"
-    doc: str = ""
+    doc: DocText = ""
 
 
 class AttributeSpec(_Op):
@@ -61,7 +66,7 @@ class AttributeSpec(_Op):
     type: TypeText
     mode: Literal["local", "global"] = "global"
     value: ExprText | None = None
-    doc: str = ""
+    doc: DocText = ""
 
 
 class EnumTypeSpec(EnumTypeDecl):
@@ -131,12 +136,12 @@ class NewStart(_Op):
 
 class NewCase(_Op):
     kind: Literal["case"] = "case"
-    branches: list[ExprText] = []
+    branches: Annotated[list[ExprText], Field(max_length=MAX_ITEMS)] = []
 
 
 class NewWait(_Op):
     kind: Literal["wait"] = "wait"
-    conditions: list[ConditionSpec] = []
+    conditions: Annotated[list[ConditionSpec], Field(max_length=MAX_ITEMS)] = []
 
 
 class NewParallel(_Op):
@@ -177,7 +182,7 @@ NewFlowNode = Annotated[
 class AddImport(_Op):
     op: Literal["add_import"] = "add_import"
     library: Name
-    version: str = ""
+    version: VersionText = ""
 
 
 class RemoveImport(_Op):
@@ -206,11 +211,11 @@ class RemoveType(_Op):
 class AddFunction(_Op):
     op: Literal["add_function"] = "add_function"
     name: Name
-    doc: str = ""
-    inputs: list[PortSpec] = []
-    outputs: list[PortSpec] = []
-    events: list[Name] = ["done"]
-    attributes: list[AttributeSpec] = []
+    doc: DocText = ""
+    inputs: Annotated[list[PortSpec], Field(max_length=MAX_ITEMS)] = []
+    outputs: Annotated[list[PortSpec], Field(max_length=MAX_ITEMS)] = []
+    events: Annotated[list[Name], Field(max_length=MAX_ITEMS)] = ["done"]
+    attributes: Annotated[list[AttributeSpec], Field(max_length=MAX_ITEMS)] = []
     generic: StrictBool = False
 
 
@@ -224,11 +229,11 @@ class UpdateFunction(_Op):
     op: Literal["update_function"] = "update_function"
     function: Id
     name: Name | None = None
-    doc: str | None = None
-    inputs: list[PortSpec] | None = None
-    outputs: list[PortSpec] | None = None
-    events: list[Name] | None = None
-    events_renamed: dict[Name, Name] = {}
+    doc: DocText | None = None
+    inputs: Annotated[list[PortSpec], Field(max_length=MAX_ITEMS)] | None = None
+    outputs: Annotated[list[PortSpec], Field(max_length=MAX_ITEMS)] | None = None
+    events: Annotated[list[Name], Field(max_length=MAX_ITEMS)] | None = None
+    events_renamed: Annotated[dict[Name, Name], Field(max_length=MAX_ITEMS)] = {}
     generic: StrictBool | None = None
 
 
@@ -240,9 +245,9 @@ class RemoveFunction(_Op):
 class AddDeviceType(_Op):
     op: Literal["add_device_type"] = "add_device_type"
     name: Name
-    doc: str = ""
-    fields: list[FieldSpec] = []
-    attributes: list[AttributeSpec] = []
+    doc: DocText = ""
+    fields: Annotated[list[FieldSpec], Field(max_length=MAX_ITEMS)] = []
+    attributes: Annotated[list[AttributeSpec], Field(max_length=MAX_ITEMS)] = []
 
 
 class UpdateDeviceType(_Op):
@@ -251,8 +256,8 @@ class UpdateDeviceType(_Op):
     op: Literal["update_device_type"] = "update_device_type"
     device_type: Id
     name: Name | None = None
-    doc: str | None = None
-    fields: list[FieldSpec] | None = None
+    doc: DocText | None = None
+    fields: Annotated[list[FieldSpec], Field(max_length=MAX_ITEMS)] | None = None
 
 
 class RemoveDeviceType(_Op):
@@ -301,7 +306,7 @@ class AddInstance(_Op):
     view: Id
     function: Name
     name: Name | None = None
-    attributes: dict[Name, ExprText] = {}
+    attributes: Annotated[dict[Name, ExprText], Field(max_length=MAX_ITEMS)] = {}
     array_length: Annotated[int, Field(ge=1, le=100_000)] | None = None
     generic: GenericSpec | None = None
     scope: Id | None = None
@@ -314,7 +319,7 @@ class AddDevice(_Op):
     view: Id
     device_type: Name
     name: Name | None = None
-    attributes: dict[Name, ExprText] = {}
+    attributes: Annotated[dict[Name, ExprText], Field(max_length=MAX_ITEMS)] = {}
 
 
 class AddVariable(_Op):
@@ -406,7 +411,7 @@ class Connect(_Op):
     op: Literal["connect"] = "connect"
     view: Id
     source: Endpoint
-    sinks: Annotated[list[Endpoint], Field(min_length=1)]
+    sinks: Annotated[list[Endpoint], Field(min_length=1, max_length=MAX_DECLS)]
 
 
 class AddSink(_Op):
@@ -475,8 +480,8 @@ class UpdateFlowNode(_Op):
     op: Literal["update_flow_node"] = "update_flow_node"
     view: Id
     node: Id
-    branches: list[BranchSpec] | None = None
-    conditions: list[ConditionSpec] | None = None
+    branches: Annotated[list[BranchSpec], Field(max_length=MAX_ITEMS)] | None = None
+    conditions: Annotated[list[ConditionSpec], Field(max_length=MAX_ITEMS)] | None = None
     event: Name | None = None
     trigger: Trigger | None = None
     join: Literal["all", "first"] | None = None
@@ -519,7 +524,7 @@ class WrapInParallel(_Op):
 
     op: Literal["wrap_in_parallel"] = "wrap_in_parallel"
     view: Id
-    nodes: Annotated[list[Id], Field(min_length=1)]
+    nodes: Annotated[list[Id], Field(min_length=1, max_length=MAX_ELEMENTS)]
     join: Literal["all", "first"] = "all"
     entry: Id | None = None
 
@@ -534,7 +539,7 @@ class MoveToScope(_Op):
 class ReorderUses(_Op):
     op: Literal["reorder_uses"] = "reorder_uses"
     view: Id
-    uses: list[Id]
+    uses: Annotated[list[Id], Field(max_length=MAX_ELEMENTS)]
 
 
 # --------------------------------------------------------------------------------------
@@ -566,8 +571,8 @@ class Batch(_Op):
     """Several operations as one user gesture: one history entry, one diff."""
 
     op: Literal["batch"] = "batch"
-    label: str = ""
-    ops: list[Operation]
+    label: Annotated[str, Field(max_length=200)] = ""
+    ops: Annotated[list[Operation], Field(max_length=10_000)]
 
 
 Operation = Annotated[

@@ -86,7 +86,7 @@ LastEventIdHeader = Annotated[
     str | None,
     Header(
         # checked by _resume_point (a refusal names header/last-event-id)
-        json_schema_extra={"pattern": r"^[0-9]{0,16}$"},
+        json_schema_extra={"pattern": r"^[0-9]{0,16}$", "maxLength": 16},
         description="Standard SSE resumption: the id (a revision number) of the last event"
         " received; the stream replays the revisions after it. Empty: absent.",
     ),

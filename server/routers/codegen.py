@@ -44,7 +44,10 @@ class GenerateRequest(BaseModel):
         "sequential", max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION
     )
     scenario: str | None = Field(
-        None, pattern=SCENARIO_PATTERN, description="fold this scenario's attributes in"
+        None,
+        max_length=64,
+        pattern=SCENARIO_PATTERN,
+        description="fold this scenario's attributes in",
     )
 
 
@@ -206,7 +209,7 @@ def generate_program_zip(
     mapping: Annotated[
         str, Query(max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION)
     ] = "sequential",
-    scenario: Annotated[str | None, Query(pattern=SCENARIO_PATTERN)] = None,
+    scenario: Annotated[str | None, Query(max_length=64, pattern=SCENARIO_PATTERN)] = None,
 ) -> Response:
     req = GenerateRequest(revision=revision, language=language, mapping=mapping, scenario=scenario)
     compiled, rev = _generate(storage, settings, loader, name, req)

@@ -64,7 +64,7 @@ class RunRequest(BaseModel):
     mapping: str = Field(
         "sequential", max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION
     )
-    scenario: str | dict[str, Any] = Field(
+    scenario: Annotated[str, Field(max_length=64)] | dict[str, Any] = Field(
         description="a name from GET /api/scenarios, or a scenario document (its duration"
         " finite and at most the server's max_run_duration_s, 3600 s by default)"
     )
@@ -305,7 +305,7 @@ async def run_events(
 def get_trace(
     request: Request,
     run_id: RunId,
-    format: Annotated[str, Query(pattern="^(npz|json)$")] = "npz",
+    format: Annotated[str, Query(max_length=4, pattern="^(npz|json)$")] = "npz",
     channels: Annotated[str | None, Query(max_length=4000)] = None,
     every: Annotated[int, Query(ge=1, le=1_000_000)] = 1,
 ) -> Any:

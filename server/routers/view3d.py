@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, WebSocket
+from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -22,6 +23,8 @@ from ..view3d.proxy import client_index, proxy, subprotocol
 from ..view3d.service import NoTrace, View3D
 from ..view3d.traces import RunTrace
 from ..wire import ErrorBody
+
+RunId = Annotated[str, PathParam(min_length=1, max_length=64)]
 
 router = APIRouter(
     tags=["view3d"],
@@ -156,7 +159,7 @@ def show(request: Request, body: ShowRequest) -> ShowResult:
     operation_id="getRunInterference",
     summary="A run's interference: finger in object, object pushed, end-stop hits",
 )
-def get_interference(request: Request, run_id: str) -> InterferenceList:
+def get_interference(request: Request, run_id: RunId) -> InterferenceList:
     job = _job(request, run_id)
     rt = _trace(request, job)
     return InterferenceList(
@@ -176,7 +179,7 @@ def get_interference(request: Request, run_id: str) -> InterferenceList:
 )
 def get_replay_html(
     request: Request,
-    run_id: str,
+    run_id: RunId,
     fps: Annotated[int, Query(ge=1, le=60)] = 30,
 ) -> Response:
     job = _job(request, run_id)
