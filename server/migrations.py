@@ -42,6 +42,8 @@ class Step:
 # The baseline: the schema of server/storage.py as it was before versioned migrations.
 # PostgreSQL spells the same columns with its own types; times are ISO text in both, so
 # that both answer identical JSON; `user` is quoted (a reserved word in PostgreSQL).
+# Accounts (server/auth.py, docs/security.md): `password` is an argon2id hash, `secret` a
+# SHA-256 digest.
 _BASELINE = """
 CREATE TABLE IF NOT EXISTS meta (
     key   TEXT PRIMARY KEY,
