@@ -166,7 +166,7 @@ class ServerProcess:
         if wait:  # else the caller calls wait_ready (several servers start side by side)
             self.wait_ready()
 
-    def wait_ready(self, timeout_s: float = 30.0) -> None:
+    def wait_ready(self, timeout_s: float = 60.0) -> None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:

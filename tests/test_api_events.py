@@ -18,16 +18,16 @@ from typing import Any
 
 import httpx
 import pytest
-import serverlib
 from fastapi import FastAPI
 from serverlib import ServerProcess, error_of, free_port, settings
 
 from server.app import create_app
 from server.serving import Server, server_for
 
-# Every test on SQLite and PostgreSQL (docs/testing.md, "Both databases"): on PostgreSQL
-# the streams are woken by the database's notifications instead of polling it.
-pytestmark = pytest.mark.usefixtures("both_databases")
+# The tests of one server run on SQLite and PostgreSQL (docs/testing.md, "Both
+# databases"): on PostgreSQL the streams are woken by the database's notifications instead
+# of polling it. Two processes on PostgreSQL: tests/test_api_storm.py.
+both = pytest.mark.usefixtures("both_databases")
 
 DEADLINE_S = 60.0  # the machine may be loaded: a deadline, never a measure
 TIMEOUT = httpx.Timeout(DEADLINE_S)
@@ -161,6 +161,7 @@ def _ready(s: Stream, after: int, latest: int) -> None:
 # One server
 
 
+@both
 def test_an_applied_operation_arrives_as_its_revision(tmp_path: Path) -> None:
     with live_app(tmp_path) as live, httpx.Client(base_url=live.url, timeout=TIMEOUT) as http:
         assert http.post("/api/programs", json={"name": "P"}).status_code == 201
@@ -197,6 +198,7 @@ def test_an_applied_operation_arrives_as_its_revision(tmp_path: Path) -> None:
             assert imported.data["operation_count"] == 0
 
 
+@both
 def test_resume_replays_the_revisions_after_the_last_event_id_in_order(tmp_path: Path) -> None:
     with live_app(tmp_path) as live, httpx.Client(base_url=live.url, timeout=TIMEOUT) as http:
         http.post("/api/programs", json={"name": "P"})
@@ -227,6 +229,7 @@ def test_resume_replays_the_revisions_after_the_last_event_id_in_order(tmp_path:
             assert [e.id for e in s.revisions(1)] == ["8"]
 
 
+@both
 def test_a_replay_past_the_limit_is_a_reset_to_the_latest_revision(tmp_path: Path) -> None:
     with (
         live_app(tmp_path, max_event_replay=3) as live,
@@ -258,6 +261,7 @@ def test_a_replay_past_the_limit_is_a_reset_to_the_latest_revision(tmp_path: Pat
             assert reset.data["after"] == 40
 
 
+@both
 def test_a_hundred_interleaved_writes_arrive_once_each_in_order(tmp_path: Path) -> None:
     with live_app(tmp_path) as live, httpx.Client(base_url=live.url, timeout=TIMEOUT) as http:
         http.post("/api/programs", json={"name": "P"})
@@ -294,6 +298,7 @@ def test_a_hundred_interleaved_writes_arrive_once_each_in_order(tmp_path: Path) 
         assert latest == base + 100
 
 
+@both
 def test_heartbeats_keep_an_idle_stream_open(tmp_path: Path) -> None:
     with (
         live_app(tmp_path, event_heartbeat_s=0.2) as live,
@@ -307,6 +312,7 @@ def test_heartbeats_keep_an_idle_stream_open(tmp_path: Path) -> None:
             assert [e.id for e in s.revisions(1)] == ["2"]  # still following
 
 
+@both
 def test_a_library_has_its_stream_too(tmp_path: Path) -> None:
     with live_app(tmp_path) as live, httpx.Client(base_url=live.url, timeout=TIMEOUT) as http:
         assert http.post("/api/libraries", json={"name": "L"}).status_code == 201
@@ -324,6 +330,7 @@ def test_a_library_has_its_stream_too(tmp_path: Path) -> None:
         assert (r.status_code, error_of(r)["code"]) == (404, "not_found")
 
 
+@both
 def test_refusals_come_before_the_stream(tmp_path: Path) -> None:
     with live_app(tmp_path) as live, httpx.Client(base_url=live.url, timeout=TIMEOUT) as http:
         http.post("/api/programs", json={"name": "P"})
@@ -358,6 +365,7 @@ def test_refusals_come_before_the_stream(tmp_path: Path) -> None:
         assert live.app.state.event_streams.count == 0
 
 
+@both
 def test_the_stream_limit_refuses_one_more_with_its_error(tmp_path: Path) -> None:
     with (
         live_app(tmp_path, max_event_streams=2) as live,
@@ -394,6 +402,7 @@ def test_the_stream_limit_refuses_one_more_with_its_error(tmp_path: Path) -> Non
             assert [e.id for e in first.revisions(1)] == ["2"]
 
 
+@both
 def test_open_streams_end_when_the_server_shuts_down(tmp_path: Path) -> None:
     with live_app(tmp_path) as live, httpx.Client(base_url=live.url, timeout=TIMEOUT) as http:
         http.post("/api/programs", json={"name": "P"})
@@ -406,11 +415,11 @@ def test_open_streams_end_when_the_server_shuts_down(tmp_path: Path) -> None:
 
 
 # --------------------------------------------------------------------------------------
-# Two server processes on one database (a SQLite file, a PostgreSQL database)
+# Two server processes on one SQLite file (on PostgreSQL: tests/test_api_storm.py)
 
 
 def test_a_stream_on_one_process_sees_the_writes_through_another(tmp_path: Path) -> None:
-    db = serverlib.DATABASE_URL or tmp_path / "shared.db"
+    db = tmp_path / "shared.db"
     a = ServerProcess(db, log=tmp_path / "a.log")
     try:
         b = ServerProcess(db, log=tmp_path / "b.log")
