@@ -21,11 +21,12 @@ from ._check._ports import DocumentPorts, FlowOutPort, document_ports
 from ._check._views import views_consistent
 from ._dataflow import DataTriggering, execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
-from ._diff import Diff, DiffError, apply_diff, diff, invert
+from ._diff import Diff, DiffError, apply_diff, apply_json, diff, invert
 from ._io import (
     FORMAT_VERSION,
     MIGRATIONS,
     DocumentError,
+    canonical_text,
     document_from_json,
     document_to_json,
     dump,
@@ -79,8 +80,10 @@ __all__ = [
     "SourceRef",
     "Workspace",
     "apply_diff",
+    "apply_json",
     "apply_ops",
     "build",
+    "canonical_text",
     "check",
     "codes",
     "diff",

@@ -343,9 +343,12 @@ def _apply_change(root: JSON, c: Change) -> JSON:
     return root
 
 
-def apply_json(tree: JSON, d: Diff) -> JSON:
-    """Apply a diff to a JSON tree (a copy is changed and returned)."""
-    root = copy.deepcopy(tree)
+def apply_json(tree: JSON, d: Diff, *, in_place: bool = False) -> JSON:
+    """Apply a diff to a JSON tree (a copy is changed and returned; with `in_place`, the
+    tree itself, in time proportional to the paths the changes follow, not to the tree:
+    the server's delta revisions and document cache, docs/architecture.md). After a
+    DiffError an in-place tree may be half changed."""
+    root = tree if in_place else copy.deepcopy(tree)
     for c in d.changes:
         root = _apply_change(root, c)
     return root

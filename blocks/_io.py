@@ -86,7 +86,13 @@ def document_to_json(doc: Document) -> dict[str, Any]:
 def dumps(doc: Document) -> str:
     """Canonical text: stable key order, two-space indent, final newline, so that a
     rebuilt document can be compared byte for byte."""
-    return json.dumps(document_to_json(doc), indent=2, ensure_ascii=False) + "\n"
+    return canonical_text(document_to_json(doc))
+
+
+def canonical_text(data: dict[str, Any]) -> str:
+    """The canonical text of a document's JSON tree (`document_to_json`'s form), without
+    validating it again: what `dumps` writes."""
+    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
 
 
 def dump(doc: Document, path: str | Path) -> None:

@@ -21,11 +21,14 @@ from . import auth, errors, guard
 from .apidocs import mount_api_docs
 from .apischema import install_openapi
 from .bounds import JsonGuard
+from .checks import BackgroundChecks
+from .doccache import DocumentCache
 from .events import EventStreams
 from .jobs import Job, JobManager
 from .pool import CpuPool
 from .ports import PortsCache
 from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
+from .routers.deps import library_loader
 from .seed import seed
 from .settings import Settings
 from .static import mount_editor
@@ -50,6 +53,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     seed(store, settings.examples_dir)
     jobs = JobManager()  # runs: child processes, stopped at shutdown
     streams = EventStreams(settings.max_event_streams)  # GET …/events, ended at shutdown
+    checks = BackgroundChecks(store, library_loader)  # large documents' diagnostics
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
@@ -67,6 +71,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
             await asyncio.to_thread(view.start)
         yield
         streams.close()
+        checks.close()
         await asyncio.to_thread(jobs.shutdown)
         await asyncio.to_thread(view.stop)
         if owned:
@@ -86,6 +91,8 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.event_streams = streams
     app.state.view3d = view
     app.state.ports = PortsCache()
+    app.state.documents = DocumentCache(settings.document_cache_bytes)
+    app.state.checks = checks
     app.state.cpu_pool = CpuPool(settings.cpu_workers, settings.cpu_queue)
     errors.install(app)
     app.include_router(programs.router)

@@ -31,6 +31,12 @@
     cpu_workers         2: requests doing CPU-heavy work (check, generate, drawings,
                         starting a run) at once
     cpu_queue           8: such requests waiting for a worker; more: 503 `server_busy`
+    document_cache_bytes    160 MiB: canonical text of the latest revisions kept in memory
+                        for edits (server/doccache.py; the trees take about 3x that)
+    inline_check_max_bytes  4 MiB: documents up to this size are checked in the answer to
+                        an edit; larger ones in the background (server/checks.py)
+    background_check_max_bytes  16 MiB: larger documents are checked only on request
+                        (GET …/check), never automatically
 
 `Settings(...)` is the defaults and what it is given, nothing else. `Settings.from_env`
 adds the environment (pydantic-settings): each setting that has a variable names it as its
@@ -100,6 +106,10 @@ class Settings(BaseSettings):
         int, Field(ge=1, le=10_000_000), _variable("DUALFLOW_MAX_DRAWING_BLOCKS")
     ] = 10_000
     event_poll_s: Annotated[float, Field(gt=0, le=10)] = 0.2
+    # Large documents (server/doccache.py, server/checks.py, docs/api.md "Large documents")
+    document_cache_bytes: Annotated[int, Field(ge=0, le=2**40)] = 160 * MIB
+    inline_check_max_bytes: Annotated[int, Field(ge=0, le=2**40)] = 4 * MIB
+    background_check_max_bytes: Annotated[int, Field(ge=0, le=2**40)] = 16 * MIB
     # Bounds on the work of one request (server/bounds.py, server/pool.py)
     max_processors: Annotated[int, Field(ge=1, le=4096), _variable("DUALFLOW_MAX_PROCESSORS")] = 64
     mappings_dir: Annotated[str | None, _variable("DUALFLOW_MAPPINGS")] = None

@@ -8,6 +8,14 @@ Every change is a new revision numbered 1, 2, … per document. A write names th
 it is based on and is refused with `StaleRevision` when that is no longer the latest; the
 check and the insert happen in one transaction, so concurrent writers cannot lose an
 update. A write that returns has been committed durably (`synchronous=FULL`).
+
+Delta revisions (docs/architecture.md, "Delta revisions"): a revision stores its whole
+document (a snapshot), or only its delta, the `blocks.Diff` from the revision before, or
+both. Reading revision r starts from the latest snapshot at or before r and applies the
+deltas after it in place (`blocks.apply_json`), so every revision reads back as the same
+canonical text it was written as. Writers store a delta for an edit and a snapshot now
+and then (`store_snapshot`, server/doccache.py decides when), so a write costs what
+changed, not the document.
 """
 
 from __future__ import annotations
@@ -22,6 +30,8 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal, Protocol, runtime_checkable
+
+from blocks import Diff, apply_json, canonical_text
 
 DocumentKind = Literal["program", "library"]
 ChangeKind = Literal["create", "operations", "import", "restore", "seed"]
@@ -84,6 +94,7 @@ class Revision:
     meta: RevisionMeta
     document: str
     operations: list[dict[str, Any]] | None
+    replayed: int = 0  # deltas applied to the latest snapshot before it to read it
 
 
 @dataclass(frozen=True)
@@ -106,14 +117,17 @@ class DocumentSummary:
 
 @dataclass(frozen=True)
 class NewRevision:
-    """What a write stores: the canonical document text and where it came from."""
+    """What a write stores: the canonical document text (a snapshot) or the delta from
+    the revision it is based on (the JSON text of a `blocks.Diff`; only for `commit`), or
+    both, and where it came from."""
 
-    document: str
+    document: str | None
     change: ChangeKind
     operations: list[dict[str, Any]] | None = None
     author: str | None = None
     comment: str | None = None
     restored_from: int | None = None
+    delta: str | None = None
 
 
 @runtime_checkable
@@ -149,6 +163,12 @@ class Storage(Protocol):
     ) -> RevisionMeta:
         """Store revision base_revision + 1 if base_revision is the latest, atomically;
         raises NotFound or StaleRevision."""
+        ...
+
+    def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
+        """Keep the whole text of a stored revision (written as a delta), so that reading
+        it and the ones after it starts there; it must be the text the revision reads as.
+        Nothing happens when the revision already has one or does not exist."""
         ...
 
     def get_meta(self, key: str) -> str | None: ...
@@ -235,7 +255,9 @@ CREATE TABLE IF NOT EXISTS revisions (
     comment       TEXT,
     operations    TEXT,
     restored_from INTEGER,
-    document      TEXT NOT NULL,
+    document      TEXT,  -- the whole canonical text (a snapshot), or NULL: see delta
+    delta         TEXT,  -- the blocks.Diff from the revision before (JSON), or NULL
+    CHECK (document IS NOT NULL OR (delta IS NOT NULL AND revision > 1)),
     PRIMARY KEY (kind, name, revision),
     FOREIGN KEY (kind, name) REFERENCES documents (kind, name)
 );
@@ -256,7 +278,46 @@ CREATE TABLE IF NOT EXISTS credentials (
 );
 """
 
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"
+
+# Schema 1 -> 2, delta revisions: `revisions.document` becomes nullable and `revisions.delta`
+# is added. SQLite cannot relax a NOT NULL constraint in place, so the table is rebuilt
+# (rows copied as they are: every old revision keeps its snapshot). In one write
+# transaction; nothing happens on a database that has the column already.
+_UPGRADE_TO_DELTA_REVISIONS = """
+CREATE TABLE revisions_v2 (
+    kind          TEXT NOT NULL,
+    name          TEXT NOT NULL,
+    revision      INTEGER NOT NULL CHECK (revision >= 1),
+    created_at    TEXT NOT NULL,
+    change        TEXT NOT NULL,
+    author        TEXT,
+    comment       TEXT,
+    operations    TEXT,
+    restored_from INTEGER,
+    document      TEXT,
+    delta         TEXT,
+    CHECK (document IS NOT NULL OR (delta IS NOT NULL AND revision > 1)),
+    PRIMARY KEY (kind, name, revision),
+    FOREIGN KEY (kind, name) REFERENCES documents (kind, name)
+);
+INSERT INTO revisions_v2 (kind, name, revision, created_at, change, author, comment,
+    operations, restored_from, document, delta)
+    SELECT kind, name, revision, created_at, change, author, comment, operations,
+    restored_from, document, NULL FROM revisions;
+DROP TABLE revisions;
+ALTER TABLE revisions_v2 RENAME TO revisions
+"""
+
+
+def _upgrade_to_delta_revisions(con: sqlite3.Connection) -> None:
+    """Schema 1 -> 2 (see _UPGRADE_TO_DELTA_REVISIONS), inside the caller's transaction."""
+    columns = {row[1] for row in con.execute("PRAGMA table_info(revisions)")}
+    if "delta" not in columns:
+        for statement in _UPGRADE_TO_DELTA_REVISIONS.split(";"):
+            if statement.strip():
+                con.execute(statement)
+    con.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (SCHEMA_VERSION,))
 
 
 def _now() -> str:
@@ -286,6 +347,7 @@ class SqliteStorage:
                 "INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)",
                 (SCHEMA_VERSION,),
             )
+            _upgrade_to_delta_revisions(con)
 
     # -- connections -------------------------------------------------------------------
 
@@ -404,15 +466,47 @@ class SqliteStorage:
             if revision is None:
                 revision = self._latest(con, kind, name)
             row = con.execute(
-                f"SELECT {self._COLUMNS}, document FROM revisions"
+                f"SELECT {self._COLUMNS}, document IS NOT NULL FROM revisions"
                 " WHERE kind = ? AND name = ? AND revision = ?",
                 (kind, name, revision),
             ).fetchone()
             if row is None:
                 self._latest(con, kind, name)  # NotFound for the document itself first
                 raise NotFound(kind, name, revision)
+            text, replayed = self._document_text(con, kind, name, revision)
         ops = json.loads(row[5]) if row[5] is not None else None
-        return Revision(meta=self._meta(kind, name, row), document=row[7], operations=ops)
+        return Revision(
+            meta=self._meta(kind, name, row), document=text, operations=ops, replayed=replayed
+        )
+
+    @staticmethod
+    def _document_text(
+        con: sqlite3.Connection, kind: DocumentKind, name: str, revision: int
+    ) -> tuple[str, int]:
+        """The text of a revision (in the caller's read transaction) and the number of
+        deltas applied to read it: the latest snapshot at or before it, then the deltas
+        after that snapshot in order."""
+        base, text = con.execute(
+            "SELECT revision, document FROM revisions WHERE kind = ? AND name = ?"
+            " AND revision <= ? AND document IS NOT NULL ORDER BY revision DESC LIMIT 1",
+            (kind, name, revision),
+        ).fetchone()
+        if base == revision:
+            return str(text), 0
+        tree = json.loads(text)
+        del text
+        deltas = con.execute(
+            "SELECT revision, delta FROM revisions WHERE kind = ? AND name = ?"
+            " AND revision > ? AND revision <= ? ORDER BY revision",
+            (kind, name, base, revision),
+        )
+        count = 0
+        for number, delta in deltas:
+            if delta is None or number != base + count + 1:  # pragma: no cover - CHECK
+                raise StorageError(f"revision {number} of {kind} {name!r} has no delta")
+            tree = apply_json(tree, Diff.model_validate_json(delta), in_place=True)
+            count += 1
+        return canonical_text(tree), count
 
     def list_revisions(self, kind: DocumentKind, name: str) -> list[RevisionMeta]:
         with self._read() as con:
@@ -454,11 +548,14 @@ class SqliteStorage:
     def _insert(
         con: sqlite3.Connection, kind: DocumentKind, name: str, revision: int, new: NewRevision
     ) -> RevisionMeta:
+        if new.document is None and (new.delta is None or revision == 1):
+            raise ValueError("a new revision needs its document (or, after the first, a delta)")
         now = _now()
         ops = json.dumps(new.operations, ensure_ascii=False) if new.operations is not None else None
         con.execute(
             "INSERT INTO revisions (kind, name, revision, created_at, change, author, comment,"
-            " operations, restored_from, document) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " operations, restored_from, document, delta)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 kind,
                 name,
@@ -470,6 +567,7 @@ class SqliteStorage:
                 ops,
                 new.restored_from,
                 new.document,
+                new.delta,
             ),
         )
         return RevisionMeta(
@@ -515,6 +613,14 @@ class SqliteStorage:
             if updated.rowcount != 1:  # pragma: no cover - guarded by the write lock
                 raise StaleRevision(kind, name, base_revision, self._latest(con, kind, name))
             return meta
+
+    def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
+        with self._write() as con:
+            con.execute(
+                "UPDATE revisions SET document = ? WHERE kind = ? AND name = ?"
+                " AND revision = ? AND document IS NULL",
+                (document, kind, name, revision),
+            )
 
     # -- metadata ----------------------------------------------------------------------
 

@@ -118,6 +118,18 @@ class HistoryResult(_Wire):
     redo: list[HistoryEntry]
 
 
+DiagnosticsStatus = Annotated[
+    Literal["included", "pending", "on_request"],
+    Field(
+        description="`included`: `diagnostics` are this revision's. `pending`: the document"
+        " is larger than the server checks in an answer; `diagnostics` is empty and they are"
+        " computed in the background, then sent on the document's event stream (`event:"
+        " diagnostics`) and answered by GET …/check. `on_request`: too large to be checked"
+        " automatically; GET …/check computes them."
+    ),
+]
+
+
 class WriteResult(_Wire):
     """The answer to every write: the new revision, its document and its diagnostics (a
     program that fails checking is stored and answered normally)."""
@@ -131,7 +143,20 @@ class WriteResult(_Wire):
     diagnostics: list[Diagnostic]
 
 
-class OperationsResult(WriteResult):
+class OperationsResult(_Wire):
+    """The answer to an edit (docs/api.md, "Large documents"): as every write's, except
+    that with `answer: "diff"` it carries no document and no ports table (`null`; the
+    diff turns the base revision's document into the new one), and that the diagnostics
+    of a large document come later (`diagnostics_status`)."""
+
+    name: str
+    kind: Literal["program", "library"]
+    revision: int
+    info: RevisionInfo
+    document: DocumentJSON | None
+    ports: PortsField | None
+    diagnostics: list[Diagnostic]
+    diagnostics_status: DiagnosticsStatus = "included"
     diff: Diff
     created: list[str] = Field(description="Ids of the elements the operations created.")
 
@@ -195,7 +220,7 @@ class EventsReset(_Wire):
 
 
 # The `data` of every event of a document's stream (for the OpenAPI; `event:` tells which).
-DocumentEventData = RevisionEvent | EventsReady | EventsReset
+DocumentEventData = RevisionEvent | EventsReady | EventsReset | CheckResult
 
 
 # --------------------------------------------------------------------------------------
@@ -251,6 +276,12 @@ class OperationsRequest(_Wire):
     operations: Annotated[list[Operation], Field(min_length=1, max_length=10_000)]
     author: Author | None = None
     comment: Comment | None = None
+    answer: Literal["document", "diff"] = Field(
+        "document",
+        description="`diff`: answer without the document and its ports table (the diff"
+        " is enough to follow the edit); a large document's edit then costs what it"
+        " changes (docs/api.md, \"Large documents\").",
+    )
 
 
 class RestoreRequest(_Wire):

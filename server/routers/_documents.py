@@ -14,7 +14,7 @@ import re
 from collections.abc import AsyncIterator, Iterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
+from fastapi import APIRouter, BackgroundTasks, Depends, Header, Path, Query, Request, Response
 from fastapi.sse import EventSourceResponse
 
 from blocks import (
@@ -35,8 +35,10 @@ from blocks import (
 
 from .. import history
 from ..auth import revision_author
+from ..doccache import Entry, write_snapshot
 from ..errors import ERROR_RESPONSES, ApiError
 from ..events import EventStreams, StreamStart, TooManyStreams, document_events, stream_start
+from ..localedit import apply_local
 from ..pool import CpuSlot, busy_responses
 from ..ports import PortsCache
 from ..storage import (
@@ -66,7 +68,15 @@ from ..wire import (
     RevisionInfo,
     WriteResult,
 )
-from .deps import LoaderDep, PortsDep, SettingsDep, StorageDep, library_loader
+from .deps import (
+    ChecksDep,
+    DocumentsDep,
+    LoaderDep,
+    PortsDep,
+    SettingsDep,
+    StorageDep,
+    library_loader,
+)
 
 NamePath = Annotated[str, Path(pattern=NAME_PATTERN, max_length=64)]
 RevisionQuery = Annotated[
@@ -387,36 +397,89 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         storage: StorageDep,
         loader: LoaderDep,
         ports: PortsDep,
+        documents: DocumentsDep,
+        checks: ChecksDep,
+        settings: SettingsDep,
+        background: BackgroundTasks,
     ) -> OperationsResult:
+        # The latest revision comes from the document cache (server/doccache.py) and the
+        # revision is stored as its diff: what is proportional to the document is only
+        # the operations' own work, and none of it for local edits of a large document
+        # answered as a diff (server/localedit.py, docs/api.md "Large documents").
         base = _stored_base(storage, kind, name, body.base_revision)
-        before = loads(storage.get_revision(kind, name, base).document)
-        result = apply_ops(before, body.operations, loader=loader)
-        if result.document.name != name or result.document.kind != kind:
-            raise ApiError(
-                422,
-                "operation_rejected",
-                "operations cannot rename a stored document or change its kind",
-                element="name",
-                rule="not_allowed",
-            )
-        text = dumps(result.document)
         ops = [op.model_dump(mode="json") for op in body.operations]
-        meta = storage.commit(
-            kind,
-            name,
-            base,
-            NewRevision(
+        diff_only = body.answer == "diff"
+
+        def change(entry: Entry) -> Any:
+            if entry.revision != base:
+                raise StaleRevision(kind, name, base, entry.revision)
+            large = entry.size > settings.inline_check_max_bytes
+            local = None
+            if diff_only and large:
+                local = apply_local(entry.tree, body.operations, loader)
+            doc: Document | None = None
+            if local is not None:
+                d, created = local.diff, local.created
+            else:
+                result = apply_ops(document_from_json(entry.tree), body.operations, loader=loader)
+                if result.document.name != name or result.document.kind != kind:
+                    raise ApiError(
+                        422,
+                        "operation_rejected",
+                        "operations cannot rename a stored document or change its kind",
+                        element="name",
+                        rule="not_allowed",
+                    )
+                d, created, doc = result.diff, list(result.created), result.document
+            delta = d.model_dump_json()
+            # A change as large as a good part of the document is stored whole as well.
+            text = dumps(doc) if doc is not None and len(delta) * 4 > entry.size else None
+            new = NewRevision(
                 text,
                 "operations",
                 operations=ops,
                 author=revision_author(body.author),
                 comment=body.comment,
-            ),
-        )
+                delta=delta,
+            )
+            # Many changes: the tree is made again rather than changed path by path.
+            tree = doc.model_dump(mode="json") if doc is not None and len(d.changes) > 64 else None
+            commit = lambda: storage.commit(kind, name, base, new)  # noqa: E731
+            return (d, created, doc, entry.size), d, commit, tree
+
+        (d, created, doc, size), edited = documents.edit(storage, kind, name, change)
+        meta = edited.meta
+        if edited.snapshot_due:
+            background.add_task(write_snapshot, storage, kind, name, meta.revision)
+        status: Any = "included"
+        diagnostics: list[Diagnostic] = []
+        if size > settings.background_check_max_bytes:
+            status = "on_request"
+        elif size > settings.inline_check_max_bytes:
+            status = "pending"
+            checks.want(kind, name, meta.revision)
+        else:
+            if doc is None:  # pragma: no cover - local edits are for large documents only
+                doc = loads(storage.get_revision(kind, name, meta.revision).document)
+            diagnostics = _diagnostics(doc, loader)
+        document_json: dict[str, Any] | None = None
+        table = None
+        if not diff_only:
+            assert doc is not None  # the whole document was edited
+            document_json = doc.model_dump(mode="json")
+            final = doc
+            table = ports.table((kind, name, meta.revision), lambda: final, storage, library_loader)
         return OperationsResult(
-            **_write_result(kind, meta, result.document, text, loader, storage, ports).model_dump(),
-            diff=result.diff,
-            created=list(result.created),
+            name=meta.name,
+            kind=kind,
+            revision=meta.revision,
+            info=_info(meta),
+            document=document_json,
+            ports=table,
+            diagnostics=diagnostics,
+            diagnostics_status=status,
+            diff=d,
+            created=created,
         )
 
     @router.put(

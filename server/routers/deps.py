@@ -1,6 +1,8 @@
 """Dependencies shared by the routers: the storage and settings of the running app, the
 library loader that resolves imports from stored libraries first, then the shipped
-ones, and the ports tables of the revisions answered last (server/ports.py)."""
+ones, the ports tables of the revisions answered last (server/ports.py), the latest
+revisions of documents being edited (server/doccache.py) and the background checks of
+large documents (server/checks.py)."""
 
 from __future__ import annotations
 
@@ -10,6 +12,8 @@ from fastapi import Depends, Request
 
 from blocks import Document, LibraryLoader, loads, package_libraries
 
+from ..checks import BackgroundChecks
+from ..doccache import DocumentCache
 from ..ports import PortsCache
 from ..settings import Settings
 from ..storage import NotFound, Storage
@@ -28,6 +32,16 @@ def get_settings(request: Request) -> Settings:
 def get_ports(request: Request) -> PortsCache:
     ports: PortsCache = request.app.state.ports
     return ports
+
+
+def get_documents(request: Request) -> DocumentCache:
+    documents: DocumentCache = request.app.state.documents
+    return documents
+
+
+def get_checks(request: Request) -> BackgroundChecks:
+    checks: BackgroundChecks = request.app.state.checks
+    return checks
 
 
 def library_loader(storage: Storage) -> LibraryLoader:
@@ -60,3 +74,5 @@ StorageDep = Annotated[Storage, Depends(get_storage)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 LoaderDep = Annotated[LibraryLoader, Depends(get_loader)]
 PortsDep = Annotated[PortsCache, Depends(get_ports)]
+DocumentsDep = Annotated[DocumentCache, Depends(get_documents)]
+ChecksDep = Annotated[BackgroundChecks, Depends(get_checks)]
