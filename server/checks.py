@@ -50,12 +50,24 @@ class BackgroundChecks:
         with self._cond:
             return self._done.get((kind, name))
 
-    def wait(self, kind: DocumentKind, name: str, revision: int, timeout: float) -> bool:
-        """Whether the check of `revision` (or a later one) is done within `timeout` s."""
+    def running(self, kind: DocumentKind, name: str, revision: int) -> bool:
+        """Whether a check of exactly `revision` is asked for and not done yet."""
         with self._cond:
-            return self._cond.wait_for(
-                lambda: self._done.get((kind, name), (0, []))[0] >= revision, timeout
+            key = (kind, name)
+            return self._wanted.get(key) == revision and self._done.get(key, (0, []))[0] < revision
+
+    def wait(self, kind: DocumentKind, name: str, revision: int, timeout: float) -> bool:
+        """Wait until the check of `revision` is done or no longer asked for (a newer
+        revision came), `timeout` s at most; whether it is done."""
+        key = (kind, name)
+        with self._cond:
+            self._cond.wait_for(
+                lambda: (
+                    self._done.get(key, (0, []))[0] >= revision or self._wanted.get(key) != revision
+                ),
+                timeout,
             )
+            return self._done.get(key, (0, []))[0] == revision
 
     def close(self) -> None:
         with self._cond:
@@ -89,6 +101,7 @@ class BackgroundChecks:
                             self._wanted[(kind, name)] = latest
                         else:
                             del self._wanted[(kind, name)]
+                    self._cond.notify_all()
                 continue
             try:
                 doc = loads(self._storage.get_revision(kind, name, revision).document)
@@ -97,10 +110,12 @@ class BackgroundChecks:
             except Exception:  # pragma: no cover - a stored document always loads
                 with self._cond:
                     self._wanted.pop((kind, name), None)
+                    self._cond.notify_all()
                 continue
             with self._cond:
                 if self._wanted.get((kind, name), 0) > revision:
                     self.dropped += 1  # stale on arrival: the newer one is checked next
+                    self._cond.notify_all()
                     continue
                 self._done[(kind, name)] = (revision, diagnostics)
                 self._cond.notify_all()

@@ -69,8 +69,11 @@ class _Slot:
 
 
 class DocumentCache:
-    def __init__(self, max_bytes: int = DEFAULT_MAX_BYTES) -> None:
+    def __init__(
+        self, max_bytes: int = DEFAULT_MAX_BYTES, *, snapshot_every: int = SNAPSHOT_EVERY
+    ) -> None:
         self.max_bytes = max_bytes
+        self.snapshot_every = snapshot_every
         self._slots: dict[Key, _Slot] = {}
         self._order: OrderedDict[Key, int] = OrderedDict()  # kept entries: key -> size
         self._lock = threading.Lock()
@@ -145,7 +148,7 @@ class DocumentCache:
             entry.size += grown
             entry.chain += 1
             entry.chain_bytes += grown
-            due = entry.chain >= SNAPSHOT_EVERY or entry.chain_bytes >= entry.size
+            due = entry.chain >= self.snapshot_every or entry.chain_bytes >= entry.size
             if due:
                 entry.chain, entry.chain_bytes = 0, 0
             self._keep(key, slot, entry)

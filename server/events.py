@@ -5,7 +5,9 @@
     stream_start(...)   where a stream starts: after the revision the client resumes from,
                         or after the latest one; or with a `reset` when it cannot replay
     document_events(…)  the events of one stream: `ready` (or `reset`), then each revision
-                        after the start, in order, then every new one as it is committed
+                        after the start, in order, then every new one as it is committed;
+                        and `diagnostics` when a background check of a large document
+                        finished (server/checks.py: the latest revision's, once each)
 
 A stream follows the database, not this process: every `event_poll_s` it reads the
 document's latest revision number (one primary-key lookup) and, when that moved, the new
@@ -21,7 +23,7 @@ import asyncio
 import threading
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from fastapi.concurrency import run_in_threadpool
 from fastapi.sse import ServerSentEvent
@@ -152,14 +154,24 @@ async def document_events(
     poll_s: float,
     heartbeat_s: float,
     is_disconnected: Callable[[], Awaitable[bool]],
+    diagnostics: Callable[[], tuple[int, Any] | None] | None = None,
 ) -> AsyncIterator[ServerSentEvent]:
-    """The events of one stream, until the client goes away or the app shuts down."""
+    """The events of one stream, until the client goes away or the app shuts down.
+    `diagnostics()`: the latest background check of the document, (its revision, the
+    `CheckResult` to send), sent once each, after its revision's own event, without an
+    id (ids are revision numbers, for resumption)."""
     kind, name = start.kind, start.name
     loop = asyncio.get_running_loop()
     yield _first_event(start)
     cursor, known = start.cursor, start.latest
     quiet_since = loop.time()
+    checked = 0
     while not streams.closing:
+        done = diagnostics() if diagnostics is not None else None
+        if done is not None and checked < done[0] <= cursor:
+            checked = done[0]
+            yield ServerSentEvent(data=done[1], event="diagnostics")
+            quiet_since = loop.time()
         while cursor < known and not streams.closing:
             page = await run_in_threadpool(
                 storage.revisions_after,

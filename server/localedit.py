@@ -4,18 +4,20 @@ in time proportional to those records instead of the whole document (docs/archit
 
 `apply_local(tree, ops, loader)` builds a *projection* of the document's JSON tree: the
 same document with the node and connection lists of its two top-level views cut down to
-the elements the operations name, and its layout to their boxes (plus one other box of
-the same view, so that a view's boxes become empty in the projection exactly when they do
-in the document). The operations run on it with `blocks.apply_ops`, the editor's own
-code, all or nothing and validated; the diff it answers is then moved to the whole tree:
-record paths are the same (they are made of ids), and the positions of added or removed
-layout boxes are those in the whole document. The result is the diff `blocks.diff` gives
+the elements the operations name, and its layout to their boxes (plus the last other box
+of the same view, so that a view's boxes become empty in the projection exactly when they
+do in the document, and a box taken away and set again moves in both). The operations
+run on it with `blocks.apply_ops`, the editor's own code, all or nothing and validated;
+the diff it answers is then moved to the whole tree: record paths are the same (they are
+made of ids), and the positions of added or removed layout boxes are those in the whole
+document. The result is the diff `blocks.diff` gives
 for the whole documents (tests/test_api_big_edits.py compares the two).
 
 Only operations whose effect is confined to the records they name are local
 (`LOCAL_OPS`); any other operation, a view inside a function, or a diff that changes a
 projected list itself makes `apply_local` answer None, and the caller applies the
-operations to the whole document.
+operations to the whole document. So does a box that moves (taken away and set again in
+one request): its new position is the whole document's business.
 """
 
 from __future__ import annotations
@@ -70,15 +72,10 @@ def _project(tree: dict[str, Any], want: dict[str, set[str]]) -> dict[str, Any] 
         ids = want.get(vid)
         if ids is None:
             continue
-        kept: dict[str, Any] = {}
-        other: str | None = None
-        for k, box in boxes.items():
-            if k in ids:
-                kept[k] = box
-            elif other is None:
-                other = k
-                kept[k] = box
-        layout[vid] = kept
+        # the last box of another element stays: the view's boxes become empty exactly
+        # when the whole view's do, and a box that moves to the end moves past it
+        other = next((k for k in reversed(boxes) if k not in ids), None)
+        layout[vid] = {k: box for k, box in boxes.items() if k in ids or k == other}
     projected = dict(tree)
     projected["body"] = pbody
     projected["layout"] = layout
@@ -124,6 +121,7 @@ def _move(d: Diff, tree: dict[str, Any], projected: dict[str, Any]) -> Diff | No
             store[at] = list(node)
         return store[at]
 
+    removed: dict[tuple[str, ...], set[str]] = {}
     changes: list[Any] = []
     for c in d.changes:
         at = tuple(c.path)
@@ -139,7 +137,7 @@ def _move(d: Diff, tree: dict[str, Any], projected: dict[str, Any]) -> Diff | No
             return None  # a node or connection added or removed: not local
         kp, kt = keys(keys_p, projected, at), keys(keys_t, tree, at)
         if c.kind == "add":
-            if c.index != len(kp):
+            if c.key in removed.setdefault(at, set()) or c.index != len(kp):
                 return None  # not appended: its position in the whole is not known here
             kp.append(c.key)
             changes.append(c.model_copy(update={"index": len(kt)}))
@@ -149,6 +147,7 @@ def _move(d: Diff, tree: dict[str, Any], projected: dict[str, Any]) -> Diff | No
         else:
             if c.key not in kt:
                 return None
+            removed.setdefault(at, set()).add(c.key)
             index = kt.index(c.key)
             kp.remove(c.key)
             kt.remove(c.key)

@@ -280,7 +280,7 @@ class OperationsRequest(_Wire):
         "document",
         description="`diff`: answer without the document and its ports table (the diff"
         " is enough to follow the edit); a large document's edit then costs what it"
-        " changes (docs/api.md, \"Large documents\").",
+        ' changes (docs/api.md, "Large documents").',
     )
 
 

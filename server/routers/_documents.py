@@ -35,6 +35,7 @@ from blocks import (
 
 from .. import history
 from ..auth import revision_author
+from ..checks import BackgroundChecks
 from ..doccache import Entry, write_snapshot
 from ..errors import ERROR_RESPONSES, ApiError
 from ..events import EventStreams, StreamStart, TooManyStreams, document_events, stream_start
@@ -180,6 +181,26 @@ def _write_result(
         ports=ports.table((kind, meta.name, meta.revision), lambda: doc, storage, library_loader),
         diagnostics=_diagnostics(doc, loader),
     )
+
+
+def _check_result(
+    kind: DocumentKind, name: str, revision: int, diagnostics: list[Diagnostic]
+) -> CheckResult:
+    return CheckResult(
+        name=name,
+        kind=kind,
+        revision=revision,
+        errors=sum(1 for d in diagnostics if d.severity == "error"),
+        warnings=sum(1 for d in diagnostics if d.severity == "warning"),
+        diagnostics=diagnostics,
+    )
+
+
+def _latest_or_zero(storage: Storage, kind: DocumentKind, name: str) -> int:
+    try:
+        return storage.latest_revision(kind, name)
+    except NotFound:
+        return 0
 
 
 def _shipped(kind: DocumentKind, name: str) -> Document | None:
@@ -544,23 +565,24 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         name: NamePath,
         storage: StorageDep,
         loader: LoaderDep,
+        checks: ChecksDep,
         _cpu: CpuSlot,
         revision: RevisionQuery = None,
     ) -> CheckResult:
+        # A background check of this revision (server/checks.py) is answered as it is;
+        # while one is running for it, the answer waits for it rather than checking twice.
+        number = revision if revision is not None else _latest_or_zero(storage, kind, name)
+        if checks.running(kind, name, number):
+            checks.wait(kind, name, number, timeout=600.0)
+        done = checks.result(kind, name)
+        if done is not None and done[0] == number and number > 0:
+            return _check_result(kind, name, number, done[1])
         try:
             rev = _read(storage, kind, name, revision)
             doc, number = loads(rev.document), rev.meta.revision
         except _ShippedLibrary as shipped:
             doc, number = shipped.doc, 0
-        diagnostics = _diagnostics(doc, loader)
-        return CheckResult(
-            name=name,
-            kind=kind,
-            revision=number,
-            errors=sum(1 for d in diagnostics if d.severity == "error"),
-            warnings=sum(1 for d in diagnostics if d.severity == "warning"),
-            diagnostics=diagnostics,
-        )
+        return _check_result(kind, name, number, _diagnostics(doc, loader))
 
     @router.get(
         "/{name}/export",
@@ -621,6 +643,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
         request: Request,
         storage: StorageDep,
         settings: SettingsDep,
+        checks: ChecksDep,
         # a default, not Annotated: the dependency is local, the annotations are strings
         start: StreamStart = Depends(events_start),  # noqa: B008
     ) -> AsyncIterator[DocumentEventData]:
@@ -633,10 +656,18 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             poll_s=settings.event_poll_s,
             heartbeat_s=settings.event_heartbeat_s,
             is_disconnected=request.is_disconnected,
+            diagnostics=lambda: _checked(checks, start.kind, start.name),
         ):
             yield event  # type: ignore[misc]
 
     return router
+
+
+def _checked(
+    checks: BackgroundChecks, kind: DocumentKind, name: str
+) -> tuple[int, CheckResult] | None:
+    done = checks.result(kind, name)
+    return None if done is None else (done[0], _check_result(kind, name, *done))
 
 
 def _shipped_library_names() -> list[str]:
