@@ -12,7 +12,10 @@ database through the storage interface: `Big` (--blocks data-flow blocks) and `S
 1. batches: one `POST …/operations` of N operations (set_box, update_variable, rename
    on variables in turn) on Small, for each N of --batches: time and time per operation
    (the ratio of the two per-operation costs is 1.0 when the cost is linear);
-2. one edit (a set_box) on Big: the request's time, and its answer's size;
+2. edits on Big, one operation each (set_box and update_variable in turn), answered as a
+   diff (`answer: "diff"`, docs/api.md "Large documents"): the first, which reads the
+   document into the server's cache, then --big-edits more: their times (median, max)
+   against the target, their answers' size and the server's RSS after them;
 3. `GET …/Big/drawing.svg`: time and size, or the refusal (status, rule);
 4. write storm: --writers threads each reading the latest revision of PickAndPlace and
    committing one edit on it (set_box) for --storm-s seconds, 409 answers retried:
@@ -155,10 +158,12 @@ def latest(client: httpx.Client, name: str) -> int:
     return int(revs[-1]["revision"])
 
 
-def batch(client: httpx.Client, name: str, ops: list[dict[str, Any]]) -> dict[str, Any]:
-    body = {"base_revision": latest(client, name), "operations": ops, "author": "bench"}
+def batch(
+    client: httpx.Client, name: str, ops: list[dict[str, Any]], **extra: Any
+) -> dict[str, Any]:
+    body = {"base_revision": latest(client, name), "operations": ops, "author": "bench", **extra}
     out = timed(client, "POST", f"/api/programs/{name}/operations", json=body)
-    out.pop("json", None)
+    out["diagnostics_status"] = (out.pop("json", None) or {}).get("diagnostics_status")
     out["ops"] = len(ops)
     out["per_op_ms"] = out["s"] / len(ops) * 1e3
     return out
@@ -288,13 +293,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--writers", type=int, default=8)
     ap.add_argument("--storm-s", type=float, default=10.0)
     ap.add_argument("--generates", type=int, default=20)
+    ap.add_argument("--big-edits", type=int, default=10, help="edits on Big after the first")
     ap.add_argument("--timeout", type=float, default=600.0)
     ap.add_argument("--quick", action="store_true", help="small sizes (the smoke test)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if args.quick:
         args.blocks, args.small, args.batches = 200, 40, [20, 60]
-        args.writers, args.storm_s, args.generates = 2, 1.0, 2
+        args.writers, args.storm_s, args.generates, args.big_edits = 2, 1.0, 2, 2
 
     report: dict[str, Any] = {"load_average_start": load_average(), "quick": args.quick}
     with tempfile.TemporaryDirectory(prefix="dualflow-bench-") as tmp:
@@ -334,19 +340,36 @@ def main(argv: list[str] | None = None) -> int:
                 for r in rows:
                     r["growth"] = r["per_op_ms"] / first
                 report["batches"] = rows
-                # 2. one edit on Big
+                # 2. edits on Big, answered as diffs: the first reads it into the cache
                 df = big.body.dataflow
-                edit = {
-                    "op": "set_box",
-                    "view": df.id,
-                    "element": df.nodes[1].id,
-                    "box": {"x": 1.0, "y": 2.0},
+                edits = []
+                for k in range(1 + args.big_edits):
+                    node = df.nodes[(2 * k + 1) % len(df.nodes)].id
+                    op: dict[str, Any] = (
+                        {"op": "set_box", "view": df.id, "element": node, "box": {"x": k, "y": 2.0}}
+                        if k % 2 == 0
+                        else {"op": "update_variable", "view": df.id, "node": node, "initial": k}
+                    )
+                    edits.append(batch(c, "Big", [op], answer="diff"))
+                warm = sorted(e["s"] for e in edits[1:]) or [edits[0]["s"]]
+                report["big_edit"] = {
+                    "first": edits[0],
+                    "warm_median_s": warm[len(warm) // 2],
+                    "warm_max_s": warm[-1],
+                    "statuses": [e["status"] for e in edits],
+                    "answer_bytes": max(e["bytes"] for e in edits),
+                    "diagnostics_status": edits[-1]["diagnostics_status"],
+                    "rss_after_mb": rss_mb(server.proc.pid, "VmRSS"),
                 }
-                r = batch(c, "Big", [edit])
-                report["big_edit"] = r
+                be = report["big_edit"]
                 print(
-                    f"one edit on {args.blocks} blocks: {r['status']} in {r['s']:.2f} s,"
-                    f" answer {r['bytes'] / 1e6:.1f} MB (target <= {TARGET_EDIT_S} s)",
+                    f"edits on {args.blocks} blocks (one operation, answered as a diff):"
+                    f" first {edits[0]['s']:.2f} s (reads it into the cache), then"
+                    f" {args.big_edits} more: median {be['warm_median_s'] * 1e3:.0f} ms, max"
+                    f" {be['warm_max_s'] * 1e3:.0f} ms (target <= {TARGET_EDIT_S * 1e3:.0f} ms);"
+                    f" statuses {sorted(set(be['statuses']))}, answers <= {be['answer_bytes']}"
+                    f" B, diagnostics {be['diagnostics_status']}; server RSS"
+                    f" {be['rss_after_mb']:.0f} MB",
                     flush=True,
                 )
                 # 3. drawing.svg of Big

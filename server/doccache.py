@@ -54,6 +54,7 @@ class Entry:
     size: int  # bytes of canonical text, as read, plus the deltas since
     chain: int  # deltas since the last snapshot
     chain_bytes: int = 0
+    index: dict[int, Any] = field(default_factory=dict)  # server/localedit.py's, of the tree
 
 
 @dataclass(frozen=True)
@@ -137,9 +138,10 @@ class DocumentCache:
                 raise
             meta = commit()
             try:
-                entry.tree = (
-                    new_tree if new_tree is not None else apply_json(entry.tree, d, in_place=True)
-                )
+                if new_tree is not None:
+                    entry.tree, entry.index = new_tree, {}
+                else:
+                    entry.tree = apply_json(entry.tree, d, in_place=True)
             except Exception:  # pragma: no cover - the diff was made from this tree
                 self._keep(key, slot, None)
                 return out, Edited(meta, False)

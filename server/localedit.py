@@ -52,7 +52,45 @@ def _target(op: Any) -> tuple[str, str] | None:
     return op.view, op.element if op.op in ("set_box", "clear_box") else op.node
 
 
-def _project(tree: dict[str, Any], want: dict[str, set[str]]) -> dict[str, Any] | None:
+def _records(items: list[Any], ids: set[str], index: dict[int, Any]) -> list[Any]:
+    """The records of `items` with these ids, in their order, found by an index of the
+    list's ids kept in `index` (checked on every hit, rebuilt when stale)."""
+    held = index.get(id(items))
+    pos: dict[str, int] | None = held[1] if held is not None and held[0] is items else None
+    for attempt in range(2):
+        if pos is None:
+            pos = {x["id"]: k for k, x in enumerate(items)}
+            index[id(items)] = (items, pos)
+        found = [(pos[i], i) for i in ids if i in pos]
+        fresh = all(k < len(items) and items[k]["id"] == i for k, i in found)
+        if fresh and (len(found) == len(ids) or attempt == 1):
+            return [items[k] for k, _ in sorted(found)]
+        pos = None  # stale, or an id it does not know: rebuilt once
+    return [x for x in items if x["id"] in ids]  # pragma: no cover - rebuilt just now
+
+
+def _boxes(boxes: dict[str, Any], ids: set[str]) -> dict[str, Any]:
+    """The boxes of `ids` and the last box of another element, in the view's order. The
+    other box makes the projection's boxes empty exactly when the whole view's are, and
+    a box that moves to the end moves past it. Found from the end; a full scan only when
+    more than one of the boxes comes before the other one."""
+    tail: list[str] = []
+    other: str | None = None
+    for k in reversed(boxes):
+        if k not in ids:
+            other = k
+            break
+        tail.append(k)
+    before = [k for k in ids if k in boxes and k not in tail]
+    if len(before) > 1:
+        return {k: b for k, b in boxes.items() if k in ids or k == other}
+    keys = [*before, *([other] if other is not None else []), *reversed(tail)]
+    return {k: boxes[k] for k in keys}
+
+
+def _project(
+    tree: dict[str, Any], want: dict[str, set[str]], index: dict[int, Any]
+) -> dict[str, Any] | None:
     body = tree.get("body")
     if not isinstance(body, dict):
         return None
@@ -65,17 +103,13 @@ def _project(tree: dict[str, Any], want: dict[str, set[str]]) -> dict[str, Any] 
         ids = want.get(view["id"], set())
         pview = dict(view)
         for coll in ("nodes", "connections"):
-            pview[coll] = [x for x in view[coll] if x["id"] in ids] if ids else []
+            pview[coll] = _records(view[coll], ids, index) if ids else []
         pbody[key] = pview
     layout: dict[str, Any] = {}
     for vid, boxes in tree["layout"].items():
         ids = want.get(vid)
-        if ids is None:
-            continue
-        # the last box of another element stays: the view's boxes become empty exactly
-        # when the whole view's do, and a box that moves to the end moves past it
-        other = next((k for k in reversed(boxes) if k not in ids), None)
-        layout[vid] = {k: box for k, box in boxes.items() if k in ids or k == other}
+        if ids is not None:
+            layout[vid] = _boxes(boxes, ids)
     projected = dict(tree)
     projected["body"] = pbody
     projected["layout"] = layout
@@ -83,17 +117,22 @@ def _project(tree: dict[str, Any], want: dict[str, set[str]]) -> dict[str, Any] 
 
 
 def apply_local(
-    tree: dict[str, Any], ops: Sequence[Operation], loader: LibraryLoader
+    tree: dict[str, Any],
+    ops: Sequence[Operation],
+    loader: LibraryLoader,
+    index: dict[int, Any] | None = None,
 ) -> LocalResult | None:
     """The diff the operations make to the document `tree` (not changed), or None when
-    they are not local. Raises what `blocks.apply_ops` raises for a refused operation."""
+    they are not local. Raises what `blocks.apply_ops` raises for a refused operation.
+    `index`: where the ids of the tree's long lists are kept from one call to the next
+    (the document cache's entry keeps it with the tree)."""
     want: dict[str, set[str]] = {}
     for op in ops:
         target = _target(op)
         if target is None:
             return None
         want.setdefault(target[0], set()).add(target[1])
-    projected = _project(tree, want)
+    projected = _project(tree, want, {} if index is None else index)
     if projected is None:
         return None
     result = apply_ops(document_from_json(projected), list(ops), loader=loader)

@@ -192,6 +192,26 @@ def test_an_applied_operation_arrives_as_its_revision(tmp_path: Path) -> None:
             assert imported.data["operation_count"] == 0
 
 
+def test_a_large_documents_diagnostics_arrive_after_its_revision(tmp_path: Path) -> None:
+    # every document is "large" here: its edits are answered before it is checked
+    # (docs/api.md, "Large documents"), and the check's result follows on the stream
+    with (
+        live_app(tmp_path, inline_check_max_bytes=0) as live,
+        httpx.Client(base_url=live.url, timeout=TIMEOUT) as http,
+    ):
+        assert http.post("/api/programs", json={"name": "P"}).status_code == 201
+        with stream(http, "/api/programs/P/events") as s:
+            _ready(s, after=1, latest=1)
+            written = _write(http, 40.0, answer="diff")
+            assert (written["diagnostics_status"], written["diagnostics"]) == ("pending", [])
+            (revision,) = s.revisions(1)
+            event = s.next()
+            assert (event.event, event.id) == ("diagnostics", None)
+            assert event.data["revision"] == 2 == int(revision.id)
+            check = http.get("/api/programs/P/check", params={"revision": 2}).json()
+            assert event.data == check and check["diagnostics"]  # the empty program's
+
+
 def test_resume_replays_the_revisions_after_the_last_event_id_in_order(tmp_path: Path) -> None:
     with live_app(tmp_path) as live, httpx.Client(base_url=live.url, timeout=TIMEOUT) as http:
         http.post("/api/programs", json={"name": "P"})

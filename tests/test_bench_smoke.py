@@ -83,7 +83,7 @@ def test_api_load_prints_figures() -> None:
     assert "write storm" in text and "peak RSS" in text and "target" in text
     assert [r["ops"] for r in data["batches"]] == [20, 60]
     assert all(r["status"] == 200 and r["per_op_ms"] > 0 for r in data["batches"])
-    assert data["big_edit"]["status"] == 200
+    assert set(data["big_edit"]["statuses"]) == {200} and data["big_edit"]["warm_max_s"] > 0
     assert data["big_drawing"]["status"] in (200, 413)
     assert data["storm"]["accepted"] > 0
     assert data["reads"]["loaded"]["n"] > 0 and data["reads"]["idle"]["p95_s"] > 0

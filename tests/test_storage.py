@@ -204,3 +204,68 @@ def test_bad_database_urls(url: str) -> None:
 def test_postgres_is_not_there_yet() -> None:
     with pytest.raises(ValueError, match="PostgreSQL"):
         open_storage("postgresql://localhost/dualflow")
+
+
+# --------------------------------------------------------------------------------------
+# Delta revisions (schema 2)
+
+_SCHEMA_1_REVISIONS = """
+CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE documents (
+    kind TEXT NOT NULL CHECK (kind IN ('program', 'library')), name TEXT NOT NULL,
+    latest INTEGER NOT NULL CHECK (latest >= 1), created_at TEXT NOT NULL,
+    updated_at TEXT NOT NULL, PRIMARY KEY (kind, name));
+CREATE TABLE revisions (
+    kind TEXT NOT NULL, name TEXT NOT NULL, revision INTEGER NOT NULL CHECK (revision >= 1),
+    created_at TEXT NOT NULL, change TEXT NOT NULL, author TEXT, comment TEXT,
+    operations TEXT, restored_from INTEGER, document TEXT NOT NULL,
+    PRIMARY KEY (kind, name, revision),
+    FOREIGN KEY (kind, name) REFERENCES documents (kind, name));
+INSERT INTO meta VALUES ('schema_version', '1');
+INSERT INTO documents VALUES ('program', 'Old', 2, '2026-01-01T00:00:00+00:00',
+    '2026-01-01T00:00:00+00:00');
+INSERT INTO revisions VALUES ('program', 'Old', 1, '2026-01-01T00:00:00+00:00', 'create',
+    NULL, NULL, NULL, NULL, '{"a": 1}');
+INSERT INTO revisions VALUES ('program', 'Old', 2, '2026-01-01T00:00:00+00:00', 'operations',
+    'ann', 'x', '[]', NULL, '{"a": 2}')
+"""
+
+
+def test_a_schema_1_database_is_upgraded_and_keeps_every_revision(tmp_path: Path) -> None:
+    db = tmp_path / "old.db"
+    with sqlite3.connect(db) as con:
+        con.executescript(_SCHEMA_1_REVISIONS)
+    store = SqliteStorage(db)
+    try:
+        assert store.get_meta("schema_version") == "2"
+        assert [store.get_revision("program", "Old", r).document for r in (1, 2)] == [
+            '{"a": 1}',
+            '{"a": 2}',
+        ]
+        assert store.get_revision("program", "Old", 2).meta.author == "ann"
+        delta = '{"changes": [{"kind": "replace", "path": ["a"], "old": 2, "new": 3}]}'
+        store.commit("program", "Old", 2, NewRevision(None, "operations", delta=delta))
+        third = store.get_revision("program", "Old", 3)
+        assert third.document == '{\n  "a": 3\n}\n' and third.replayed == 1
+        store.store_snapshot("program", "Old", 3, third.document)
+        assert store.get_revision("program", "Old", 3).replayed == 0
+    finally:
+        store.close()
+    again = SqliteStorage(db)  # opening an upgraded database changes nothing
+    try:
+        assert again.get_revision("program", "Old", 3).document == third.document
+    finally:
+        again.close()
+
+
+def test_a_revision_without_document_needs_a_delta_and_a_revision_before(tmp_path: Path) -> None:
+    store = SqliteStorage(tmp_path / "d.db")
+    try:
+        with pytest.raises(ValueError, match="needs its document"):
+            store.create("program", "P", NewRevision(None, "create", delta='{"changes": []}'))
+        store.create("program", "P", NewRevision('{"a": 1}', "create"))
+        with pytest.raises(ValueError, match="needs its document"):
+            store.commit("program", "P", 1, NewRevision(None, "operations"))
+        assert store.latest_revision("program", "P") == 1
+    finally:
+        store.close()

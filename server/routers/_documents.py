@@ -437,7 +437,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             large = entry.size > settings.inline_check_max_bytes
             local = None
             if diff_only and large:
-                local = apply_local(entry.tree, body.operations, loader)
+                local = apply_local(entry.tree, body.operations, loader, entry.index)
             doc: Document | None = None
             if local is not None:
                 d, created = local.diff, local.created
