@@ -142,6 +142,9 @@ class DocumentCache:
                     entry.tree, entry.index = new_tree, {}
                 else:
                     entry.tree = apply_json(entry.tree, d, in_place=True)
+                    lists = (["nodes"], ["connections"])
+                    if any(c.kind != "replace" and c.path[-1:] in lists for c in d.changes):
+                        entry.index = {}  # records added or removed: positions moved
             except Exception:  # pragma: no cover - the diff was made from this tree
                 self._keep(key, slot, None)
                 return out, Edited(meta, False)

@@ -54,19 +54,17 @@ def _target(op: Any) -> tuple[str, str] | None:
 
 def _records(items: list[Any], ids: set[str], index: dict[int, Any]) -> list[Any]:
     """The records of `items` with these ids, in their order, found by an index of the
-    list's ids kept in `index` (checked on every hit, rebuilt when stale)."""
+    list's ids kept in `index` (every hit checked, rebuilt when one is stale; whoever
+    adds records to or removes them from the list empties `index`)."""
     held = index.get(id(items))
-    pos: dict[str, int] | None = held[1] if held is not None and held[0] is items else None
-    for attempt in range(2):
-        if pos is None:
-            pos = {x["id"]: k for k, x in enumerate(items)}
-            index[id(items)] = (items, pos)
+    if held is not None and held[0] is items and len(items) == held[2]:
+        pos: dict[str, int] = held[1]
         found = [(pos[i], i) for i in ids if i in pos]
-        fresh = all(k < len(items) and items[k]["id"] == i for k, i in found)
-        if fresh and (len(found) == len(ids) or attempt == 1):
+        if all(items[k]["id"] == i for k, i in found):
             return [items[k] for k, _ in sorted(found)]
-        pos = None  # stale, or an id it does not know: rebuilt once
-    return [x for x in items if x["id"] in ids]  # pragma: no cover - rebuilt just now
+    pos = {x["id"]: k for k, x in enumerate(items)}
+    index[id(items)] = (items, pos, len(items))
+    return [items[k] for k in sorted(pos[i] for i in ids if i in pos)]
 
 
 def _boxes(boxes: dict[str, Any], ids: set[str]) -> dict[str, Any]:

@@ -141,8 +141,19 @@ def test_two_storage_objects_on_one_file_see_each_others_writes(tmp_path: Path) 
             assert after["layout"][DF][VARIABLES[1]]["x"] == 77.0  # theirs
             assert after["layout"][DF][VARIABLES[0]]["x"] == 9.0  # ours
             assert after == apply_json(changed, Diff.model_validate(out["diff"]))
+            # a variable added (the whole document edited), then moved (a local edit):
+            # the positions the cache keeps for local edits follow
+            added = _edit(
+                api, out["revision"], [{"op": "add_variable", "view": DF, "type": "REAL"}], "diff"
+            )
+            (new_id,) = added["created"]
+            moved = _edit(api, added["revision"], [_box(DF, new_id, 12.0)], "diff")
+            layout = api.get("/api/programs/P").json()["document"]["layout"]
+            assert layout[DF][new_id]["x"] == 12.0
+            assert moved["diff"]["changes"][0]["path"][:2] == ["layout", DF]
             # and the other object reads the app's delta revision
-            assert other.get_revision("program", "P").document == canonical_text(after)
+            latest = api.get("/api/programs/P").json()["document"]
+            assert other.get_revision("program", "P").document == canonical_text(latest)
     finally:
         other.close()
 

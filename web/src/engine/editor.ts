@@ -3,7 +3,7 @@
 // diff, diagnostics) to the store. Undo/redo go through the inverted diffs; a stale write
 // (409) becomes a conflict that is resolved by re-sending the same operations on the new
 // revision. No React here.
-import { ApiError, type Api, type Diagnostic, type DocumentPorts, type LiveEvent, type Operation, type OperationsResult } from "../api/client";
+import { ApiError, type Api, type Diagnostic, type LiveEvent, type Operation, type OperationsResult } from "../api/client";
 import { concat, invert, isEmpty } from "./diff";
 import { fieldClashes } from "./rebase";
 import { History } from "./history";
@@ -235,11 +235,17 @@ export class Editor {
     }
   }
 
-  private accept(result: { document: unknown; revision: number; diagnostics: Diagnostic[]; ports: DocumentPorts }) {
-    const doc = result.document as Document;
+  private accept(result: OperationsResult) {
+    const doc = result.document as unknown as Document;
     const s = this.store;
     const libsBefore = s.libraries.size;
-    s.setDocument(doc, result.revision, result.diagnostics, result.ports);
+    // A large program's diagnostics are not in the answer (docs/api.md, "Large
+    // documents"): `pending` ones are being computed, and GET …/check answers with them
+    // when they are; `on_request` ones only come from Program ▸ Check.
+    const status = result.diagnostics_status ?? "included";
+    s.setDocument(doc, result.revision, status === "included" ? result.diagnostics : [], result.ports ?? undefined);
+    if (status === "pending") void this.pendingDiagnostics(s.name, result.revision);
+    else if (status === "on_request") s.say("a large program: its diagnostics are computed on request (Check)");
     if (doc.imports.some((i) => !s.libraries.has(i.library))) {
       void this.loadLibraries(doc).then(() => {
         if (s.libraries.size !== libsBefore) {
@@ -329,6 +335,17 @@ export class Editor {
       if (r) this.history.redone();
     } catch (err) {
       if (err instanceof ApiError && err.info.rule === "diff_mismatch") this.history.dropRedo();
+    }
+  }
+
+  /** The diagnostics of a large program's revision, once the server's background check
+   * has them; dropped when another revision is shown meanwhile. */
+  private async pendingDiagnostics(name: string, revision: number): Promise<void> {
+    const check = await this.api.check("program", name, revision).catch(() => null);
+    const s = this.store;
+    if (check && s.name === name && s.revision === revision) {
+      s.setDiagnostics(check.diagnostics);
+      s.emit();
     }
   }
 
