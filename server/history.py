@@ -16,8 +16,11 @@ stacks the editor held:
 
 Each entry is answered with the diff of its revision's documents, which is what the
 editor's live history holds (the server's answer to an operations request is the diff of
-the documents before and after). Only the last `WINDOW` revisions are read, so a very long
-history is cut at its old end.
+the documents before and after). That diff is the revision's stored delta when it has one
+(server/storage.py, "Delta revisions": the operations' diff, written with the revision),
+so a large document's history reads no document; revisions stored before deltas existed
+are diffed from their documents. Only the last `WINDOW` revisions are read, so a very
+long history is cut at its old end.
 """
 
 from __future__ import annotations
@@ -75,10 +78,16 @@ def rebuild(storage: Storage, kind: DocumentKind, name: str, author: str, depth:
             documents[revision] = loads(storage.get_revision(kind, name, revision).document)
         return documents[revision]
 
+    def change(e: Entry) -> Diff:
+        delta = storage.get_delta(kind, name, e.after)
+        if delta is not None:
+            return Diff.model_validate_json(delta)
+        return diff(document(e.before), document(e.after))
+
     def with_diffs(entries: list[Entry]) -> list[tuple[Entry, Diff]]:
         out = []
         for e in entries[-depth:]:
-            d = diff(document(e.before), document(e.after))
+            d = change(e)
             if d:  # an edit that changed nothing is not in the editor's history either
                 out.append((e, d))
         return out

@@ -165,6 +165,11 @@ class Storage(Protocol):
         raises NotFound or StaleRevision."""
         ...
 
+    def get_delta(self, kind: DocumentKind, name: str, revision: int) -> str | None:
+        """The delta stored with a revision (the JSON text of the `blocks.Diff` from the
+        revision before), or None: none stored (a snapshot only) or no such revision."""
+        ...
+
     def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
         """Keep the whole text of a stored revision (written as a delta), so that reading
         it and the ones after it starts there; it must be the text the revision reads as.
@@ -613,6 +618,14 @@ class SqliteStorage:
             if updated.rowcount != 1:  # pragma: no cover - guarded by the write lock
                 raise StaleRevision(kind, name, base_revision, self._latest(con, kind, name))
             return meta
+
+    def get_delta(self, kind: DocumentKind, name: str, revision: int) -> str | None:
+        with self._read() as con:
+            row = con.execute(
+                "SELECT delta FROM revisions WHERE kind = ? AND name = ? AND revision = ?",
+                (kind, name, revision),
+            ).fetchone()
+        return None if row is None or row[0] is None else str(row[0])
 
     def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
         with self._write() as con:
