@@ -5,7 +5,7 @@ import { readFileSync } from "node:fs";
 import { resolve } from "node:path";
 import ELK from "elkjs/lib/elk.bundled.js";
 import { beforeEach, describe, expect, it } from "vitest";
-import { ApiError, type Api, type Diff, type Operation, type OperationsResult } from "../src/api/client";
+import { ApiError, type Api, type Diagnostic, type Diff, type Operation, type OperationsResult } from "../src/api/client";
 import { invert } from "../src/engine/diff";
 import { Editor } from "../src/engine/editor";
 import { IdPredictor } from "../src/engine/ids";
@@ -33,7 +33,9 @@ class FakeApi implements Api {
   doc: Document;
   revision = 1;
   sent: Sent[] = [];
-  next: { doc?: (d: Document) => Document; diff?: Diff; created?: string[] }[] = [];
+  next: { doc?: (d: Document) => Document; diff?: Diff; created?: string[]; status?: "pending" | "on_request" }[] = [];
+  checked: Diagnostic[] = []; // what GET …/check answers
+  checks: number[] = []; // the revisions it was asked for
   stale = false;
   reject: string | null = null;
   constructor(doc: Document) {
@@ -71,6 +73,7 @@ class FakeApi implements Api {
     const diff = step.diff ?? { changes: [{ kind: "replace", path: ["doc"], old: "", new: `r${this.revision}` }] };
     return {
       name, kind: "program", revision: this.revision, document: this.doc as never, ports: portsOf(this.doc), diagnostics: [], diff,
+      diagnostics_status: step.status ?? "included",
       created: step.created ?? [], info: { revision: this.revision, created_at: "", change: "operations", author: null, comment: null, operation_count: 1, restored_from: null },
     };
   }
@@ -80,8 +83,9 @@ class FakeApi implements Api {
   async importDocument(): Promise<never> {
     throw new Error("not in these tests");
   }
-  async check(_k: "program" | "library", name: string) {
-    return { name, kind: "program" as const, revision: this.revision, errors: 0, warnings: 0, diagnostics: [] };
+  async check(_k: "program" | "library", name: string, revision?: number) {
+    this.checks.push(revision ?? this.revision);
+    return { name, kind: "program" as const, revision: revision ?? this.revision, errors: this.checked.length, warnings: 0, diagnostics: this.checked };
   }
 }
 
@@ -272,6 +276,28 @@ describe("commands send logical operations", () => {
     const copy = (ops[3] as { box: { x: number; y: number } }).box;
     expect(copy.y).toBeGreaterThanOrEqual(orig.y + 100);
     expect(ops[5]).toMatchObject({ op: "set_box", view: cf, element: action });
+  });
+});
+
+describe("a large program's diagnostics", () => {
+  const diagnostic: Diagnostic = { code: "T001", severity: "error", message: "a type error", ref: { document: "PickAndPlace", view: df, element: byName("OpenF") }, related: [] };
+
+  it("pending ones are asked for and shown once the check answers", async () => {
+    editor.store.setDiagnostics([]);
+    api.checked = [diagnostic];
+    api.next.push({ status: "pending" });
+    const result = await editor.run("move", [{ op: "set_box", view: df, element: byName("OpenF"), box: { x: 1, y: 2 } }]);
+    await new Promise((r) => setTimeout(r, 0));
+    expect(api.checks).toContain(result!.revision);
+    expect(editor.store.diagnostics).toEqual([diagnostic]);
+  });
+
+  it("on-request ones are not asked for, and the page says how to get them", async () => {
+    api.checks = [];
+    api.next.push({ status: "on_request" });
+    await editor.run("move", [{ op: "set_box", view: df, element: byName("OpenF"), box: { x: 1, y: 2 } }]);
+    expect(api.checks).toEqual([]);
+    expect(editor.store.session.status?.text).toMatch(/on request/);
   });
 });
 

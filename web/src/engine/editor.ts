@@ -197,6 +197,9 @@ export class Editor {
         this.accept(result);
         if (record && !isEmpty(result.diff)) this.history.push({ label, diff: result.diff });
         s.session = { ...s.session, status: null, busy: false };
+        if (result.diagnostics_status === "on_request") {
+          s.session = { ...s.session, status: { text: "a large program: its diagnostics are computed on request (Check)", tone: "info" } };
+        }
         if (rebasedOn !== null) {
           s.session = { ...s.session, status: { text: `"${label}" rebased on revision ${rebasedOn} (changed in another editor): now revision ${result.revision}`, tone: "info" } };
         }
@@ -243,9 +246,8 @@ export class Editor {
     // documents"): `pending` ones are being computed, and GET …/check answers with them
     // when they are; `on_request` ones only come from Program ▸ Check.
     const status = result.diagnostics_status ?? "included";
-    s.setDocument(doc, result.revision, status === "included" ? result.diagnostics : [], result.ports ?? undefined);
+    s.setDocument(doc, result.revision, status === "included" ? result.diagnostics : null, result.ports ?? undefined);
     if (status === "pending") void this.pendingDiagnostics(s.name, result.revision);
-    else if (status === "on_request") s.say("a large program: its diagnostics are computed on request (Check)");
     if (doc.imports.some((i) => !s.libraries.has(i.library))) {
       void this.loadLibraries(doc).then(() => {
         if (s.libraries.size !== libsBefore) {
