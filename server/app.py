@@ -11,7 +11,6 @@ the open event streams end when the server shuts down.
 from __future__ import annotations
 
 import asyncio
-import json
 from collections.abc import AsyncIterator, Mapping
 from contextlib import asynccontextmanager
 
@@ -57,7 +56,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
-        return targets_from_document(json.loads(rev.document))
+        return targets_from_document(rev.data)
 
     # The 3D view: its viser server starts with the app under `dualflow serve`
     # (view3d_at_startup), else on first use (the many apps of the tests cost nothing);

@@ -15,7 +15,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
-from blocks import Diagnostic, LibraryLoader, check, loads
+from blocks import Diagnostic, LibraryLoader, check, document_from_json
 
 from .storage import DocumentKind, NotFound, Storage
 
@@ -104,7 +104,7 @@ class BackgroundChecks:
                     self._cond.notify_all()
                 continue
             try:
-                doc = loads(self._storage.get_revision(kind, name, revision).document)
+                doc = document_from_json(self._storage.get_revision(kind, name, revision).data)
                 diagnostics = check(doc, self._make_loader(self._storage))
                 del doc
             except Exception:  # pragma: no cover - a stored document always loads

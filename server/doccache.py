@@ -24,7 +24,6 @@ of deltas.
 
 from __future__ import annotations
 
-import json
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -90,7 +89,7 @@ class DocumentCache:
     def _load(self, storage: Storage, kind: DocumentKind, name: str) -> Entry:
         rev = storage.get_revision(kind, name)
         self.loads += 1
-        return Entry(rev.meta.revision, json.loads(rev.document), len(rev.document), rev.replayed)
+        return Entry(rev.meta.revision, rev.data, rev.size, rev.replayed)
 
     def _keep(self, key: Key, slot: _Slot, entry: Entry | None) -> None:
         """Keep (or forget, for None) the entry of `key`, within the bound."""

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from blocks import Diff, Document, diff, loads
+from blocks import Diff, Document, diff, document_from_json
 
 from .storage import DocumentKind, Storage
 
@@ -75,7 +75,8 @@ def rebuild(storage: Storage, kind: DocumentKind, name: str, author: str, depth:
 
     def document(revision: int) -> Document:
         if revision not in documents:
-            documents[revision] = loads(storage.get_revision(kind, name, revision).document)
+            rev = storage.get_revision(kind, name, revision)
+            documents[revision] = document_from_json(rev.data)
         return documents[revision]
 
     def change(e: Entry) -> Diff:

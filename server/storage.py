@@ -87,14 +87,44 @@ class RevisionMeta:
     restored_from: int | None
 
 
-@dataclass(frozen=True)
 class Revision:
-    """One revision: the canonical document text and the operations that made it."""
+    """One revision: the canonical document text (`document`), or its JSON tree (`data`,
+    shared: never change it), and the operations that made it. A revision read through
+    its deltas has its tree first and writes its text only when asked (the canonical text
+    of a 100 MB document takes the JSON encoder's slow, indented path: about 20 s)."""
 
-    meta: RevisionMeta
-    document: str
-    operations: list[dict[str, Any]] | None
-    replayed: int = 0  # deltas applied to the latest snapshot before it to read it
+    def __init__(
+        self,
+        meta: RevisionMeta,
+        document: str | None,
+        operations: list[dict[str, Any]] | None,
+        replayed: int = 0,
+        data: dict[str, Any] | None = None,
+        size: int | None = None,
+    ) -> None:
+        if document is None and data is None:
+            raise ValueError("a revision has its text or its tree")
+        self.meta = meta
+        self.operations = operations
+        self.replayed = replayed  # deltas applied to the latest snapshot before it
+        self._text = document
+        self._data = data
+        # bytes of canonical text (estimated from the snapshot and deltas when not written)
+        self.size = len(document) if document is not None else (size or 0)
+
+    @property
+    def document(self) -> str:
+        if self._text is None:
+            assert self._data is not None
+            self._text = canonical_text(self._data)
+        return self._text
+
+    @property
+    def data(self) -> dict[str, Any]:
+        if self._data is None:
+            assert self._text is not None
+            self._data = json.loads(self._text)
+        return self._data
 
 
 @dataclass(frozen=True)
@@ -478,26 +508,26 @@ class SqliteStorage:
             if row is None:
                 self._latest(con, kind, name)  # NotFound for the document itself first
                 raise NotFound(kind, name, revision)
-            text, replayed = self._document_text(con, kind, name, revision)
+            text, tree, replayed, size = self._document_text(con, kind, name, revision)
         ops = json.loads(row[5]) if row[5] is not None else None
-        return Revision(
-            meta=self._meta(kind, name, row), document=text, operations=ops, replayed=replayed
-        )
+        meta = self._meta(kind, name, row)
+        return Revision(meta, text, ops, replayed=replayed, data=tree, size=size)
 
     @staticmethod
     def _document_text(
         con: sqlite3.Connection, kind: DocumentKind, name: str, revision: int
-    ) -> tuple[str, int]:
-        """The text of a revision (in the caller's read transaction) and the number of
-        deltas applied to read it: the latest snapshot at or before it, then the deltas
-        after that snapshot in order."""
+    ) -> tuple[str | None, dict[str, Any] | None, int, int]:
+        """A revision's text or tree (in the caller's read transaction), the number of
+        deltas applied to read it and the size of its text (estimated for a tree): the
+        latest snapshot at or before it, then the deltas after that snapshot in order."""
         base, text = con.execute(
             "SELECT revision, document FROM revisions WHERE kind = ? AND name = ?"
             " AND revision <= ? AND document IS NOT NULL ORDER BY revision DESC LIMIT 1",
             (kind, name, revision),
         ).fetchone()
         if base == revision:
-            return str(text), 0
+            return str(text), None, 0, len(text)
+        size = len(text)
         tree = json.loads(text)
         del text
         deltas = con.execute(
@@ -511,7 +541,8 @@ class SqliteStorage:
                 raise StorageError(f"revision {number} of {kind} {name!r} has no delta")
             tree = apply_json(tree, Diff.model_validate_json(delta), in_place=True)
             count += 1
-        return canonical_text(tree), count
+            size += len(delta)
+        return None, tree, count, size
 
     def list_revisions(self, kind: DocumentKind, name: str) -> list[RevisionMeta]:
         with self._read() as con:

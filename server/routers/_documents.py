@@ -348,7 +348,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
                 ports=ports.table((kind, name, 0), lambda: doc, storage, library_loader),
             )
         latest = rev.meta.revision if revision is None else storage.latest_revision(kind, name)
-        data = json.loads(rev.document)
+        data = rev.data
         return RevisionDocument(
             name=name,
             kind=kind,
@@ -579,7 +579,7 @@ def document_router(kind: DocumentKind, ids: dict[str, str]) -> APIRouter:
             return _check_result(kind, name, number, done[1])
         try:
             rev = _read(storage, kind, name, revision)
-            doc, number = loads(rev.document), rev.meta.revision
+            doc, number = document_from_json(rev.data), rev.meta.revision
         except _ShippedLibrary as shipped:
             doc, number = shipped.doc, 0
         return _check_result(kind, name, number, _diagnostics(doc, loader))

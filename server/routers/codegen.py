@@ -18,7 +18,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query, Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from blocks import Document, LibraryLoader, loads
+from blocks import Document, LibraryLoader, document_from_json
 from codegen import BACKENDS, CheckFailed, CodegenError, Compiled, compile_program
 from codegen.ir.map import load_table, task_table
 
@@ -95,7 +95,7 @@ def check_language(language: str) -> None:
 
 def load_program(storage: Storage, name: str, revision: int | None) -> tuple[Document, int]:
     rev = storage.get_revision("program", name, revision)  # NotFound → 404
-    return loads(rev.document), rev.meta.revision
+    return document_from_json(rev.data), rev.meta.revision
 
 
 def compile_or_refuse(

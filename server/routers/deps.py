@@ -10,7 +10,7 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from blocks import Document, LibraryLoader, loads, package_libraries
+from blocks import Document, LibraryLoader, document_from_json, package_libraries
 
 from ..checks import BackgroundChecks
 from ..doccache import DocumentCache
@@ -55,7 +55,7 @@ def library_loader(storage: Storage) -> LibraryLoader:
         if key not in cache:
             doc: Document | None = None
             try:
-                doc = loads(storage.get_revision("library", name).document)
+                doc = document_from_json(storage.get_revision("library", name).data)
             except NotFound:
                 doc = None
             if doc is None or (version and doc.version != version):

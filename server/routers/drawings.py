@@ -10,7 +10,6 @@ layout (server/drawing, docs/drawing.md). Downloads, like the JSON export.
 
 from __future__ import annotations
 
-import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response
@@ -71,7 +70,7 @@ def _load(
         rev = _read(storage, kind, name, revision)
     except _ShippedLibrary as shipped:
         return shipped.doc, 0, True
-    raw = json.loads(rev.document)
+    raw = rev.data
     sizes = _raw_sizes(raw)
     wanted = keys or (list(sizes)[:1] if first_only else list(sizes))
     _refuse_over(kind, name, sizes, wanted, bound)
