@@ -11,7 +11,6 @@ the open event streams end when the server shuts down.
 from __future__ import annotations
 
 import asyncio
-import json
 from collections.abc import AsyncIterator, Mapping
 from contextlib import asynccontextmanager
 
@@ -21,12 +20,15 @@ from . import auth, errors, guard
 from .apidocs import mount_api_docs
 from .apischema import install_openapi
 from .bounds import JsonGuard
+from .checks import BackgroundChecks
+from .doccache import DocumentCache
 from .events import EventStreams
 from .jobs import Job, JobManager
 from .pool import CpuPool
 from .ports import PortsCache
 from .processes import ProcessInfo
 from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
+from .routers.deps import library_loader
 from .seed import seed
 from .settings import Settings
 from .static import mount_editor
@@ -54,10 +56,11 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     # sends them (PostgreSQL: server/storage_pg.py), else polling it (server/events.py)
     change_feed = getattr(store, "change_feed", None)
     streams = EventStreams(settings.max_event_streams, change_feed() if change_feed else None)
+    checks = BackgroundChecks(store, library_loader)  # large documents' diagnostics
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
-        return targets_from_document(json.loads(rev.document))
+        return targets_from_document(rev.data)
 
     # The 3D view: its viser server starts with the app under `dualflow serve`
     # (view3d_at_startup), else on first use (the many apps of the tests cost nothing);
@@ -71,6 +74,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
             await asyncio.to_thread(view.start)
         yield
         streams.close()
+        checks.close()
         await asyncio.to_thread(jobs.shutdown)
         await asyncio.to_thread(view.stop)
         if owned:
@@ -91,6 +95,8 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.event_streams = streams
     app.state.view3d = view
     app.state.ports = PortsCache()
+    app.state.documents = DocumentCache(settings.document_cache_bytes)
+    app.state.checks = checks
     app.state.cpu_pool = CpuPool(settings.cpu_workers, settings.cpu_queue)
     errors.install(app)
     app.include_router(programs.router)

@@ -5,7 +5,9 @@
     stream_start(...)   where a stream starts: after the revision the client resumes from,
                         or after the latest one; or with a `reset` when it cannot replay
     document_events(…)  the events of one stream: `ready` (or `reset`), then each revision
-                        after the start, in order, then every new one as it is committed
+                        after the start, in order, then every new one as it is committed;
+                        and `diagnostics` when a background check of a large document
+                        finished (server/checks.py: the latest revision's, once each)
 
 A stream follows the database, not this process: every `event_poll_s` it reads the
 document's latest revision number (one primary-key lookup) and, when that moved, the new
@@ -29,7 +31,7 @@ import contextlib
 import threading
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 from fastapi.concurrency import run_in_threadpool
 from fastapi.sse import ServerSentEvent
@@ -221,13 +223,17 @@ async def document_events(
     poll_s: float,
     heartbeat_s: float,
     is_disconnected: Callable[[], Awaitable[bool]],
+    diagnostics: Callable[[], tuple[int, Any] | None] | None = None,
 ) -> AsyncIterator[ServerSentEvent]:
-    """The events of one stream, until the client goes away or the app shuts down."""
+    """The events of one stream, until the client goes away or the app shuts down.
+    `diagnostics()`: the latest background check of the document, (its revision, the
+    `CheckResult` to send), sent once each, after its revision's own event, without an
+    id (ids are revision numbers, for resumption)."""
     kind, name = start.kind, start.name
     signals = streams.signals
     wake = signals.subscribe(kind, name) if signals is not None else None
     try:
-        async for event in _events(storage, streams, start, poll_s, heartbeat_s, wake):
+        async for event in _events(storage, streams, start, poll_s, heartbeat_s, wake, diagnostics):
             if event is not None:
                 yield event
             elif await is_disconnected():
@@ -244,6 +250,7 @@ async def _events(
     poll_s: float,
     heartbeat_s: float,
     wake: asyncio.Event | None,
+    diagnostics: Callable[[], tuple[int, Any] | None] | None,
 ) -> AsyncIterator[ServerSentEvent | None]:
     """The events of `document_events`, with None after each wait (the caller looks
     whether the client is still there)."""
@@ -253,7 +260,13 @@ async def _events(
     cursor, known = start.cursor, start.latest
     quiet_since = loop.time()
     last_read = -FEED_FALLBACK_S  # the first wait reads: a write just before subscribing
+    checked = 0
     while not streams.closing:
+        done = diagnostics() if diagnostics is not None else None
+        if done is not None and checked < done[0] <= cursor:
+            checked = done[0]
+            yield ServerSentEvent(data=done[1], event="diagnostics")
+            quiet_since = loop.time()
         while cursor < known and not streams.closing:
             page = await run_in_threadpool(
                 storage.revisions_after,

@@ -87,8 +87,51 @@ CREATE TABLE IF NOT EXISTS credentials (
 INSERT INTO meta (key, value) VALUES ('schema_version', '1') ON CONFLICT (key) DO NOTHING
 """
 
+# Delta revisions (docs/architecture.md, "Delta revisions"): `revisions.document` becomes
+# nullable and `revisions.delta` is added; a row holds its document, its delta from the
+# revision before, or both. SQLite cannot relax a NOT NULL constraint in place, so the
+# table is rebuilt (rows copied as they are: every old revision keeps its snapshot).
+_DELTA_SQLITE = """
+CREATE TABLE revisions_v2 (
+    kind          TEXT NOT NULL,
+    name          TEXT NOT NULL,
+    revision      INTEGER NOT NULL CHECK (revision >= 1),
+    created_at    TEXT NOT NULL,
+    change        TEXT NOT NULL,
+    author        TEXT,
+    comment       TEXT,
+    operations    TEXT,
+    restored_from INTEGER,
+    document      TEXT,
+    delta         TEXT,
+    CHECK (document IS NOT NULL OR (delta IS NOT NULL AND revision > 1)),
+    PRIMARY KEY (kind, name, revision),
+    FOREIGN KEY (kind, name) REFERENCES documents (kind, name)
+);
+INSERT INTO revisions_v2 (kind, name, revision, created_at, change, author, comment,
+    operations, restored_from, document, delta)
+    SELECT kind, name, revision, created_at, change, author, comment, operations,
+    restored_from, document, NULL FROM revisions;
+DROP TABLE revisions;
+ALTER TABLE revisions_v2 RENAME TO revisions;
+UPDATE meta SET value = '2' WHERE key = 'schema_version'
+"""
+_DELTA_POSTGRES = """
+ALTER TABLE revisions ADD COLUMN delta TEXT;
+ALTER TABLE revisions ALTER COLUMN document DROP NOT NULL;
+ALTER TABLE revisions ADD CONSTRAINT revisions_document_or_delta
+    CHECK (document IS NOT NULL OR (delta IS NOT NULL AND revision > 1));
+UPDATE meta SET value = '2' WHERE key = 'schema_version'
+"""
+
 STEPS: tuple[Step, ...] = (
     Step(1, "baseline: documents, revisions, meta, users, credentials", _BASELINE, _BASELINE),
+    Step(
+        2,
+        "delta revisions: revisions.delta, revisions.document nullable",
+        _DELTA_SQLITE,
+        _DELTA_POSTGRES,
+    ),
 )
 LATEST = STEPS[-1].version
 

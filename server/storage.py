@@ -9,6 +9,14 @@ Every change is a new revision numbered 1, 2, … per document. A write names th
 it is based on and is refused with `StaleRevision` when that is no longer the latest; the
 check and the insert happen in one transaction, so concurrent writers cannot lose an
 update. A write that returns has been committed durably (`synchronous=FULL`).
+
+Delta revisions (docs/architecture.md, "Delta revisions"): a revision stores its whole
+document (a snapshot), or only its delta, the `blocks.Diff` from the revision before, or
+both. Reading revision r starts from the latest snapshot at or before r and applies the
+deltas after it in place (`blocks.apply_json`), so every revision reads back as the same
+canonical text it was written as. Writers store a delta for an edit and a snapshot now
+and then (`store_snapshot`, server/doccache.py decides when), so a write costs what
+changed, not the document.
 """
 
 from __future__ import annotations
@@ -17,12 +25,14 @@ import contextlib
 import json
 import sqlite3
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal, Protocol, runtime_checkable
+
+from blocks import Diff, apply_json, canonical_text
 
 DocumentKind = Literal["program", "library"]
 ChangeKind = Literal["create", "operations", "import", "restore", "seed"]
@@ -78,13 +88,44 @@ class RevisionMeta:
     restored_from: int | None
 
 
-@dataclass(frozen=True)
 class Revision:
-    """One revision: the canonical document text and the operations that made it."""
+    """One revision: the canonical document text (`document`), or its JSON tree (`data`,
+    shared: never change it), and the operations that made it. A revision read through
+    its deltas has its tree first and writes its text only when asked (the canonical text
+    of a 100 MB document takes the JSON encoder's slow, indented path: about 20 s)."""
 
-    meta: RevisionMeta
-    document: str
-    operations: list[dict[str, Any]] | None
+    def __init__(
+        self,
+        meta: RevisionMeta,
+        document: str | None,
+        operations: list[dict[str, Any]] | None,
+        replayed: int = 0,
+        data: dict[str, Any] | None = None,
+        size: int | None = None,
+    ) -> None:
+        if document is None and data is None:
+            raise ValueError("a revision has its text or its tree")
+        self.meta = meta
+        self.operations = operations
+        self.replayed = replayed  # deltas applied to the latest snapshot before it
+        self._text = document
+        self._data = data
+        # bytes of canonical text (estimated from the snapshot and deltas when not written)
+        self.size = len(document) if document is not None else (size or 0)
+
+    @property
+    def document(self) -> str:
+        if self._text is None:
+            assert self._data is not None
+            self._text = canonical_text(self._data)
+        return self._text
+
+    @property
+    def data(self) -> dict[str, Any]:
+        if self._data is None:
+            assert self._text is not None
+            self._data = json.loads(self._text)
+        return self._data
 
 
 @dataclass(frozen=True)
@@ -107,14 +148,17 @@ class DocumentSummary:
 
 @dataclass(frozen=True)
 class NewRevision:
-    """What a write stores: the canonical document text and where it came from."""
+    """What a write stores: the canonical document text (a snapshot) or the delta from
+    the revision it is based on (the JSON text of a `blocks.Diff`; only for `commit`), or
+    both, and where it came from."""
 
-    document: str
+    document: str | None
     change: ChangeKind
     operations: list[dict[str, Any]] | None = None
     author: str | None = None
     comment: str | None = None
     restored_from: int | None = None
+    delta: str | None = None
 
 
 @runtime_checkable
@@ -150,6 +194,17 @@ class Storage(Protocol):
     ) -> RevisionMeta:
         """Store revision base_revision + 1 if base_revision is the latest, atomically;
         raises NotFound or StaleRevision."""
+        ...
+
+    def get_delta(self, kind: DocumentKind, name: str, revision: int) -> str | None:
+        """The delta stored with a revision (the JSON text of the `blocks.Diff` from the
+        revision before), or None: none stored (a snapshot only) or no such revision."""
+        ...
+
+    def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
+        """Keep the whole text of a stored revision (written as a delta), so that reading
+        it and the ones after it starts there; it must be the text the revision reads as.
+        Nothing happens when the revision already has one or does not exist."""
         ...
 
     def get_meta(self, key: str) -> str | None: ...
@@ -201,6 +256,28 @@ def sqlite_path(url: str) -> Path:
     if url in ("", ":memory:"):
         raise ValueError("an in-memory database cannot keep revisions: name a file")
     return Path(url)
+
+
+def replay_deltas(
+    kind: DocumentKind,
+    name: str,
+    base: int,
+    snapshot: str,
+    deltas: Iterable[tuple[int, str | None]],
+) -> tuple[dict[str, Any], int, int]:
+    """The tree of a revision read from the snapshot of revision `base` and the deltas
+    after it, in order (both storages read delta revisions this way), the number of deltas
+    applied and the size of the text (estimated from the snapshot and the deltas)."""
+    size = len(snapshot)
+    tree = json.loads(snapshot)
+    count = 0
+    for number, delta in deltas:
+        if delta is None or number != base + count + 1:  # pragma: no cover - the CHECK
+            raise StorageError(f"revision {number} of {kind} {name!r} has no delta")
+        tree = apply_json(tree, Diff.model_validate_json(delta), in_place=True)
+        count += 1
+        size += len(delta)
+    return tree, count, size
 
 
 def is_postgres_url(url: str) -> bool:
@@ -365,15 +442,39 @@ class SqliteStorage:
             if revision is None:
                 revision = self._latest(con, kind, name)
             row = con.execute(
-                f"SELECT {self._COLUMNS}, document FROM revisions"
+                f"SELECT {self._COLUMNS}, document IS NOT NULL FROM revisions"
                 " WHERE kind = ? AND name = ? AND revision = ?",
                 (kind, name, revision),
             ).fetchone()
             if row is None:
                 self._latest(con, kind, name)  # NotFound for the document itself first
                 raise NotFound(kind, name, revision)
+            text, tree, replayed, size = self._document_text(con, kind, name, revision)
         ops = json.loads(row[5]) if row[5] is not None else None
-        return Revision(meta=self._meta(kind, name, row), document=row[7], operations=ops)
+        meta = self._meta(kind, name, row)
+        return Revision(meta, text, ops, replayed=replayed, data=tree, size=size)
+
+    @staticmethod
+    def _document_text(
+        con: sqlite3.Connection, kind: DocumentKind, name: str, revision: int
+    ) -> tuple[str | None, dict[str, Any] | None, int, int]:
+        """A revision's text or tree (in the caller's read transaction), the number of
+        deltas applied to read it and the size of its text (estimated for a tree): the
+        latest snapshot at or before it, then the deltas after that snapshot in order."""
+        base, text = con.execute(
+            "SELECT revision, document FROM revisions WHERE kind = ? AND name = ?"
+            " AND revision <= ? AND document IS NOT NULL ORDER BY revision DESC LIMIT 1",
+            (kind, name, revision),
+        ).fetchone()
+        if base == revision:
+            return str(text), None, 0, len(text)
+        deltas = con.execute(
+            "SELECT revision, delta FROM revisions WHERE kind = ? AND name = ?"
+            " AND revision > ? AND revision <= ? ORDER BY revision",
+            (kind, name, base, revision),
+        )
+        tree, count, size = replay_deltas(kind, name, base, text, deltas)
+        return None, tree, count, size
 
     def list_revisions(self, kind: DocumentKind, name: str) -> list[RevisionMeta]:
         with self._read() as con:
@@ -415,11 +516,14 @@ class SqliteStorage:
     def _insert(
         con: sqlite3.Connection, kind: DocumentKind, name: str, revision: int, new: NewRevision
     ) -> RevisionMeta:
+        if new.document is None and (new.delta is None or revision == 1):
+            raise ValueError("a new revision needs its document (or, after the first, a delta)")
         now = _now()
         ops = json.dumps(new.operations, ensure_ascii=False) if new.operations is not None else None
         con.execute(
             "INSERT INTO revisions (kind, name, revision, created_at, change, author, comment,"
-            " operations, restored_from, document) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " operations, restored_from, document, delta)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 kind,
                 name,
@@ -431,6 +535,7 @@ class SqliteStorage:
                 ops,
                 new.restored_from,
                 new.document,
+                new.delta,
             ),
         )
         return RevisionMeta(
@@ -476,6 +581,22 @@ class SqliteStorage:
             if updated.rowcount != 1:  # pragma: no cover - guarded by the write lock
                 raise StaleRevision(kind, name, base_revision, self._latest(con, kind, name))
             return meta
+
+    def get_delta(self, kind: DocumentKind, name: str, revision: int) -> str | None:
+        with self._read() as con:
+            row = con.execute(
+                "SELECT delta FROM revisions WHERE kind = ? AND name = ? AND revision = ?",
+                (kind, name, revision),
+            ).fetchone()
+        return None if row is None or row[0] is None else str(row[0])
+
+    def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
+        with self._write() as con:
+            con.execute(
+                "UPDATE revisions SET document = ? WHERE kind = ? AND name = ?"
+                " AND revision = ? AND document IS NULL",
+                (document, kind, name, revision),
+            )
 
     # -- metadata ----------------------------------------------------------------------
 

@@ -45,6 +45,7 @@ from .storage import (
     StaleRevision,
     StorageError,
     _now,
+    replay_deltas,
 )
 
 log = logging.getLogger(__name__)
@@ -157,15 +158,45 @@ class PostgresStorage:
             if revision is None:
                 revision = self._latest(con, kind, name)
             row = con.execute(
-                f"SELECT {self._COLUMNS}, document FROM revisions"
+                f"SELECT {self._COLUMNS} FROM revisions"
                 " WHERE kind = %s AND name = %s AND revision = %s",
                 (kind, name, revision),
             ).fetchone()
             if row is None:
                 self._latest(con, kind, name)  # NotFound for the document itself first
                 raise NotFound(kind, name, revision)
+            base, text = con.execute(
+                "SELECT revision, document FROM revisions WHERE kind = %s AND name = %s"
+                " AND revision <= %s AND document IS NOT NULL ORDER BY revision DESC LIMIT 1",
+                (kind, name, revision),
+            ).fetchone()
+            deltas = con.execute(
+                "SELECT revision, delta FROM revisions WHERE kind = %s AND name = %s"
+                " AND revision > %s AND revision <= %s ORDER BY revision",
+                (kind, name, base, revision),
+            ).fetchall()
         ops = json.loads(row[5]) if row[5] is not None else None
-        return Revision(meta=self._meta_of(kind, name, row, ops), document=row[7], operations=ops)
+        meta = self._meta_of(kind, name, row, ops)
+        if base == revision:
+            return Revision(meta, str(text), ops)
+        tree, count, size = replay_deltas(kind, name, int(base), str(text), deltas)
+        return Revision(meta, None, ops, replayed=count, data=tree, size=size)
+
+    def get_delta(self, kind: DocumentKind, name: str, revision: int) -> str | None:
+        with self._tx() as con:
+            row = con.execute(
+                "SELECT delta FROM revisions WHERE kind = %s AND name = %s AND revision = %s",
+                (kind, name, revision),
+            ).fetchone()
+        return None if row is None or row[0] is None else str(row[0])
+
+    def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
+        with self._tx() as con:
+            con.execute(
+                "UPDATE revisions SET document = %s WHERE kind = %s AND name = %s"
+                " AND revision = %s AND document IS NULL",
+                (document, kind, name, revision),
+            )
 
     def list_revisions(self, kind: DocumentKind, name: str) -> list[RevisionMeta]:
         with self._tx() as con:
@@ -210,12 +241,14 @@ class PostgresStorage:
         revision: int,
         new: NewRevision,
     ) -> RevisionMeta:
+        if new.document is None and (new.delta is None or revision == 1):
+            raise ValueError("a new revision needs its document (or, after the first, a delta)")
         now = _now()
         ops = json.dumps(new.operations, ensure_ascii=False) if new.operations is not None else None
         con.execute(
             "INSERT INTO revisions (kind, name, revision, created_at, change, author, comment,"
-            " operations, restored_from, document)"
-            " VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)",
+            " operations, restored_from, document, delta)"
+            " VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s)",
             (
                 kind,
                 name,
@@ -227,6 +260,7 @@ class PostgresStorage:
                 ops,
                 new.restored_from,
                 new.document,
+                new.delta,
             ),
         )
         payload = json.dumps({"kind": kind, "name": name, "revision": revision})

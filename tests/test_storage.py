@@ -279,7 +279,7 @@ def test_a_sqlite_file_from_before_the_version_table_is_taken_as_it_is(tmp_path:
     assert [d.name for d in s.list_documents("program")] == ["Old"]
     assert s.count_users() == 0  # the tables added since are there
     s.close()
-    assert _migration_rows(f"sqlite:///{path}") == [1]
+    assert _migration_rows(f"sqlite:///{path}") == [step.version for step in migrations.STEPS]
 
 
 def test_a_newer_schema_is_refused(database_url: str) -> None:
@@ -308,3 +308,79 @@ def _execute(url: str, sql: str) -> list[tuple[object, ...]]:
 def _migration_rows(url: str) -> list[int]:
     rows = _execute(url, "SELECT version FROM schema_migrations ORDER BY version")
     return [int(str(r[0])) for r in rows]
+
+
+# --------------------------------------------------------------------------------------
+# Delta revisions (schema 2)
+
+_SCHEMA_1_REVISIONS = """
+CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE documents (
+    kind TEXT NOT NULL CHECK (kind IN ('program', 'library')), name TEXT NOT NULL,
+    latest INTEGER NOT NULL CHECK (latest >= 1), created_at TEXT NOT NULL,
+    updated_at TEXT NOT NULL, PRIMARY KEY (kind, name));
+CREATE TABLE revisions (
+    kind TEXT NOT NULL, name TEXT NOT NULL, revision INTEGER NOT NULL CHECK (revision >= 1),
+    created_at TEXT NOT NULL, change TEXT NOT NULL, author TEXT, comment TEXT,
+    operations TEXT, restored_from INTEGER, document TEXT NOT NULL,
+    PRIMARY KEY (kind, name, revision),
+    FOREIGN KEY (kind, name) REFERENCES documents (kind, name));
+INSERT INTO meta VALUES ('schema_version', '1');
+INSERT INTO documents VALUES ('program', 'Old', 2, '2026-01-01T00:00:00+00:00',
+    '2026-01-01T00:00:00+00:00');
+INSERT INTO revisions VALUES ('program', 'Old', 1, '2026-01-01T00:00:00+00:00', 'create',
+    NULL, NULL, NULL, NULL, '{"a": 1}');
+INSERT INTO revisions VALUES ('program', 'Old', 2, '2026-01-01T00:00:00+00:00', 'operations',
+    'ann', 'x', '[]', NULL, '{"a": 2}')
+"""
+
+
+def test_a_schema_1_database_is_upgraded_and_keeps_every_revision(tmp_path: Path) -> None:
+    db = tmp_path / "old.db"
+    with sqlite3.connect(db) as con:
+        con.executescript(_SCHEMA_1_REVISIONS)
+    store = SqliteStorage(db)
+    try:
+        assert store.get_meta("schema_version") == "2"
+        assert [store.get_revision("program", "Old", r).document for r in (1, 2)] == [
+            '{"a": 1}',
+            '{"a": 2}',
+        ]
+        assert store.get_revision("program", "Old", 2).meta.author == "ann"
+        delta = '{"changes": [{"kind": "replace", "path": ["a"], "old": 2, "new": 3}]}'
+        store.commit("program", "Old", 2, NewRevision(None, "operations", delta=delta))
+        third = store.get_revision("program", "Old", 3)
+        assert third.document == '{\n  "a": 3\n}\n' and third.replayed == 1
+        store.store_snapshot("program", "Old", 3, third.document)
+        assert store.get_revision("program", "Old", 3).replayed == 0
+    finally:
+        store.close()
+    again = SqliteStorage(db)  # opening an upgraded database changes nothing
+    try:
+        assert again.get_revision("program", "Old", 3).document == third.document
+    finally:
+        again.close()
+
+
+def test_a_revision_without_document_needs_a_delta_and_a_revision_before(store: Storage) -> None:
+    with pytest.raises(ValueError, match="needs its document"):
+        store.create("program", "P", NewRevision(None, "create", delta='{"changes": []}'))
+    store.create("program", "P", NewRevision('{"a": 1}', "create"))
+    with pytest.raises(ValueError, match="needs its document"):
+        store.commit("program", "P", 1, NewRevision(None, "operations"))
+    assert store.latest_revision("program", "P") == 1
+
+
+def test_delta_revisions_read_back_through_the_snapshot_before_them(store: Storage) -> None:
+    store.create("program", "P", NewRevision('{"a": 1}', "create"))
+    for n in (2, 3, 4):
+        delta = f'{{"changes": [{{"kind": "replace", "path": ["a"], "old": {n - 1}, "new": {n}}}]}}'
+        store.commit("program", "P", n - 1, NewRevision(None, "operations", delta=delta))
+    got = [store.get_revision("program", "P", r) for r in (1, 2, 3, 4)]
+    assert [g.data for g in got] == [{"a": 1}, {"a": 2}, {"a": 3}, {"a": 4}]
+    assert [g.replayed for g in got] == [0, 1, 2, 3]
+    assert store.get_delta("program", "P", 1) is None
+    assert store.get_delta("program", "P", 3) is not None
+    store.store_snapshot("program", "P", 3, got[2].document)
+    assert store.get_revision("program", "P", 4).replayed == 1
+    assert store.get_revision("program", "P", 4).document == got[3].document
