@@ -8,8 +8,9 @@ by the tools and the tests. Here: documents in and out (`load`,
 `dumps`, migrations, JSON Schema), the workspace and its parts, the checker (`check`,
 `codes`, `Diagnostic`) and its `Context` (what every rule resolves: types, interfaces,
 attributes with `AttrInfo` and the built-in `TICK`, open arrays fixed by `specialise`,
-the control-flow `out_ports` of a node, the data-triggered sets), and the editing
-operations with their diffs. Every module with a leading underscore is private to this
+the control-flow `out_ports` of a node, the data-triggered sets), the editing
+operations with their diffs, and `frozen_heap`/`settle_heap`, which keep large checks and
+compilations out of the garbage collector's repeated walks (blocks/_heap.py). Every module with a leading underscore is private to this
 package; other packages import from here (tests/test_architecture.py enforces it).
 """
 
@@ -22,6 +23,8 @@ from ._check._views import views_consistent
 from ._dataflow import DataTriggering, execution_order, triggered_sets
 from ._diagnostics import Diagnostic, SourceRef, has_errors
 from ._diff import Diff, DiffError, apply_diff, diff, invert
+from ._heap import frozen_heap
+from ._heap import settle as settle_heap
 from ._io import (
     FORMAT_VERSION,
     MIGRATIONS,
@@ -91,6 +94,7 @@ __all__ = [
     "dumps",
     "execution_order",
     "expr",
+    "frozen_heap",
     "function_events",
     "has_errors",
     "invert",
@@ -107,6 +111,7 @@ __all__ = [
     "parse_operations",
     "part_of_view",
     "parts",
+    "settle_heap",
     "specialise",
     "triggered_sets",
     "types",

@@ -90,7 +90,25 @@ def compile_program(
     measured: dict[str, float] | None = None,
     check: bool = True,
 ) -> Compiled:
-    """Run every pass from the document to the back end's files."""
+    """Run every pass from the document to the back end's files (with the objects that
+    exist before out of the garbage collector's walks: `blocks.frozen_heap`)."""
+    with blocks.frozen_heap():
+        return _compile(
+            doc, language, mapping, overrides, loader, provenance, dump, measured, check
+        )
+
+
+def _compile(
+    doc: Document,
+    language: str,
+    mapping: str,
+    overrides: dict[str, str] | None,
+    loader: LibraryLoader,
+    provenance: bool,
+    dump: list[str] | None,
+    measured: dict[str, float] | None,
+    check: bool,
+) -> Compiled:
     wanted = {stage_of(d) for d in dump or []}
     be = backend(language)
     timings: list[tuple[str, float]] = []
@@ -104,6 +122,9 @@ def compile_program(
         )
         if info.stage in wanted and info.printer is not None:
             dumps[info.stage] = info.printer(out)
+        # a pass's output lives until the end: its garbage cycles collected, the rest out
+        # of the collector's walks (given back when `frozen_heap` ends)
+        blocks.settle_heap()
         return out
 
     p = {x.stage: x for x in PASSES}

@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from types import ModuleType
 
 from .._diagnostics import Diagnostic
+from .._heap import frozen_heap
 from .._model import Document
 from .._workspace import LibraryLoader, Workspace, package_libraries
 from . import _codes
@@ -42,14 +43,15 @@ def iter_diagnostics(ctx: Context) -> Iterator[Diagnostic]:
 
 def check(doc: Document, loader: LibraryLoader = package_libraries) -> list[Diagnostic]:
     """All diagnostics of a document, errors first, then in document order."""
-    ctx = Context(Workspace(doc, loader))
     seen: set[tuple[str, str | None, str | None, str | None, str]] = set()
     out: list[Diagnostic] = []
-    for d in iter_diagnostics(ctx):
-        key = (d.code, d.ref.view, d.ref.element, d.ref.port, d.message)
-        if key not in seen:
-            seen.add(key)
-            out.append(d)
+    with frozen_heap():
+        ctx = Context(Workspace(doc, loader))
+        for d in iter_diagnostics(ctx):
+            key = (d.code, d.ref.view, d.ref.element, d.ref.port, d.message)
+            if key not in seen:
+                seen.add(key)
+                out.append(d)
     out.sort(key=lambda d: 0 if d.severity == "error" else 1)
     return out
 

@@ -120,6 +120,9 @@ class Context:
         self._nodes: dict[str, dict[str, DataFlowNode]] = {}
         self._connections: dict[int, dict[str, list[Connection]]] = {}
         self._scopes: dict[str, dict[str, ex.Symbol]] = {}
+        # (id of a document, type text) → its type, for texts that resolved without a
+        # diagnostic there (blocks/_check/_decls.py, `_type_text`)
+        self.clean_type_texts: dict[tuple[int, str], ty.Type] = {}
 
     # ---- diagnostics -----------------------------------------------------------------
 

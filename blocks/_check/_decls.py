@@ -227,7 +227,13 @@ def _type_known(ctx: Context, doc: Document, name: str) -> str | None:
 def _type_text(
     ctx: Context, doc: Document, text: str, where: _Where
 ) -> tuple[ty.Type | None, list[Diagnostic]]:
-    """Check one type text; the type when it resolves, and the diagnostics."""
+    """Check one type text; the type when it resolves, and the diagnostics. A text that
+    resolved without a diagnostic in a document is remembered (the same text is written on
+    many elements), so only the open-array rule, which depends on `where`, runs again."""
+    key = (id(doc), text)
+    known = ctx.clean_type_texts.get(key)
+    if known is not None:
+        return _open_rule(ctx, known, text, where)
     loc: dict[str, Any] = {"view": where.view, "element": where.element, "port": where.port}
     try:
         node = ty.parse_type_expr(text)
@@ -258,13 +264,22 @@ def _type_text(
         if isinstance(named, str):
             return None, []  # the named type is broken: reported at its declaration
         return None, [ctx.diag("T002", f"type of {where.what}: {t}", **loc)]
+    ctx.clean_type_texts[key] = t
+    return _open_rule(ctx, t, text, where)
+
+
+def _open_rule(
+    ctx: Context, t: ty.Type, text: str, where: _Where
+) -> tuple[ty.Type | None, list[Diagnostic]]:
     if ty.is_open(t) and not where.allow_open:
         return None, [
             ctx.diag(
                 "D008",
                 f"{where.what} has the open array type {text}; only a function's "
                 "interface ports may leave the length open: give the length (ARRAY n OF ...)",
-                **loc,
+                view=where.view,
+                element=where.element,
+                port=where.port,
             )
         ]
     return t, []
@@ -791,21 +806,46 @@ def _attr_ref(ctx: Context, a: AttributeDecl) -> list[Any]:
 # ---- element ids ----------------------------------------------------------------------
 
 
-def _ids(model: BaseModel) -> Iterator[str]:
-    """Every element id in a document, in document order (layout excluded)."""
-    stack: list[Any] = [model]
-    while stack:
-        item = stack.pop()
+_FIELDS: dict[type, tuple[bool, tuple[str, ...]]] = {}
+
+
+def _fields_of(cls: type[BaseModel]) -> tuple[bool, tuple[str, ...]]:
+    """Whether a model class has an `id` field, and its fields but `layout`, once per
+    class (pydantic's `model_fields` is a property that builds its answer per call)."""
+    got = _FIELDS.get(cls)
+    if got is None:
+        names = tuple(n for n in cls.model_fields if n != "layout")
+        got = _FIELDS[cls] = ("id" in names, names)
+    return got
+
+
+def _ids(model: BaseModel) -> list[str]:
+    """Every element id in a document, in document order (layout excluded): a depth-first
+    walk in field order that descends only into models, lists, tuples and dicts."""
+    out: list[str] = []
+
+    def walk(item: Any) -> None:
         if isinstance(item, BaseModel):
-            names = [n for n in type(item).model_fields if n != "layout"]
-            ident = getattr(item, "id", None) if "id" in names else None
-            if isinstance(ident, str):
-                yield ident
-            stack.extend(reversed([getattr(item, n) for n in names]))
+            has_id, names = _fields_of(type(item))
+            if has_id:
+                ident = item.id  # type: ignore[attr-defined]
+                if isinstance(ident, str):
+                    out.append(ident)
+            for n in names:
+                v = getattr(item, n)
+                if isinstance(v, BaseModel | list | tuple | dict):
+                    walk(v)
         elif isinstance(item, list | tuple):
-            stack.extend(reversed(item))
+            for v in item:
+                if isinstance(v, BaseModel | list | tuple | dict):
+                    walk(v)
         elif isinstance(item, dict):
-            stack.extend(reversed(list(item.values())))
+            for v in item.values():
+                if isinstance(v, BaseModel | list | tuple | dict):
+                    walk(v)
+
+    walk(model)
+    return out
 
 
 def _element_ids(ctx: Context, doc: Document) -> Iterator[Diagnostic]:
