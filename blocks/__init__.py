@@ -10,8 +10,9 @@ by the tools and the tests. Here: documents in and out (`load`,
 attributes with `AttrInfo` and the built-in `TICK`, open arrays fixed by `specialise`,
 the control-flow `out_ports` of a node, the data-triggered sets), the editing
 operations with their diffs, and `frozen_heap`/`settle_heap`, which keep large checks and
-compilations out of the garbage collector's repeated walks (blocks/_heap.py). Every module with a leading underscore is private to this
-package; other packages import from here (tests/test_architecture.py enforces it).
+compilations out of the garbage collector's repeated walks (blocks/_heap.py). Every
+module with a leading underscore is private to this package; other packages import from
+here (tests/test_architecture.py enforces it).
 """
 
 from . import build, expr, model, types
