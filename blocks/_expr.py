@@ -10,6 +10,7 @@ against it, so every corner (C99 DIV/MOD, overflow, IEEE REAL) is decided here.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -328,11 +329,21 @@ def _lex(text: str) -> list[_Token]:
 
 
 def parse_expr(text: str) -> Expr:
-    """Parse one expression; raises ExprSyntaxError (with a character position)."""
+    """Parse one expression; raises ExprSyntaxError (with a character position).
+
+    The trees are immutable, so a text parsed lately gives the same tree again: the
+    checker, the resolve pass and the lowering each parse every formula, and a program
+    writes the same formula on many elements (a bad text is parsed again each time, to
+    raise its error)."""
     if len(text) > MAX_LENGTH:
         raise ExprSyntaxError(
             f"expression is too long ({len(text)} characters, at most {MAX_LENGTH})", 0
         )
+    return _parsed(text)
+
+
+@functools.lru_cache(maxsize=8192)
+def _parsed(text: str) -> Expr:
     return _Parser(text).parse()
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from .. import _expr as ex
 from .. import _types as ty
@@ -123,6 +123,8 @@ class Context:
         # (id of a document, type text) → its type, for texts that resolved without a
         # diagnostic there (blocks/_check/_decls.py, `_type_text`)
         self.clean_type_texts: dict[tuple[int, str], ty.Type] = {}
+        # (data-flow view id, id of an action node) → its out-ports (_flow.py `out_ports`)
+        self.action_ports: dict[tuple[str, int], Any] = {}
 
     # ---- diagnostics -----------------------------------------------------------------
 

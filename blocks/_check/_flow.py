@@ -90,6 +90,15 @@ def out_ports(ctx: Context, part: Part, node: ControlFlowNode) -> list[OutPort] 
     other checkers report why)."""
     if not isinstance(node, ActionNode):
         return rules.out_ports(node)
+    key = (part.dataflow.id, id(node))  # asked by several rules: built once per action
+    if key in ctx.action_ports:
+        return ctx.action_ports[key]
+    got = _action_ports(ctx, part, node)
+    ctx.action_ports[key] = got
+    return got
+
+
+def _action_ports(ctx: Context, part: Part, node: ActionNode) -> list[OutPort] | None:
     insts = action_instances(ctx, part, node)
     if insts is None:
         return None
