@@ -1,40 +1,55 @@
-"""Check + generate benchmark (not a test): generated programs of 100, 1,000 and 10,000
-function instances, from the document to the generated files in memory.
+"""Check + generate benchmark (not a test): generated programs of 1,000 to 20,000
+function instances, from the document to the generated files in memory, and the editor's
+live check of a 2,000-block program over HTTP.
 
-    .venv/bin/python bench/check_generate.py [--sizes 100 1000 10000] [--lang python]
-                                             [--repeat 1] [--timeout 600] [--json]
+    .venv/bin/python bench/check_generate.py [--sizes 1000 5000 10000 20000] [--lang python]
+                                             [--repeat 1] [--timeout 600]
+                                             [--check-blocks 2000] [--json]
 
 Each program is a chain of N expression evaluators `E_k: y := x + 1.0` with a variable
 between each pair (e_k.y → v_k → e_k+1.x, a constant into e_0), run one after the other
 by the control flow (start → a_0 → … → a_N-1 → terminal done): N instances, 2N + 1
 data-flow nodes, N + 2 control-flow nodes. The documents are built directly as models
 (parsing them is not timed). Timed: `codegen.compile_program` — the checker and every
-pass down to the back end's files (nothing is written to disk); the best of --repeat.
+pass down to the back end's files (nothing is written to disk); the best of --repeat,
+wall-clock and the process's CPU time (the CPU time is the steadier figure on a loaded
+machine).
 
 Each size runs in its own child process, stopped after --timeout seconds (reported as
 "did not finish" with the time it had run, the child's start-up included). Prints per
-size the total, the checker's share, time per instance, and the growth ratio
-(time per instance against the smallest size: 1.0 is linear; > 1 is worse than linear),
-against the targets: 10,000 instances under 3 s, growth no worse than linear.
+size the total, the checker's share, the CPU time, time per instance, the growth ratio
+(time per instance against the smallest size: 1.0 is linear; > 1 is worse than linear)
+and the load average when the size ran, against the targets: 10,000 instances under
+3 s, growth no worse than linear.
+
+--check-blocks N (0: skip): the program of N data-flow blocks of bench/_big.py (the one
+bench/editor_bench.py draws) stored in a temporary database of a real `dualflow serve`
+process, and `GET /api/programs/Big/check` timed over HTTP, the median of 3 after one
+warm-up request.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
 from blocks import loads  # noqa: E402
 from codegen import compile_program  # noqa: E402
 
 TARGET_10K_S = 3.0
+TARGET_N = 10_000
 
 
 def program(n: int) -> dict[str, Any]:
@@ -101,14 +116,16 @@ def measure(n: int, lang: str, repeat: int) -> dict[str, Any]:
     doc = loads(json.dumps(program(n)))
     best: dict[str, Any] | None = None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         compiled = compile_program(doc, language=lang, mapping="sequential")
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, time.process_time() - c0
         if best is None or total < best["total_s"]:
             passes = dict(compiled.timings)
             best = {
                 "instances": n,
                 "total_s": total,
+                "cpu_s": cpu,
+                "load_average": load_average(),
                 "check_s": passes.get("doc2doc", 0.0),
                 "passes_s": passes,
                 "files": len(compiled.files),
@@ -117,6 +134,48 @@ def measure(n: int, lang: str, repeat: int) -> dict[str, Any]:
     assert best is not None
     best["per_instance_us"] = best["total_s"] / n * 1e6
     return best
+
+
+def load_average() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def server_check(blocks: int, timeout: float) -> dict[str, Any]:
+    """`GET /api/programs/Big/check` on a real server holding bench/_big.py's program."""
+    import httpx
+    from _big import big_program
+    from api_load import Server
+
+    from blocks import dumps
+    from server.storage import NewRevision, SqliteStorage
+
+    with tempfile.TemporaryDirectory(prefix="dualflow-bench-") as tmp:
+        db = Path(tmp) / "bench.db"
+        store = SqliteStorage(db)
+        store.create(
+            "program", "Big", NewRevision(dumps(big_program(blocks)), "import", author="bench")
+        )
+        store.close()
+        server = Server(db, {"DUALFLOW_EXAMPLES": str(ROOT / "examples")})
+        try:
+            with httpx.Client(base_url=server.url, timeout=timeout) as c:
+                times, diagnostics = [], 0
+                for k in range(4):
+                    t0 = time.perf_counter()
+                    r = c.get("/api/programs/Big/check")
+                    r.raise_for_status()
+                    if k:  # the first request warms the server up (imports, caches)
+                        times.append(time.perf_counter() - t0)
+                    diagnostics = len(r.json()["diagnostics"])
+        finally:
+            server.stop()
+    return {
+        "blocks": blocks,
+        "median_s": statistics.median(times),
+        "runs_s": times,
+        "diagnostics": diagnostics,
+        "load_average": load_average(),
+    }
 
 
 def in_child(n: int, lang: str, repeat: int, timeout: float) -> dict[str, Any]:
@@ -135,10 +194,13 @@ def in_child(n: int, lang: str, repeat: int, timeout: float) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[100, 1000, 10000])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 10000, 20000])
     ap.add_argument("--lang", default="python")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=600.0, help="per size (s)")
+    ap.add_argument(
+        "--check-blocks", type=int, default=2000, help="GET …/check of this program (0: skip)"
+    )
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON line")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)  # the child: one size
     args = ap.parse_args(argv)
@@ -148,7 +210,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = [in_child(n, args.lang, args.repeat, args.timeout) for n in sorted(args.sizes)]
     base = rows[0].get("per_instance_us")
     print(f"check + generate ({args.lang}, mapping sequential), best of {args.repeat}")
-    print(f"{'instances':>10} {'total s':>9} {'check s':>9} {'µs/inst':>9} {'growth':>7}")
+    print(
+        f"{'instances':>10} {'total s':>9} {'check s':>9} {'cpu s':>9} {'µs/inst':>9} "
+        f"{'growth':>7}  load average (1, 5, 15 min)"
+    )
     for r in rows:
         if r.get("unfinished"):
             lower = r["total_s"] / r["instances"] * 1e6
@@ -159,17 +224,25 @@ def main(argv: list[str] | None = None) -> int:
             )
             continue
         r["growth"] = r["per_instance_us"] / base if base else None
+        load = ", ".join(f"{x:g}" for x in r["load_average"])
         print(
             f"{r['instances']:>10,} {r['total_s']:>9.3f} {r['check_s']:>9.3f} "
-            f"{r['per_instance_us']:>9.1f} {r['growth']:>7.2f}"
+            f"{r['cpu_s']:>9.3f} {r['per_instance_us']:>9.1f} {r['growth']:>7.2f}  {load}"
         )
     big = rows[-1]
-    verdict = "met" if not big.get("unfinished") and big["total_s"] < TARGET_10K_S else "NOT met"
-    shown = (">" if big.get("unfinished") else "") + f"{big['total_s']:.2f} s"
-    print(
-        f"target: {big['instances']:,} instances under {TARGET_10K_S:g} s: {verdict} "
-        f"({shown}, {big['total_s'] / TARGET_10K_S:.2f}x the target)"
-    )
+    at = next((r for r in rows if r["instances"] == TARGET_N), None)
+    if at is None:
+        print(
+            f"target: {TARGET_N:,} instances under {TARGET_10K_S:g} s: not measured (no size "
+            f"{TARGET_N})"
+        )
+    else:
+        verdict = "met" if not at.get("unfinished") and at["total_s"] < TARGET_10K_S else "NOT met"
+        shown = (">" if at.get("unfinished") else "") + f"{at['total_s']:.2f} s"
+        print(
+            f"target: {TARGET_N:,} instances under {TARGET_10K_S:g} s: {verdict} "
+            f"({shown}, {at['total_s'] / TARGET_10K_S:.2f}x the target)"
+        )
     big["growth"] = big.get("growth") or big.get("growth_at_least")
     linear = all((r.get("growth") or 0.0) <= 1.25 for r in rows)
     print(
@@ -177,8 +250,17 @@ def main(argv: list[str] | None = None) -> int:
         + ("met" if linear else "NOT met")
         + f" (largest/smallest time per instance {big['growth']:.2f})"
     )
+    report: dict[str, Any] = {"lang": args.lang, "rows": rows}
+    if args.check_blocks > 0:
+        chk = server_check(args.check_blocks, args.timeout)
+        report["server_check"] = chk
+        print(
+            f"GET …/check of the {args.check_blocks:,}-block program (bench/_big.py): "
+            f"{chk['median_s']:.3f} s (median of 3; {chk['diagnostics']} diagnostics; "
+            f"load average {', '.join(f'{x:g}' for x in chk['load_average'])})"
+        )
     if args.json:
-        print(json.dumps({"lang": args.lang, "rows": rows}))
+        print(json.dumps(report))
     return 0
 
 

@@ -71,11 +71,14 @@ def test_pick_and_place_rtf_prints_figures() -> None:
 
 
 def test_check_generate_prints_figures() -> None:
-    text, data = bench("bench/check_generate.py", "--sizes", "5", "20")
-    assert "growth" in text and "target" in text
+    text, data = bench("bench/check_generate.py", "--sizes", "5", "20", "--check-blocks", "40")
+    assert "growth" in text and "target" in text and "GET …/check" in text
     assert [r["instances"] for r in data["rows"]] == [5, 20]
     for row in data["rows"]:
         assert row["total_s"] > 0 and row["per_instance_us"] > 0 and row["files"] > 0
+        assert row["cpu_s"] > 0 and len(row["load_average"]) == 3
+    chk = data["server_check"]
+    assert chk["blocks"] == 40 and len(chk["runs_s"]) == 3 and chk["median_s"] > 0
 
 
 def test_api_load_prints_figures() -> None:

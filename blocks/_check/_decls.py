@@ -823,26 +823,28 @@ def _ids(model: BaseModel) -> list[str]:
     """Every element id in a document, in document order (layout excluded): a depth-first
     walk in field order that descends only into models, lists, tuples and dicts."""
     out: list[str] = []
+    containers = (list, tuple, dict)
 
-    def walk(item: Any) -> None:
-        if isinstance(item, BaseModel):
-            has_id, names = _fields_of(type(item))
-            if has_id:
-                ident = item.id  # type: ignore[attr-defined]
-                if isinstance(ident, str):
-                    out.append(ident)
-            for n in names:
-                v = getattr(item, n)
-                if isinstance(v, BaseModel | list | tuple | dict):
-                    walk(v)
-        elif isinstance(item, list | tuple):
-            for v in item:
-                if isinstance(v, BaseModel | list | tuple | dict):
-                    walk(v)
-        elif isinstance(item, dict):
-            for v in item.values():
-                if isinstance(v, BaseModel | list | tuple | dict):
-                    walk(v)
+    def walk(item: BaseModel) -> None:
+        has_id, names = _fields_of(type(item))
+        fields = item.__dict__
+        if has_id:
+            ident = fields["id"]
+            if isinstance(ident, str):
+                out.append(ident)
+        for n in names:
+            v = fields[n]
+            if isinstance(v, BaseModel):
+                walk(v)
+            elif isinstance(v, containers):
+                values(v.values() if isinstance(v, dict) else v)
+
+    def values(items: Iterable[Any]) -> None:
+        for v in items:
+            if isinstance(v, BaseModel):
+                walk(v)
+            elif isinstance(v, containers):
+                values(v.values() if isinstance(v, dict) else v)
 
     walk(model)
     return out
