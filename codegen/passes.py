@@ -128,16 +128,19 @@ def _compile(
         return out
 
     p = {x.stage: x for x in PASSES}
+    # one context for the checker and the resolve pass: what the checker resolved (types,
+    # interfaces, out-ports) is not resolved again
+    ctx = blocks.Context(blocks.Workspace(doc, loader))
     if check:
 
         def do_check() -> Document:
-            diags = blocks.check(doc, loader)
+            diags = blocks.check(doc, loader, context=ctx)
             if blocks.has_errors(diags):
                 raise CheckFailed(diags)
             return doc
 
         run(p["check"], do_check)
-    res = run(p["resolve"], lambda: doc2res(doc, loader, overrides))
+    res = run(p["resolve"], lambda: doc2res(doc, loader, overrides, ctx))
     thr = run(p["threads"], lambda: res2thr(res))
     sch = run(p["schedule"], lambda: thr2sch(thr))
     # the IR is complete (every local declared): checked here, at its source, since a back

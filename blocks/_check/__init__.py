@@ -41,12 +41,16 @@ def iter_diagnostics(ctx: Context) -> Iterator[Diagnostic]:
         yield from mod.check(ctx)
 
 
-def check(doc: Document, loader: LibraryLoader = package_libraries) -> list[Diagnostic]:
-    """All diagnostics of a document, errors first, then in document order."""
+def check(
+    doc: Document, loader: LibraryLoader = package_libraries, *, context: Context | None = None
+) -> list[Diagnostic]:
+    """All diagnostics of a document, errors first, then in document order. `context`: a
+    fresh `Context` of `doc` and `loader` to check in (a caller that goes on resolving the
+    document, the code generator, keeps what the checker resolved)."""
     seen: set[tuple[str, str | None, str | None, str | None, str]] = set()
     out: list[Diagnostic] = []
     with frozen_heap():
-        ctx = Context(Workspace(doc, loader))
+        ctx = context if context is not None else Context(Workspace(doc, loader))
         for d in iter_diagnostics(ctx):
             key = (d.code, d.ref.view, d.ref.element, d.ref.port, d.message)
             if key not in seen:

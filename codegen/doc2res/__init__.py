@@ -26,7 +26,7 @@ The pass is one class, `_Elaborator`, composed of one mixin per concern over one
 
 from __future__ import annotations
 
-from blocks import Document, LibraryLoader, SourceRef, package_libraries
+from blocks import Context, Document, LibraryLoader, SourceRef, package_libraries
 from blocks import Part as DefPart
 
 from .._common import CodegenError
@@ -42,10 +42,14 @@ def doc2res(
     doc: Document,
     loader: LibraryLoader = package_libraries,
     overrides: dict[str, str] | None = None,
+    ctx: Context | None = None,
 ) -> ResProgram:
+    """The elaborated program. `ctx`: the checker's context of `doc` (with `loader`), when
+    the caller checked it: what it resolved (types, interfaces, out-ports) is not
+    resolved again."""
     if doc.kind != "program" or doc.body is None:
         raise CodegenError(f"{doc.name} is a library: only a program can be generated")
-    return _Elaborator(doc, loader, dict(overrides or {})).run()
+    return _Elaborator(doc, loader, dict(overrides or {}), ctx).run()
 
 
 class _Elaborator(Attributes, Composites, Instances, Ports, Flows):

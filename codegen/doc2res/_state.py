@@ -36,9 +36,15 @@ class ResolveState:
     depth: int
     _defs: dict[str, tuple[DefPart, dict[str, AttrInfo], int | None]]
 
-    def __init__(self, doc: Document, loader: LibraryLoader, overrides: dict[str, str]) -> None:
+    def __init__(
+        self,
+        doc: Document,
+        loader: LibraryLoader,
+        overrides: dict[str, str],
+        ctx: Context | None = None,
+    ) -> None:
         self.doc = doc
-        self.ctx = Context(Workspace(doc, loader))
+        self.ctx = ctx if ctx is not None else Context(Workspace(doc, loader))
         self.overrides = overrides
         self.used = set()
         self.parts = {}
