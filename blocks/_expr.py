@@ -664,7 +664,11 @@ def typecheck(expr: Expr | str, lookup: Lookup) -> TypedExpr:
 def typecheck_expected(expr: Expr | str, lookup: Lookup, expected: Type) -> TypedExpr:
     """Type-check and require a result compatible with ``expected`` (e.g. BOOLEAN for a
     condition). A known constant value must also fit (a subrange, a STRING capacity)."""
-    typed = typecheck(expr, lookup)
+    return expect(typecheck(expr, lookup), expected)
+
+
+def expect(typed: TypedExpr, expected: Type) -> TypedExpr:
+    """`typecheck_expected`'s rule on an expression already type-checked."""
     if _is_kind(expected, "CHAR"):
         typed = _as_char(typed)
     span = typed.expr.span

@@ -52,7 +52,12 @@ class _End:
 
     ep: Endpoint
     info: EndpointInfo
-    label: str  # "MoveP1.goal", "variable k", "constant c3"
+    node: DataFlowNode  # the element at the end
+
+    @property
+    def label(self) -> str:
+        """The end as a message names it ("MoveP1.goal", "variable k", "constant c3")."""
+        return _describe(self.node, list(self.ep.path))
 
 
 def check(ctx: Context) -> Iterator[Diagnostic]:
@@ -199,8 +204,8 @@ def _resolve(
         info = ctx.endpoint(part, ep)
     except ValueError:
         return None  # a declaration the types module refuses; reported with it
-    where = _describe(node, list(ep.path))
     if isinstance(info, str):
+        where = _describe(node, list(ep.path))
         return ctx.diag(
             "C001",
             f"{connection_label(ctx, part, conn)}: its {which} {where} does not exist: {info}",
@@ -208,7 +213,7 @@ def _resolve(
             element=conn.id,
             related=[node.id],
         )
-    return _End(ep, info, where)
+    return _End(ep, info, node)
 
 
 def _related(*nodes: str) -> list[str]:

@@ -78,7 +78,7 @@ def analyse_expr(text: str, lookup: ex.Lookup, expected: ty.Type | None = None) 
         return ExprResult(None, ExprProblem("type", err.message, _span(err.span, text)))
     if expected is not None:
         try:
-            typed = ex.typecheck_expected(parsed, lookup, expected)
+            typed = ex.expect(typed, expected)  # the same tree: not type-checked again
         except ex.ExprError as err:
             return ExprResult(typed, ExprProblem("result", err.message, _span(err.span, text)))
     return ExprResult(typed, None)
