@@ -10,6 +10,7 @@ against it, so every corner (C99 DIV/MOD, overflow, IEEE REAL) is decided here.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -328,11 +329,21 @@ def _lex(text: str) -> list[_Token]:
 
 
 def parse_expr(text: str) -> Expr:
-    """Parse one expression; raises ExprSyntaxError (with a character position)."""
+    """Parse one expression; raises ExprSyntaxError (with a character position).
+
+    The trees are immutable, so a text parsed lately gives the same tree again: the
+    checker, the resolve pass and the lowering each parse every formula, and a program
+    writes the same formula on many elements (a bad text is parsed again each time, to
+    raise its error)."""
     if len(text) > MAX_LENGTH:
         raise ExprSyntaxError(
             f"expression is too long ({len(text)} characters, at most {MAX_LENGTH})", 0
         )
+    return _parsed(text)
+
+
+@functools.lru_cache(maxsize=8192)
+def _parsed(text: str) -> Expr:
     return _Parser(text).parse()
 
 
@@ -653,7 +664,11 @@ def typecheck(expr: Expr | str, lookup: Lookup) -> TypedExpr:
 def typecheck_expected(expr: Expr | str, lookup: Lookup, expected: Type) -> TypedExpr:
     """Type-check and require a result compatible with ``expected`` (e.g. BOOLEAN for a
     condition). A known constant value must also fit (a subrange, a STRING capacity)."""
-    typed = typecheck(expr, lookup)
+    return expect(typecheck(expr, lookup), expected)
+
+
+def expect(typed: TypedExpr, expected: Type) -> TypedExpr:
+    """`typecheck_expected`'s rule on an expression already type-checked."""
     if _is_kind(expected, "CHAR"):
         typed = _as_char(typed)
     span = typed.expr.span

@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from types import ModuleType
 
 from .._diagnostics import Diagnostic
+from .._heap import frozen_heap
 from .._model import Document
 from .._workspace import LibraryLoader, Workspace, package_libraries
 from . import _codes
@@ -40,16 +41,21 @@ def iter_diagnostics(ctx: Context) -> Iterator[Diagnostic]:
         yield from mod.check(ctx)
 
 
-def check(doc: Document, loader: LibraryLoader = package_libraries) -> list[Diagnostic]:
-    """All diagnostics of a document, errors first, then in document order."""
-    ctx = Context(Workspace(doc, loader))
+def check(
+    doc: Document, loader: LibraryLoader = package_libraries, *, context: Context | None = None
+) -> list[Diagnostic]:
+    """All diagnostics of a document, errors first, then in document order. `context`: a
+    fresh `Context` of `doc` and `loader` to check in (a caller that goes on resolving the
+    document, the code generator, keeps what the checker resolved)."""
     seen: set[tuple[str, str | None, str | None, str | None, str]] = set()
     out: list[Diagnostic] = []
-    for d in iter_diagnostics(ctx):
-        key = (d.code, d.ref.view, d.ref.element, d.ref.port, d.message)
-        if key not in seen:
-            seen.add(key)
-            out.append(d)
+    with frozen_heap():
+        ctx = context if context is not None else Context(Workspace(doc, loader))
+        for d in iter_diagnostics(ctx):
+            key = (d.code, d.ref.view, d.ref.element, d.ref.port, d.message)
+            if key not in seen:
+                seen.add(key)
+                out.append(d)
     out.sort(key=lambda d: 0 if d.severity == "error" else 1)
     return out
 

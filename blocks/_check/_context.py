@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from .. import _expr as ex
 from .. import _types as ty
@@ -120,6 +120,11 @@ class Context:
         self._nodes: dict[str, dict[str, DataFlowNode]] = {}
         self._connections: dict[int, dict[str, list[Connection]]] = {}
         self._scopes: dict[str, dict[str, ex.Symbol]] = {}
+        # (id of a document, type text) → its type, for texts that resolved without a
+        # diagnostic there (blocks/_check/_decls.py, `_type_text`)
+        self.clean_type_texts: dict[tuple[int, str], ty.Type] = {}
+        # (data-flow view id, id of an action node) → its out-ports (_flow.py `out_ports`)
+        self.action_ports: dict[tuple[str, int], Any] = {}
 
     # ---- diagnostics -----------------------------------------------------------------
 
