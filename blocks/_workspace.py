@@ -3,6 +3,7 @@ and device-type implementations) each with its two views."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,15 +20,30 @@ from ._model import (
 )
 
 STDLIB_DIR = Path(__file__).parent / "stdlib"
+EXAMPLE_LIBRARIES = Path(__file__).resolve().parent.parent / "examples" / "libraries"
 
 # (library name, version) -> document, or None when it does not exist.
 LibraryLoader = Callable[[str, str], Document | None]
 
 
+def library_dirs() -> list[Path]:
+    """Where libraries are looked up by name, in order: the standard library's directory,
+    the directories of DUALFLOW_LIBRARIES (os.pathsep between them), and, in a checkout,
+    the examples' libraries (examples/libraries/, docs/language.md §13.4)."""
+    dirs = [STDLIB_DIR]
+    dirs += [Path(p) for p in os.environ.get("DUALFLOW_LIBRARIES", "").split(os.pathsep) if p]
+    if EXAMPLE_LIBRARIES.is_dir():
+        dirs.append(EXAMPLE_LIBRARIES)
+    return dirs
+
+
 def package_libraries(name: str, version: str) -> Document | None:
-    """The libraries shipped with Dualflow (`std`)."""
-    path = STDLIB_DIR / f"{name}.json"
-    if not path.is_file() or not name.isidentifier():
+    """The libraries shipped with Dualflow (`std`, and the examples' in a checkout)."""
+    if not name.isidentifier():
+        return None
+    found = (d / f"{name}.json" for d in library_dirs())
+    path = next((p for p in found if p.is_file()), None)
+    if path is None:
         return None
     doc = load(path)
     if version and doc.version != version:

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 import blocks
 
 from .cli_auth import register as register_auth
+from .cli_cimport import register as register_cimport
 from .cli_run import register as register_run
 from .cli_serve import register
 
@@ -65,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     register(sub)
     register_run(sub)
     register_auth(sub)
+    register_cimport(sub)
     return parser
 
 

@@ -45,11 +45,23 @@ def formula(k: int) -> str:
     return f"LIMIT({STARTS[c]!r} + {RATES[c]!r} * NOW(), 0.0, {TOPS[c]!r})"
 
 
-def build(axes: int = 3) -> Document:
-    name = NAME if axes == 3 else f"Servo{axes}Axes"
-    b = Editing(name, DOC)
+FILTERED = "ThreeAxisFiltered"
+FILTERED_DOC = (
+    "ThreeAxisServo with its ramp set points smoothed on their way to the Servos by an "
+    "imported C function, filters.sp_filter (examples/libraries/filters.json: a critically "
+    "damped second-order filter), its state in the variables y and v."
+)
+
+
+def build(axes: int = 3, filtered: bool = False) -> Document:
+    """`filtered`: the variant ThreeAxisFiltered, the ramps through `filters.sp_filter`
+    (docs/language.md §13) in the same action, every 20 ms."""
+    name = FILTERED if filtered else NAME if axes == 3 else f"Servo{axes}Axes"
+    b = Editing(name, FILTERED_DOC if filtered else DOC)
     df, cf = b.df, b.cf
     b.gesture({"op": "add_import", "library": "std", "version": "1.0"})
+    if filtered:
+        b.gesture({"op": "add_import", "library": "filters", "version": "1.0"})
     devices = []
     for k in range(axes):
         (dev,) = b.gesture(
@@ -78,15 +90,61 @@ def build(axes: int = 3) -> Document:
             "generic": {"inputs": [], "outputs": outputs},
         }
     )[0]
-    for k, dev in enumerate(devices):
-        b.gesture(
+    filt = None
+    if filtered:
+        filt = b.gesture(
             {
-                "op": "connect",
+                "op": "add_instance",
                 "view": df,
-                "source": {"node": ramp, "path": [f"p{k}"]},
-                "sinks": [{"node": dev, "path": ["pos"]}],
+                "function": "filters.sp_filter",
+                "name": "Filter",
+                "array_length": axes,
             }
-        )
+        )[0]  # the instance, then its action
+        for var, initial in (
+            ("y", [STARTS[channel_of(k)] for k in range(axes)]),
+            ("v", [0.0] * axes),
+        ):
+            node = b.gesture(
+                {
+                    "op": "add_variable",
+                    "view": df,
+                    "type": f"ARRAY {axes} OF REAL",
+                    "name": var,
+                    "initial": initial,
+                }
+            )[0]
+            b.gesture(
+                {
+                    "op": "connect",
+                    "view": df,
+                    "source": {"node": filt, "path": [var]},
+                    "sinks": [{"node": node, "path": []}],
+                }
+            )
+    for k, dev in enumerate(devices):
+        if filt is None:
+            b.gesture(
+                {
+                    "op": "connect",
+                    "view": df,
+                    "source": {"node": ramp, "path": [f"p{k}"]},
+                    "sinks": [{"node": dev, "path": ["pos"]}],
+                }
+            )
+            continue
+        for source, sink in (
+            ((ramp, [f"p{k}"]), (filt, ["u", k])),
+            ((filt, ["out", k]), (dev, ["pos"])),
+        ):
+            b.gesture(
+                {
+                    "op": "connect",
+                    "view": df,
+                    "source": {"node": source[0], "path": source[1]},
+                    "sinks": [{"node": sink[0], "path": sink[1]}],
+                }
+            )
     action = b.action_of(ramp)
     # The action was joined into the flow from start: take it out, drive it by a timer.
     assert b.doc.body is not None
@@ -130,13 +188,17 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("out", nargs="?", type=Path, default=None)
     ap.add_argument("--axes", type=int, default=3)
+    ap.add_argument(
+        "--filtered", action="store_true", help="the variant ThreeAxisFiltered (C filter)"
+    )
     args = ap.parse_args(argv)
     if args.out is None:
         if args.axes != 3:
             ap.error("give the output path of a variant with --axes")
-        args.out = ROOT / "examples" / "three_axis_servo.json"
+        stem = "three_axis_filtered" if args.filtered else "three_axis_servo"
+        args.out = ROOT / "examples" / f"{stem}.json"
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(dumps(build(args.axes)), encoding="utf-8")
+    args.out.write_text(dumps(build(args.axes, args.filtered)), encoding="utf-8")
 
 
 if __name__ == "__main__":

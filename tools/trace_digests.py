@@ -28,7 +28,8 @@ ROOT = Path(__file__).resolve().parent.parent
 DUALFLOW = ROOT / ".venv" / "bin" / "dualflow"
 LANGUAGES = ("python", "c")
 MAPPINGS = ("sequential", "single", "multi")
-# Which scenarios each example runs on (the three-axis scenario drives three_axis_servo).
+# Which scenarios each example runs on (the three-axis scenarios drive three_axis_servo
+# and its variant three_axis_filtered).
 SCENARIOS = ROOT / "examples" / "scenarios"
 RUN_LOCAL = {"native_thread_ids", "task_thread_ids"}
 
@@ -36,10 +37,15 @@ RUN_LOCAL = {"native_thread_ids", "task_thread_ids"}
 def combinations() -> list[tuple[str, str, str, str]]:
     out = []
     for scenario in sorted(SCENARIOS.glob("*.json")):
-        program = "three_axis_servo" if scenario.stem.startswith("three_axis") else "pick_and_place"
-        for lang in LANGUAGES:
-            for mapping in MAPPINGS:
-                out.append((program, scenario.stem, lang, mapping))
+        programs = (
+            ("three_axis_servo", "three_axis_filtered")
+            if scenario.stem.startswith("three_axis")
+            else ("pick_and_place",)
+        )
+        for program in programs:
+            for lang in LANGUAGES:
+                for mapping in MAPPINGS:
+                    out.append((program, scenario.stem, lang, mapping))
     return out
 
 

@@ -65,10 +65,11 @@ from ...ir.seq import (
     stmt_locals,
     walk,
 )
+from .. import cfun
 from ..names import ident, local_names
 from ..tables import Row, Tables, thread_tasks
 from ..tables import tables as declaration_tables
-from . import _prims
+from . import _cprims, _prims
 
 # C scalar types of values: d double, i int32_t (INTEGER, enumeration data), l int64_t
 # (control: ticks, pcs, sites), b bool, c uint8_t (CHAR), s string
@@ -645,6 +646,14 @@ class CEmitter:
 
     def prim(self, p: Prim, fn: _Fn, out: list[str], ind: str) -> None:
         body = _prims.BODIES.get(p.symbol)
+        if body is None and cfun.is_c_symbol(p.symbol):  # an imported C function
+            if not hasattr(self, "cuses"):
+                self.cuses = cfun.used(self.seq)
+            use = self.cuses[p.symbol]
+
+            def body(c: _prims.PrimCtx, o: list[str], i: str) -> None:
+                _cprims.body(c, o, i, use)
+
         if body is None:
             raise CodegenError(f"the C back end has no body for primitive {p.symbol}")
         ins: dict[str, list[tuple[str, str]]] = {}

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ...ir.seq import SeqProgram
+from .. import cfun, cfun_build
 from ..tables import ERROR_COLUMNS, EVENT_COLUMNS, error_rows, event_rows
 from . import _build
 from ._emit import CEmitter, emit_module
@@ -57,30 +58,37 @@ SIM     := $(RT) df_sim.c df_hal_sim.c df_plant.c
 # the simulation as one translation unit (df_sim_all.c includes the sources above)
 ONE     := df_sim_all.c df_json.c
 HDRS    := $(wildcard *.h)
+# imported C functions (csrc/): compiled apart with their own fixed flags, then linked
+CFUN    := $(patsubst %.c,%.o,$(wildcard csrc/dfc_*.c))
+UFLAGS  := {uflags}
+LDLIBS  := $(CFUN) $(LDLIBS)
+
+csrc/%.o: csrc/%.c
+\t$(CC) $(UFLAGS) -c $< -o $@
 
 all: sim rt-sim
 
-sim: $(SIM) df_sim_all.c df_sim_main.c $(HDRS)
+sim: $(SIM) df_sim_all.c df_sim_main.c $(HDRS) $(CFUN)
 \t$(CC) $(CFLAGS) -I. $(ONE) df_sim_main.c -o $@ $(LDLIBS)
 
-rt-sim: $(RT) df_rt_main.c df_hal_sim.c df_plant.c $(HDRS)
+rt-sim: $(RT) df_rt_main.c df_hal_sim.c df_plant.c $(HDRS) $(CFUN)
 \t$(CC) $(CFLAGS) -I. $(RT) df_rt_main.c df_hal_sim.c df_plant.c -o $@ $(LDLIBS)
 
-rt: $(RT) df_rt_main.c df_hal_stub.c $(HDRS)
+rt: $(RT) df_rt_main.c df_hal_stub.c $(HDRS) $(CFUN)
 \t$(CC) $(CFLAGS) -I. $(RT) df_rt_main.c df_hal_stub.c -o $@ $(LDLIBS)
 
-sim-asan: $(SIM) df_sim_main.c $(HDRS)
+sim-asan: $(SIM) df_sim_main.c $(HDRS) $(CFUN)
 \t$(CC) $(ASFLAGS) -I. $(SIM) df_sim_main.c -o $@ $(LDLIBS)
 
 asan: sim-asan
 
 lib: libdualflow-sim.so
 
-libdualflow-sim.so: $(SIM) df_sim_all.c $(HDRS)
+libdualflow-sim.so: $(SIM) df_sim_all.c $(HDRS) $(CFUN)
 \t$(CC) $(CFLAGS) -fPIC -shared -I. df_sim_all.c -o $@ $(LDLIBS)
 
 clean:
-\trm -rf sim rt rt-sim sim-asan libdualflow-sim.so build
+\trm -rf sim rt rt-sim sim-asan libdualflow-sim.so build csrc/*.o
 
 .PHONY: all asan lib clean
 """
@@ -208,6 +216,15 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
     for name, text in python_files().items():
         files[f"dualflow_sim/{name}"] = text
     files["program.json"] = json.dumps(program_meta(seq, mapping), indent=1) + "\n"
+    uses = cfun.used(seq)
+    if uses:  # imported C functions: their sources, linked into the program
+        files.update(cfun.files(uses))
+        files["program.c"] = source.replace(
+            '#include "program.h"\n', '#include "program.h"\n#include "csrc/dfc_decls.h"\n', 1
+        )
+        files["dualflow_c/cfun_build.py"] = (HERE.parent / "cfun_build.py").read_text(
+            encoding="utf-8"
+        )
     files["nominal.params"] = plant_params_text(Scenario(name="nominal"))
     try:
         files["tasks.txt"] = print_map(mapping)
@@ -220,6 +237,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
         "opt": " ".join(_build.OPT),
         "sanitize": " ".join(_build.SANITIZE),
         "posix": " ".join(_build.POSIX),
+        "uflags": " ".join(cfun_build.USER_FLAGS),
         "processors": mapping.processors,
         "ntasks": len(mapping.tasks),
     }

@@ -46,9 +46,21 @@ def _load_scenario(path: Path) -> Any:
     return load_scenario(path)
 
 
+def _cfun_objects(directory: Path) -> list[Path]:
+    """The objects of the imported C functions (csrc/dfc_*.c), with their own flags."""
+    wrappers = sorted((directory / "csrc").glob("dfc_*.c"))
+    if not wrappers:
+        return []
+    try:
+        from dualflow_c.cfun_build import object_file  # type: ignore[import-not-found]
+    except ImportError:
+        from codegen.backends.cfun_build import object_file
+    return [object_file(w) for w in wrappers]
+
+
 def build(directory: Path) -> Path:
     b = compile_c(
-        [directory / s for s in SOURCES],
+        [directory / s for s in SOURCES] + _cfun_objects(directory),
         directory / "build",
         depends=[directory / s for s in DEPENDS],
         stem="libdualflow-sim",

@@ -8,10 +8,12 @@ from pathlib import Path
 import machine
 
 from ...ir.map import MappedProgram, print_map
+from .. import cfun
 from .emit import emit_python
 
 RUNTIME = Path(__file__).parent / "runtime" / "dualflow_rt"
 RUNNER_CLI = Path(__file__).parent.parent / "runner_cli.py"
+CFUN_BUILD = Path(__file__).parent.parent / "cfun_build.py"
 
 README = """# {name}: generated Python ({mapping})
 
@@ -50,11 +52,18 @@ The scenario's attribute overrides were folded in when this code was generated
 def output_files(m: MappedProgram, provenance: bool = True) -> dict[str, str]:
     files: dict[str, str] = {"program.py": emit_python(m.seq, m, provenance)}
     for f in sorted(RUNTIME.glob("*.py")):
+        if f.name == "cfun.py":
+            continue  # only with imported C functions (below)
         files[f"dualflow_rt/{f.name}"] = f.read_text(encoding="utf-8")
     # the runner's command line, the same file in every back end's output
     files["dualflow_rt/runner_cli.py"] = RUNNER_CLI.read_text(encoding="utf-8")
     for name, text in machine.python_files().items():
         files[f"dualflow_sim/{name}"] = text
+    uses = cfun.used(m.seq)
+    if uses:  # imported C functions: their sources, called through cffi
+        files.update(cfun.files(uses))
+        files["dualflow_rt/cfun_build.py"] = CFUN_BUILD.read_text(encoding="utf-8")
+        files["dualflow_rt/cfun.py"] = (RUNTIME / "cfun.py").read_text(encoding="utf-8")
     files["tasks.txt"] = print_map(m)
     overrides = ", ".join(f"`{k} = {v}`" for k, v in sorted(m.overrides.items())) or "none"
     files["README.md"] = README.format(

@@ -55,9 +55,12 @@ from ...ir.seq import (
     Table,
     Tick,
     Un,
+    walk,
 )
+from .. import cfun
 from ..names import local_names
 from ..tables import Row, tables, thread_tasks
+from . import cprims
 from .prims import BODIES
 
 
@@ -298,6 +301,14 @@ class PythonEmitter:
 
     def prim(self, p: Prim, ind: str, out: list[str], ctx: _Ctx) -> None:
         body = BODIES.get(p.symbol)
+        if body is None and cfun.is_c_symbol(p.symbol):  # an imported C function
+            if not hasattr(self, "cuses"):
+                self.cuses = cfun.used(self.prog)
+            uses = self.cuses
+
+            def body(named: Prim, ins: dict[str, list[str]], tmp: Any) -> list[str]:
+                return cprims.body(named, ins, tmp, uses[p.symbol])
+
         if body is None:
             raise ValueError(f"the Python back end has no body for primitive {p.symbol}")
         ctx.tmp += 1
@@ -334,6 +345,9 @@ class PythonEmitter:
         out.append("import math")
         out.append("")
         out.append("from dualflow_rt import core")
+        if any(cfun.is_c_symbol(s.symbol) for f in prog.functions.values() for s in walk(f.body)
+               if isinstance(s, Prim)):
+            out.append("from dualflow_rt.cfun import ffi as _cffi, lib as _CFL")
         out.append("from dualflow_rt.ops import (")
         out.append(
             "    DFError, _ck, _cos, _exp, _i32, _idiv, _imod, _limit, _ln, _max, _min, _range,"
