@@ -189,6 +189,8 @@ class Header:
     structs: dict[str, CStruct] = field(default_factory=dict)  # by typedef and tag name
     enums: dict[str, tuple[str, ...]] = field(default_factory=dict)
     functions: dict[str, c_ast.Decl] = field(default_factory=dict)
+    unions: set[str] = field(default_factory=set)  # typedef and tag names, refused where used
+    bad_enums: set[str] = field(default_factory=set)  # not numbered 0, 1, 2, ...
     diagnostics: list[CDiagnostic] = field(default_factory=list)
     blanked: str = ""
     comments: list[tuple[int, int, str]] = field(default_factory=list)  # start, end, text
@@ -350,14 +352,9 @@ def _declare_tag(h: Header, node: c_ast.Node, typedef: str | None) -> None:
                 ok = False
             names.append(e.name)
         name = typedef or node.name or ""
-        if not ok:
-            h.diagnostics.append(
-                CDiagnostic(
-                    "CI018",
-                    f"enumeration {name}: a Dualflow enumeration is numbered 0, 1, 2, ... "
-                    "in the order of its values; write the values in that order",
-                )
-            )
+        if not ok:  # refused where it is used (CI018)
+            h.unions.discard(name)
+            h.bad_enums.update(x for x in (typedef, node.name and f"enum {node.name}") if x)
             return
         if typedef:
             h.enums[typedef] = tuple(names)
@@ -366,8 +363,11 @@ def _declare_tag(h: Header, node: c_ast.Node, typedef: str | None) -> None:
             h.enums[node.name] = h.enums.get(node.name, tuple(names))
     elif isinstance(node, c_ast.Struct) and typedef and node.name:
         pass  # a typedef of a struct declared elsewhere: resolved through its tag
-    elif isinstance(node, c_ast.Union):
-        pass  # refused where it is used (CI012)
+    elif isinstance(node, c_ast.Union):  # refused where it is used (CI012)
+        if typedef:
+            h.unions.add(typedef)
+        if node.name:
+            h.unions.add(f"union {node.name}")
 
 
 def _int(text: str) -> int | None:
@@ -423,6 +423,14 @@ def _base(h: Header, t: c_ast.Node, where: str) -> CType:
             return CType("struct", s.name)
         if text in h.enums:
             return CType("enum", _type_name(text))
+        if text in h.bad_enums:
+            raise _Refused(
+                "CI018",
+                f"{where}: the enumeration {text} is not numbered 0, 1, 2, ... in the order "
+                "of its values, as a Dualflow enumeration is",
+            )
+        if text in h.unions:
+            raise _Refused("CI012", f"{where}: a union has no Dualflow counterpart (use a struct)")
         raise _Refused(
             "CI014",
             f"{where}: the C type `{text}` has no Dualflow counterpart "

@@ -52,6 +52,20 @@ def render() -> str:
             link = f"[{code}](diagnostics/{page}.md#{code.lower()})"
             lines.append(f"| {link} | {severity} | {text} |")
         lines.append("")
+    # the importer's codes (blocks/cimport.py, codegen/cfun_check.py: docs/language.md §13)
+    from blocks.cimport import CODES as C_CODES
+
+    lines += [
+        "## CI — imported C functions",
+        "",
+        "`dualflow import-c` and File ▸ Import C function (docs/language.md §13):",
+        "",
+        "| code | severity | title |",
+        "|---|---|---|",
+    ]
+    for code, text in C_CODES.items():
+        lines.append(f"| [{code}](diagnostics/cimport.md#{code.lower()}) | error | {text} |")
+    lines.append("")
     return "\n".join(lines)
 
 
