@@ -1,4 +1,4 @@
-"""Imported C functions in both back ends (docs/codegen.md §7): the files they add to a
+"""Imported C functions in both back ends (docs/codegen.md §4.6): the files they add to a
 generated directory and the call of one function, written once for both languages.
 
 A primitive whose symbol is `c:<hash>:<name>` (blocks.cimport) calls the C function

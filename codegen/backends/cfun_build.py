@@ -1,4 +1,4 @@
-"""Compiling an imported C function's source (docs/codegen.md §7): fixed flags, a cache
+"""Compiling an imported C function's source (docs/codegen.md §4.6): fixed flags, a cache
 by content hash. Copied into every generated directory that calls C functions
 (`dualflow_rt/cfun_build.py`, `dualflow_c/cfun_build.py`), so that the Python back end
 (through cffi) and the C back end run the very same compiled code.
