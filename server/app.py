@@ -25,7 +25,7 @@ from .events import EventStreams
 from .jobs import Job, JobManager
 from .pool import CpuPool
 from .ports import PortsCache
-from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
+from .routers import cimport, codegen, drawings, libraries, meta, programs, runs, view3d
 from .seed import seed
 from .settings import Settings
 from .static import mount_editor
@@ -95,6 +95,8 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.include_router(codegen.router)
     app.include_router(runs.router)
     app.include_router(view3d.router)
+    app.include_router(cimport.router)
+    cimport.sources_root(settings)  # the imported C sources, found by the code generators
     auth.install(app, settings, store)  # /api/auth, and credentials on every route if on
     install_openapi(app)
     # Outermost last: the guard (Host, Origin) sees the request first, then the size limit,

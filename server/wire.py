@@ -262,3 +262,43 @@ class RestoreRequest(_Wire):
 class HealthInfo(_Wire):
     status: Literal["ok"]
     version: str
+
+
+# --------------------------------------------------------------------------------------
+# Imported C functions (docs/language.md §13; POST /api/c-functions/import)
+
+CFileName = Annotated[
+    str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}\.[ch]$", description="e.g. filter.h")
+]
+
+
+class CImportRequest(_Wire):
+    library: DocName = Field(description="The library created, or updated when it exists.")
+    header_name: CFileName
+    header: Annotated[str, Field(min_length=1, max_length=64_000)]
+    source_name: CFileName
+    source: Annotated[str, Field(min_length=1, max_length=256_000)]
+    function: DocName | None = Field(default=None, description="Only this prototype.")
+    dry_run: bool = Field(default=False, description="Only the preview: nothing is stored.")
+    author: Author | None = None
+
+
+class CPortInfo(_Wire):
+    name: str
+    type: str
+    bidirectional: bool = False
+
+
+class CFunctionInfo(_Wire):
+    name: str
+    doc: str
+    inputs: list[CPortInfo]
+    outputs: list[CPortInfo]
+    events: list[str]
+
+
+class CImportResult(_Wire):
+    library: str
+    revision: int | None = Field(description="The library's new revision; null for a dry run.")
+    digest: str = Field(description="The content hash of the header and source.")
+    functions: list[CFunctionInfo]
