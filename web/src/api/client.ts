@@ -112,6 +112,14 @@ function needLogin() {
 
 export type Me = Schemas["Me"];
 
+export type CImportRequest = Schemas["CImportRequest"];
+export type CImportResult = Schemas["CImportResult"];
+
+/** Import C functions into a library, or (dry_run) only preview their interfaces
+ * (docs/api.md, "Imported C functions"); a refusal is an ApiError listing each code. */
+export const importCFunctions = (body: CImportRequest, base = ""): Promise<CImportResult> =>
+  call("POST", `${base}/api/c-functions/import`, body);
+
 /** Who is logged in; a 401 (auth on, not logged in) calls the login listeners. */
 export const whoAmI = (base = ""): Promise<Me> => call("GET", `${base}/api/auth/me`);
 /** Log in: the server sets the session cookie (HttpOnly, SameSite=Strict). */

@@ -122,6 +122,16 @@ export class Editor {
     s.emit();
   }
 
+  /** A library stored meanwhile (File ▸ Import C function), loaded again so that its
+   * functions are in the palette; dropping one adds the import. */
+  async loadLibrary(name: string): Promise<void> {
+    const s = this.store;
+    const rev = await this.api.getDocument("library", name);
+    s.addLibrary(name, rev.document as unknown as Document, rev.ports);
+    if (s.doc) s.setDocument(s.doc, s.revision, null);
+    s.emit();
+  }
+
   private async loadLibraries(doc: Document) {
     const want = [...doc.imports.map((i) => i.library)];
     while (want.length) {

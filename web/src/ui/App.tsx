@@ -5,6 +5,7 @@ import type { DocumentSummary, RevisionInfo } from "../api/client";
 import { paletteOf, type PaletteItem } from "../engine/palette";
 import { useEditor, useVersion } from "./context";
 import { Diagnostics } from "./Diagnostics";
+import { ImportCFunction } from "./ImportC";
 import { Dock, type DockTab } from "./Dock";
 import { FlowView, type Menu } from "./FlowView";
 import { Inspector } from "./Inspector";
@@ -17,6 +18,7 @@ type Dialog =
   | { kind: "new" }
   | { kind: "open" }
   | { kind: "import" }
+  | { kind: "cimport" }
   | { kind: "revisions" }
   | { kind: "about" }
   | { kind: "shortcuts" }
@@ -251,6 +253,7 @@ export function App() {
       newProgram: () => setDialog({ kind: "new" }),
       open: () => setDialog({ kind: "open" }),
       importJson: () => setDialog({ kind: "import" }),
+      importC: () => setDialog({ kind: "cimport" }),
       revisions: () => setDialog({ kind: "revisions" }),
       about: () => setDialog({ kind: "about" }),
       shortcuts: () => setDialog({ kind: "shortcuts" }),
@@ -321,6 +324,7 @@ export function App() {
       {dialog?.kind === "new" && <Modal title="New program" onClose={close}><NewProgram onDone={close} /></Modal>}
       {dialog?.kind === "open" && <Modal title="Open a program" onClose={close}><ProgramList onDone={close} /></Modal>}
       {dialog?.kind === "import" && <Modal title="Import a program (JSON)" onClose={close}><ImportJson onDone={close} /></Modal>}
+      {dialog?.kind === "cimport" && <Modal title="Import C functions" onClose={close}><ImportCFunction onDone={close} /></Modal>}
       {dialog?.kind === "revisions" && <Modal title={`Revisions of ${s.name}`} onClose={close}><Revisions onDone={close} /></Modal>}
       {dialog?.kind === "shortcuts" && <Modal title="Keyboard shortcuts" onClose={close}><Shortcuts menus={menus} /></Modal>}
       {dialog?.kind === "insert" && <Modal title={`Insert a ${dialog.what}`} onClose={close}><InsertPicker what={dialog.what} onDone={close} /></Modal>}

@@ -22,6 +22,7 @@ export interface Dialogs {
   newProgram: () => void;
   open: () => void;
   importJson: () => void;
+  importC: () => void;
   revisions: () => void;
   about: () => void;
   shortcuts: () => void;
@@ -65,6 +66,7 @@ export function useMenus(d: Dialogs): [string, MenuItem[]][] {
       { label: "New program…", keys: ["alt+n"], shortcut: "Alt+N", run: d.newProgram, testid: "menu-new" },
       { label: "Open…", keys: ["mod+o"], shortcut: "Ctrl+O", run: d.open },
       { label: "Import JSON…", run: d.importJson },
+      { label: "Import C function…", run: d.importC, testid: "menu-import-c", tip: "C functions as blocks of a library (docs/language.md §13)" },
       {
         label: "Save",
         keys: ["mod+s"],
