@@ -217,6 +217,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
         files[f"dualflow_sim/{name}"] = text
     files["program.json"] = json.dumps(program_meta(seq, mapping), indent=1) + "\n"
     uses = cfun.used(seq)
+    readme_extra = ""
     if uses:  # imported C functions: their sources, linked into the program
         files.update(cfun.files(uses))
         files["program.c"] = source.replace(
@@ -224,6 +225,11 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
         )
         files["dualflow_c/cfun_build.py"] = (HERE.parent / "cfun_build.py").read_text(
             encoding="utf-8"
+        )
+        readme_extra = (
+            "\n## Imported C functions\n\n`csrc/` holds the sources of the C functions the"
+            " program calls, a generated wrapper per source and `dfc_decls.h`; `make`"
+            " compiles each wrapper apart (`UFLAGS`) and links it.\n"
         )
     files["nominal.params"] = plant_params_text(Scenario(name="nominal"))
     try:
@@ -243,7 +249,7 @@ def emit_c(seq: SeqProgram, mapping: Any, provenance: bool = True) -> dict[str, 
     }
     overrides = ", ".join(f"`{k} = {v}`" for k, v in sorted(mapping.overrides.items())) or "none"
     files["Makefile"] = MAKEFILE.format(**fmt)
-    files["README.md"] = README.format(**fmt, overrides=_md(overrides))
+    files["README.md"] = README.format(**fmt, overrides=_md(overrides)) + readme_extra
     return files
 
 

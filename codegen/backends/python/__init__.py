@@ -49,6 +49,15 @@ The scenario's attribute overrides were folded in when this code was generated
 """
 
 
+CFUN_README = """
+## Imported C functions
+
+The program calls C functions (`csrc/`: their sources, a generated wrapper and
+`dfc_decls.h`). They need `cffi` (`venv/bin/pip install cffi`) and gcc: the first run
+compiles them once into the cache (`dualflow_rt/cfun_build.py`, `~/.cache/dualflow/cfun`).
+"""
+
+
 def output_files(m: MappedProgram, provenance: bool = True) -> dict[str, str]:
     files: dict[str, str] = {"program.py": emit_python(m.seq, m, provenance)}
     for f in sorted(RUNTIME.glob("*.py")):
@@ -69,6 +78,8 @@ def output_files(m: MappedProgram, provenance: bool = True) -> dict[str, str]:
     files["README.md"] = README.format(
         name=_md(m.seq.name), mapping=_md(m.name), overrides=_md(overrides)
     )
+    if uses:
+        files["README.md"] += CFUN_README
     return files
 
 
