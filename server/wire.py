@@ -268,7 +268,13 @@ class HealthInfo(_Wire):
 # Imported C functions (docs/language.md §13; POST /api/c-functions/import)
 
 CFileName = Annotated[
-    str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}\.[ch]$", description="e.g. filter.h")
+    str,
+    Field(
+        pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}\.[ch]$",
+        min_length=3,
+        max_length=66,
+        description="e.g. filter.h",
+    ),
 ]
 
 

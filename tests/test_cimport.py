@@ -58,7 +58,7 @@ def _ports(
     )
 
 
-def test_every_rule_of_the_mapping() -> None:
+def test_every_rule_of_the_mapping(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     r = cimport.import_library("rules.h", RULES_H, "rules.c", "", library="rules")
     assert r.diagnostics == []
     assert r.document is not None
@@ -101,7 +101,10 @@ def test_every_rule_of_the_mapping() -> None:
     ]
     symbols = {fn.implementation.symbol for fn in fns.values()}  # type: ignore[union-attr]
     assert symbols == {f"c:{r.digest}:{n}" for n in fns}
-    # the library passes the checker
+    # the library passes the checker, its source found by hash (I001 otherwise)
+    assert {d.code for d in blocks.check(r.document)} == {"I001"}
+    cimport.write_bundle(tmp_path, "rules.h", RULES_H, "rules.c", "")
+    monkeypatch.setenv("DUALFLOW_C_SOURCES", str(tmp_path))
     assert [d.format() for d in blocks.check(r.document)] == []
 
 

@@ -24,6 +24,7 @@ FAMILIES = {
     "K": ("causality", "flow"),
     "S": ("timing", "flow"),
     "W": ("write conflicts", "flow"),
+    "I": ("imported C functions", "cimport"),
 }
 
 
