@@ -37,6 +37,8 @@ from ._types import is_identifier
 
 __all__ = [
     "CODES",
+    "C_SCALAR",
+    "EXTRA_ROOTS",
     "MAX_HEADER",
     "MAX_SOURCE",
     "CDiagnostic",
@@ -47,14 +49,17 @@ __all__ = [
     "CType",
     "Header",
     "ImportResult",
+    "add_source_root",
     "bundle_hash",
     "find_bundle",
+    "function_decl",
     "import_library",
     "map_function",
     "parse_header",
     "parse_symbol",
     "signature",
     "source_roots",
+    "type_decls",
     "write_bundle",
 ]
 
@@ -861,14 +866,26 @@ def write_bundle(root: Path, header_name: str, header: str, source_name: str, so
 EXAMPLES_CSRC = Path(__file__).resolve().parent.parent / "examples" / "libraries" / "csrc"
 
 
+# Directories a process adds (the server: `csrc/` beside its database), after the variables.
+EXTRA_ROOTS: list[Path] = []
+
+
+def add_source_root(root: Path) -> None:
+    """Look sources up in `root` too, in this process (once per directory)."""
+    if root not in EXTRA_ROOTS:
+        EXTRA_ROOTS.append(root)
+
+
 def source_roots() -> list[Path]:
     """Where sources are looked up by hash: the directories of DUALFLOW_C_SOURCES
-    (os.pathsep between them), `csrc/` of each directory of DUALFLOW_LIBRARIES, then the
-    examples' (examples/libraries/csrc, in a checkout)."""
+    (os.pathsep between them), `csrc/` of each directory of DUALFLOW_LIBRARIES, those
+    added by `add_source_root`, then the examples' (examples/libraries/csrc, in a
+    checkout)."""
     env = os.environ.get("DUALFLOW_C_SOURCES", "")
     roots = [Path(p) for p in env.split(os.pathsep) if p]
     libs = os.environ.get("DUALFLOW_LIBRARIES", "")
     roots += [Path(p) / "csrc" for p in libs.split(os.pathsep) if p]
+    roots += EXTRA_ROOTS
     if EXAMPLES_CSRC.is_dir():
         roots.append(EXAMPLES_CSRC)
     return roots

@@ -5,6 +5,7 @@ calls the function."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -72,3 +73,20 @@ def test_preview_import_and_refusals(tmp_path: Path) -> None:
             _body(source=""),
         ):
             assert api.post("/api/c-functions/import", json=bad).status_code == 422
+
+
+def test_a_program_over_the_imported_library_generates_its_call(tmp_path: Path) -> None:
+    # ThreeAxisFiltered over the stored library `myfilters` instead of the shipped one
+    text = (ROOT / "examples" / "three_axis_filtered.json").read_text()
+    text = text.replace('"filters.sp_filter"', '"myfilters.sp_filter"')
+    doc = json.loads(text.replace('"library": "filters"', '"library": "myfilters"'))
+    doc["name"] = "MyFiltered"
+    with client(tmp_path) as api:
+        assert api.post("/api/c-functions/import", json=_body()).status_code == 200
+        r = api.post("/api/programs", json={"document": doc})
+        assert r.status_code == 201 and r.json()["diagnostics"] == [], r.text
+        r = api.post("/api/programs/MyFiltered/generate", json={"language": "c"})
+        assert r.status_code == 200, r.text
+        paths = {f["path"] for f in r.json()["files"]}
+        digest = next(p.split("/")[1] for p in paths if p.endswith("setpoint_filter.c"))
+        assert {f"csrc/dfc_{digest}.c", "csrc/dfc_decls.h", "dualflow_c/cfun_build.py"} <= paths

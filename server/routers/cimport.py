@@ -6,13 +6,12 @@ kept by content hash in `csrc/` beside the database (`sources_root`)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from fastapi import APIRouter
 
 from blocks import Document, DocumentError, dumps, loads
-from blocks.cimport import import_library, parse_header, write_bundle
+from blocks.cimport import add_source_root, import_library, parse_header, write_bundle
 from codegen.cfun_check import check_source
 
 from ..errors import ERROR_RESPONSES, ApiError
@@ -29,14 +28,12 @@ router = APIRouter(
 
 
 def sources_root(settings: Settings) -> Path:
-    """`csrc/` beside the database file (var/csrc by default), made known to the code
-    generators (blocks.cimport.source_roots: DUALFLOW_C_SOURCES)."""
+    """`csrc/` beside the database file (var/csrc by default), made known to this
+    process's code generators (blocks.cimport.add_source_root)."""
     db = settings.database
     base = Path(db).parent if "://" not in db and db != ":memory:" else Path("var")
     root = (base / "csrc").resolve()
-    known = os.environ.get("DUALFLOW_C_SOURCES", "").split(os.pathsep)
-    if str(root) not in known:
-        os.environ["DUALFLOW_C_SOURCES"] = os.pathsep.join([*filter(None, known), str(root)])
+    add_source_root(root)
     return root
 
 
