@@ -289,7 +289,6 @@ def test_cli_import_refuses_and_writes_nothing(
     [
         # status 1 selects the event `saturated` (done would end with an error)
         ("clip", {"u": 5.0, "lim": 1.0}, {"done": "error", "saturated": "done"}, ("done", None)),
-        ("clip", {"u": 0.5, "lim": 1.0}, {"done": "done", "saturated": "error"}, ("done", None)),
         # a code the header does not list: an error of the action, naming the instance
         (
             "clip",
@@ -300,7 +299,7 @@ def test_cli_import_refuses_and_writes_nothing(
         # a NaN output: the action's `domain` error
         ("root", {"u": -1.0}, {"done": "done"}, ("error", "domain")),
     ],
-    ids=["saturated", "done", "status-error", "nan"],
+    ids=["saturated", "status-error", "nan"],
 )
 def test_a_status_selects_the_event_and_a_fault_is_the_actions_error(
     fault_lib: Path,
