@@ -2,8 +2,9 @@
 
     dualflow gen FILE --lang python --mapping M --out DIR [--scenario S] [--dump PASS]
     dualflow run FILE --lang python --mapping M --scenario S [--trace OUT.npz] [--json]
+    dualflow fmu FILE --mapping M [--fmi 2|3] --out Program.fmu      (docs/fmu.md)
 
-`register(subparsers)` adds both commands to the `dualflow` parser; `python -m
+`register(subparsers)` adds the three commands to the `dualflow` parser; `python -m
 server.cli_run ...` runs them alone.
 """
 
@@ -164,6 +165,51 @@ def _gen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmu(args: argparse.Namespace) -> int:
+    from codegen.fmu import build_fmu
+
+    t0 = time.perf_counter()
+    doc, err = _load(args.file)
+    if doc is None:
+        return _fail(args, "io", err or "", t0, EXIT_USAGE)
+    problem = _mapping_problem(args.mapping)
+    if problem:
+        return _fail(args, "usage", problem, t0, EXIT_USAGE)
+    try:
+        built = build_fmu(
+            doc,
+            Path(args.out),
+            mapping=args.mapping,
+            fmi=args.fmi,
+            overrides=_overrides(args),
+            timeout_s=args.timeout,
+        )
+    except CheckFailed as exc:
+        for d in exc.diagnostics:
+            print(d.format())
+        return _fail(args, "check", exc.message, t0)
+    except (CodegenError, OSError, ValueError) as exc:
+        return _fail(args, "codegen", str(exc), t0)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "out": str(built.path),
+                    "fmi": built.fmi,
+                    "model_identifier": built.model_identifier,
+                    "variables": built.variables,
+                    "build_s": built.build_s,
+                }
+            )
+        )
+    else:
+        print(
+            f"wrote {built.path}: FMI {built.fmi}.0 co-simulation, {len(built.variables)} "
+            f"variables, built in {built.build_s:.1f} s (docs/fmu.md)"
+        )
+    return 0
+
+
 def _stage_of(name: str) -> str:
     from codegen.passes import stage_of
 
@@ -311,6 +357,27 @@ def register(sub: Any) -> None:
         help="print the IR after a pass (to stderr with --json)",
     )
     r.set_defaults(func=_run)
+    f = sub.add_parser(
+        "fmu",
+        help="export the program's controller as a co-simulation FMU (FMI 2.0 or 3.0)",
+        description="Generate the program's C, compile it with an FMI wrapper into a shared "
+        "library (gcc, strict warnings, in a separate process with time and memory limits) and "
+        "pack sources, library and modelDescription.xml into an .fmu (docs/fmu.md).",
+    )
+    f.add_argument("file")
+    f.add_argument("--mapping", default="sequential", help=MAPPING_HELP)
+    f.add_argument("--fmi", type=int, default=2, choices=[2, 3], help="FMI version (default 2)")
+    f.add_argument("--out", required=True, help="the .fmu file to write")
+    f.add_argument("--scenario", help="fold this scenario's attribute overrides in")
+    f.add_argument(
+        "--attr",
+        action="append",
+        metavar="NAME=EXPR",
+        help="override an attribute (repeatable; path.NAME for one instance)",
+    )
+    f.add_argument("--timeout", type=float, default=120.0, help="wall-clock limit of the build, s")
+    f.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    f.set_defaults(func=_fmu)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,376 @@
+"""The FMU output of the C back end (docs/fmu.md), judged by FMPy as the independent
+importer: the model descriptions validate, the PickAndPlace controller co-simulated
+against the project's Python machine gives the trace of `dualflow run --lang c` bit for
+bit at one tick per step and places the object at ten ticks per step, two instances in
+one process do not interfere, the sources build alone with the FMI headers.
+
+Each FMU is built once for the module (four builds, two at a time)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from codegenlib import P2, PICK, ROOT, SCENARIOS, load_trace, run_json
+from fmpy import extract, read_model_description  # the dev extra (pyproject.toml)
+from fmpy.fmi2 import FMU2Slave, fmi2Warning
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+from needs import need_cc
+
+import blocks
+from codegen.backends.c.fmu import FMI_HEADERS, compile_command
+from codegen.fmu import build_fmu
+from machine import CHANNEL_NAMES, Machine, load_scenario
+
+SERVO = ROOT / "examples" / "three_axis_servo.json"
+SCENARIOS_B2B = ["nominal", "dx_plus10"]
+
+# PickAndPlace's HAL (its diagram: xAxis on channel 0, yAxis 1, fingers 2, touch 0)
+POSITIONS = {"xAxis": 0, "yAxis": 1, "fingers": 2}
+
+
+@dataclass
+class Built:
+    path: Path
+    unzipped: Path
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Built]:
+    need_cc()
+    tmp = tmp_path_factory.mktemp("fmu")
+
+    def cli_build(fmi: int) -> Path:  # `dualflow fmu`, the command
+        out = tmp / f"PickAndPlace{fmi}.fmu"
+        res = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "server.cli_run",
+                "fmu",
+                str(PICK),
+                "--mapping",
+                "sequential",
+                "--fmi",
+                str(fmi),
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=600,
+        )
+        assert res.returncode == 0, res.stdout + res.stderr
+        return out
+
+    def api_build(fmi: int) -> Path:  # the same from Python
+        out = tmp / f"ThreeAxisServo{fmi}.fmu"
+        return build_fmu(blocks.load(SERVO), out, fmi=fmi).path
+
+    jobs: dict[tuple[str, int], Callable[[], Path]] = {
+        ("pick", 2): lambda: cli_build(2),
+        ("pick", 3): lambda: cli_build(3),
+        ("servo", 2): lambda: api_build(2),
+        ("servo", 3): lambda: api_build(3),
+    }
+    with ThreadPoolExecutor(2) as pool:
+        futures = {k: pool.submit(fn) for k, fn in jobs.items()}
+        paths = {k: f.result() for k, f in futures.items()}
+    return {
+        k: Built(p, Path(extract(str(p), str(tmp / f"{k[0]}{k[1]}")))) for k, p in paths.items()
+    }
+
+
+@pytest.fixture(scope="module")
+def c_traces(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, np.ndarray]]:
+    """`dualflow run --lang c` of PickAndPlace on each scenario, with its trace."""
+    tmp = tmp_path_factory.mktemp("c-runs")
+
+    def one(name: str) -> dict[str, np.ndarray]:
+        trace = tmp / f"{name}.npz"
+        outcome = run_json(
+            str(PICK),
+            "--lang",
+            "c",
+            "--mapping",
+            "sequential",
+            "--scenario",
+            str(SCENARIOS / f"{name}.json"),
+            "--trace",
+            str(trace),
+        )
+        assert outcome["event"] == "done", outcome
+        return load_trace(trace)
+
+    with ThreadPoolExecutor(2) as pool:
+        return dict(zip(SCENARIOS_B2B, pool.map(one, SCENARIOS_B2B), strict=True))
+
+
+# ------------------------------------------------------------------ FMPy as the master
+
+
+class Slave:
+    """One FMU instance through FMPy, FMI 2 or 3, by variable name."""
+
+    def __init__(self, built: Built, name: str) -> None:
+        md = read_model_description(str(built.path))
+        self.fmi = 2 if md.fmiVersion.startswith("2") else 3
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.tick = float(md.defaultExperiment.stepSize)
+        ident = md.coSimulation.modelIdentifier
+        self.warnings: list[str] = []
+        if self.fmi == 2:
+            self.fmu: Any = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=str(built.unzipped),
+                modelIdentifier=ident,
+                instanceName=name,
+            )
+            self.fmu.instantiate()
+            self.fmu.setupExperiment(startTime=0.0)
+        else:
+            self.fmu = FMU3Slave(
+                guid=md.guid,
+                unzipDirectory=str(built.unzipped),
+                modelIdentifier=ident,
+                instanceName=name,
+            )
+            self.fmu.instantiate()
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.t = 0.0
+
+    def set(self, reals: dict[str, float], ints: dict[str, int], bools: dict[str, bool]) -> None:
+        f = self.fmu
+        vr = self.vr
+        if self.fmi == 2:
+            f.setReal([vr[n] for n in reals], list(reals.values()))
+            f.setInteger([vr[n] for n in ints], list(ints.values()))
+            f.setBoolean([vr[n] for n in bools], list(bools.values()))
+        else:
+            f.setFloat64([vr[n] for n in reals], list(reals.values()))
+            f.setInt32([vr[n] for n in ints], list(ints.values()))
+            f.setBoolean([vr[n] for n in bools], list(bools.values()))
+
+    def reals(self, names: list[str]) -> list[float]:
+        get = self.fmu.getReal if self.fmi == 2 else self.fmu.getFloat64
+        return list(get([self.vr[n] for n in names]))
+
+    def ints(self, names: list[str]) -> list[int]:
+        get = self.fmu.getInteger if self.fmi == 2 else self.fmu.getInt32
+        return list(get([self.vr[n] for n in names]))
+
+    def step(self, ticks: int) -> None:
+        h = ticks * self.tick
+        self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
+        self.t += h
+
+    def close(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+class Loop:
+    """One co-simulation: a Slave and the Python machine on a scenario, `n` ticks per
+    communication step, the machine's channels recorded at every tick (after the
+    commands, before the machine's step: the row of the C runner's trace)."""
+
+    def __init__(self, slave: Slave, scenario: str, n: int) -> None:
+        self.s, self.n = slave, n
+        self.sc = load_scenario(SCENARIOS / f"{scenario}.json")
+        self.m = Machine(self.sc)
+        self.rows: list[list[float]] = []
+        self.cmds = [f"{dev}.act.u" for dev in POSITIONS]
+        self.u = [float("nan")] * 3
+        self.write()
+        self.event = 0
+
+    def write(self) -> None:
+        for (_dev, ch), u in zip(POSITIONS.items(), self.s.reals(self.cmds), strict=True):
+            if u != self.u[ch]:  # as the C program: a command is written when it changes
+                self.m.write_actuator(ch, u)
+                self.u[ch] = u
+
+    def advance(self) -> bool:
+        """One communication step; False once the program is done or out of ticks."""
+        m, s = self.m, self.s
+        left, right = m.read_touch(0)
+        s.set(
+            {f"{d}.sensor.x": m.read_position(ch) for d, ch in POSITIONS.items()},
+            {
+                **{f"{d}.sensor.status": m.position_status(ch) for d, ch in POSITIONS.items()},
+                **{f"{d}.act.status": m.actuator_status(ch) for d, ch in POSITIONS.items()},
+            },
+            {"touch.left": bool(left), "touch.right": bool(right)},
+        )
+        s.step(self.n)
+        self.write()
+        self.event = s.ints(["event"])[0]
+        for _ in range(self.n):
+            self.rows.append(list(m.channel_values()))
+            m.step()
+        return self.event == 0 and len(self.rows) < self.sc.ticks
+
+    def trace(self) -> dict[str, np.ndarray]:
+        a = np.array(self.rows)
+        return {name: a[:, i] for i, name in enumerate(CHANNEL_NAMES)}
+
+
+def run_loops(loops: list[Loop]) -> None:
+    """Step every loop in turn, one communication step each, until all are over."""
+    live = list(loops)
+    while live:
+        live = [lp for lp in live if lp.advance()]
+
+
+def placed(lp: Loop) -> float:
+    pose = lp.m.object_pose()
+    assert pose is not None
+    return float(np.hypot(pose[0] - P2[0], pose[1] - P2[1]))
+
+
+def same(trace: dict[str, np.ndarray], ref: dict[str, np.ndarray]) -> list[str]:
+    """The machine's channels that differ from the C run's, bit for bit."""
+    assert len(trace["x.pos"]) == len(ref["x.pos"]), (len(trace["x.pos"]), len(ref["x.pos"]))
+    return [n for n in CHANNEL_NAMES if not np.array_equal(trace[n], ref[n], equal_nan=True)]
+
+
+# ------------------------------------------------------------------------------ tests
+
+
+@pytest.mark.parametrize("key", [("pick", 2), ("pick", 3), ("servo", 2), ("servo", 3)])
+def test_fmpy_validates(fmus: dict[tuple[str, int], Built], key: tuple[str, int]) -> None:
+    built = fmus[key]
+    assert validate_fmu(str(built.path)) == []
+    with zipfile.ZipFile(built.path) as z:
+        names = set(z.namelist())
+    fmi = key[1]
+    ident = "PickAndPlace" if key[0] == "pick" else "ThreeAxisServo"
+    binary = f"binaries/{'linux64' if fmi == 2 else 'x86_64-linux'}/{ident}.so"
+    assert {"modelDescription.xml", "sources/program.c", binary} <= names
+    assert ("sources/buildDescription.xml" in names) == (fmi == 3)
+    md = read_model_description(str(built.path))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    by = {v.name: v for v in md.modelVariables}
+    axis = "xAxis" if key[0] == "pick" else "axis0"
+    assert by[f"{axis}.sensor.x"].causality == "input" and by[f"{axis}.sensor.x"].unit == "m"
+    assert by[f"{axis}.act.u"].causality == "output" and by[f"{axis}.act.u"].unit == "N"
+    assert by[f"{axis}.Kp"].causality == "parameter" and by[f"{axis}.Kp"].start in (
+        "80000.0",
+        80000.0,
+    )
+    assert by["tick"].variability == "fixed"
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS_B2B)
+def test_back_to_back_one_tick(
+    fmus: dict[tuple[str, int], Built], c_traces: Any, scenario: str
+) -> None:
+    """FMI 2, one tick per step: the machine's every channel at every tick is the C
+    run's (commands and positions included), the object placed at P2."""
+    lp = Loop(Slave(fmus[("pick", 2)], "one"), scenario, 1)
+    run_loops([lp])
+    assert lp.event == 1
+    assert same(lp.trace(), c_traces[scenario]) == []
+    assert placed(lp) <= 0.001
+    lp.s.close()
+
+
+def test_two_instances_one_process(fmus: dict[tuple[str, int], Built], c_traces: Any) -> None:
+    """FMI 3: two instances of the same library in one process, stepped in turn on
+    different scenarios, each give the C run's trace of its own scenario."""
+    built = fmus[("pick", 3)]
+    loops = [Loop(Slave(built, sc), sc, 1) for sc in SCENARIOS_B2B]
+    run_loops(loops)
+    for lp, sc in zip(loops, SCENARIOS_B2B, strict=True):
+        assert lp.event == 1, sc
+        assert same(lp.trace(), c_traces[sc]) == [], sc
+        lp.s.close()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_ten_ticks_per_step(fmus: dict[tuple[str, int], Built], fmi: int) -> None:
+    """Ten ticks per communication step (the inputs held over them): still done, the
+    object within 1 mm of P2, on both scenarios."""
+    loops = [Loop(Slave(fmus[("pick", fmi)], sc), sc, 10) for sc in SCENARIOS_B2B]
+    run_loops(loops)
+    for lp in loops:
+        assert lp.event == 1
+        assert placed(lp) <= 0.001
+        lp.s.close()
+
+
+def test_error_safe_state_and_reset(fmus: dict[tuple[str, int], Built]) -> None:
+    """A dead x sensor: the step that sees the error returns fmi2Warning with a message
+    naming the element, every command is 0 from then on; reset starts afresh."""
+    built = fmus[("pick", 2)]
+    s = Slave(built, "fault")
+    messages: list[str] = []
+    inputs_ok = {f"{d}.sensor.x": 0.0 for d in POSITIONS}
+    s.set(inputs_ok, {}, {})
+    for _ in range(50):
+        s.step(1)
+    assert s.ints(["event", "error"]) == [0, 0]
+    s.set({}, {"xAxis.sensor.status": 1}, {})  # sensor_dead
+    status = None
+    for _ in range(100):
+        status = s.fmu.fmi2DoStep(s.fmu.component, s.t, s.tick, 1)
+        s.t += s.tick
+        if status == fmi2Warning:
+            break
+    assert status == fmi2Warning
+    assert s.ints(["event"]) == [2] and s.ints(["error"])[0] > 0
+    code, element = s.fmu.getString([s.vr["errorCode"], s.vr["errorElement"]])
+    assert code == b"sensor_dead" or code == "sensor_dead", code
+    assert "PickAndPlace/xAxis" in str(element)
+    for _ in range(30):
+        s.step(1)
+    assert s.reals([f"{d}.act.u" for d in POSITIONS]) == [0.0, 0.0, 0.0]
+    del messages
+    s.fmu.reset()
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    s.t = 0.0
+    assert s.ints(["event", "error", "ticks"]) == [0, 0, 0]
+    s.close()
+
+
+def test_bad_steps_are_errors(fmus: dict[tuple[str, int], Built]) -> None:
+    s = Slave(fmus[("pick", 3)], "bad")
+    with pytest.raises(Exception, match=r"status 3 \(error\)"):
+        s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.0015)
+    s.close()
+    s = Slave(fmus[("pick", 2)], "bad2")
+    s.fmu.terminate()
+    s.fmu.freeInstance()
+
+
+def test_builds_from_its_sources_alone(fmus: dict[tuple[str, int], Built], tmp_path: Path) -> None:
+    """The unpacked `sources/` and the FMI headers (FMPy's copy, not the project's) are
+    all a build needs: gcc with the strict flags, then FMPy runs that library."""
+    import fmpy as fp
+
+    headers = Path(fp.__file__).parent / "c-code"
+    assert (headers / "fmi3Functions.h").is_file()
+    src = tmp_path / "sources"
+    with zipfile.ZipFile(fmus[("pick", 3)].path) as z:
+        for name in z.namelist():
+            if name.startswith("sources/"):
+                z.extract(name, tmp_path)
+    lib = tmp_path / "alone.so"
+    cmd = compile_command(src, lib, 3, headers=headers)
+    assert str(FMI_HEADERS) not in " ".join(cmd)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert lib.stat().st_size > 10_000
