@@ -12,7 +12,10 @@ timeout), then everything is zipped into the .fmu.
 
 from __future__ import annotations
 
+import hashlib
+import os
 import re
+import shutil
 import subprocess
 import tempfile
 import time
@@ -24,11 +27,13 @@ from blocks import Document, LibraryLoader, package_libraries
 
 from ._common import CodegenError
 from .backends.c.fmu import (
+    FMI_HEADERS,
     FmuParameter,
     binary_dir,
     compile_command,
     fmu_files,
     model_identifier,
+    variables,
 )
 from .doc2res import doc2res
 from .passes import compile_program
@@ -145,22 +150,16 @@ def build_fmu(
         lib = work / binary_dir(fmi) / f"{ident}.so"
         lib.parent.mkdir(parents=True, exist_ok=True)
         cmd = compile_command(work / "sources", lib, fmi)
-        try:
-            proc = subprocess.run(
-                cmd,
-                cwd=work,
-                capture_output=True,
-                text=True,
-                timeout=timeout_s,
-                preexec_fn=child_limits(memory_bytes, timeout_s),
-                check=False,
-            )
-        except subprocess.TimeoutExpired as exc:
-            raise FmuBuildError(f"the FMU's build took longer than {timeout_s:g} s") from exc
-        if proc.returncode != 0:
-            raise FmuBuildError(
-                f"gcc failed ({proc.returncode}):\n{(proc.stderr or proc.stdout)[-4000:]}"
-            )
+        cached = _cached(files, cmd, work, ident)
+        if cached is not None and cached.is_file():
+            shutil.copy2(cached, lib)  # the same sources and flags: the same library
+        else:
+            _compile(cmd, work, timeout_s, memory_bytes)
+            if cached is not None:
+                cached.parent.mkdir(parents=True, exist_ok=True)
+                tmp_copy = cached.with_name(f"{cached.name}.tmp{os.getpid()}")
+                shutil.copy2(lib, tmp_copy)
+                tmp_copy.replace(cached)  # atomic: parallel test workers share the cache
         out = Path(out)
         out.parent.mkdir(parents=True, exist_ok=True)
         part = out.with_name(out.name + ".part")
@@ -169,7 +168,40 @@ def build_fmu(
                 z.write(work / name, name)
             z.write(lib, f"{binary_dir(fmi)}/{ident}.so")
         part.replace(out)
-    from .backends.c.fmu import variables
-
     names = [v.name for v in variables(compiled.mapped, params)]
     return FmuBuild(out, fmi, ident, names, params, time.perf_counter() - t0)
+
+
+def _cached(files: dict[str, str], cmd: list[str], work: Path, ident: str) -> Path | None:
+    """Where an earlier build of the same sources with the same command would be, in
+    DUALFLOW_C_CACHE (the C back end's build cache, docs/codegen_c.md "Build"), or None."""
+    value = os.environ.get("DUALFLOW_C_CACHE")
+    if not value:
+        return None
+    h = hashlib.sha256()
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
+    for arg in cmd:  # the command without its temporary directory
+        h.update(arg.replace(str(work), "").encode() + b"\0")
+    for header in sorted(FMI_HEADERS.glob("*.h")):
+        h.update(header.read_bytes())
+    return Path(value) / f"fmu-{ident}-{h.hexdigest()[:16]}.so"
+
+
+def _compile(cmd: list[str], work: Path, timeout_s: float, memory_bytes: int) -> None:
+    """gcc in a child process with an address-space and a CPU-time limit and a timeout."""
+    try:
+        proc = subprocess.run(
+            cmd,
+            cwd=work,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            preexec_fn=child_limits(memory_bytes, timeout_s),
+            check=False,
+        )
+    except subprocess.TimeoutExpired as exc:
+        raise FmuBuildError(f"the FMU's build took longer than {timeout_s:g} s") from exc
+    if proc.returncode != 0:
+        tail = (proc.stderr or proc.stdout)[-4000:]
+        raise FmuBuildError(f"gcc failed ({proc.returncode}):\n{tail}")

@@ -122,19 +122,20 @@ def c_traces(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, np
 class Slave:
     """One FMU instance through FMPy, FMI 2 or 3, by variable name."""
 
-    def __init__(self, built: Built, name: str) -> None:
+    def __init__(self, built: Built, name: str, library: Path | None = None) -> None:
         md = read_model_description(str(built.path))
         self.fmi = 2 if md.fmiVersion.startswith("2") else 3
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.tick = float(md.defaultExperiment.stepSize)
         ident = md.coSimulation.modelIdentifier
-        self.warnings: list[str] = []
+        extra = {"libraryPath": str(library)} if library is not None else {}
         if self.fmi == 2:
             self.fmu: Any = FMU2Slave(
                 guid=md.guid,
                 unzipDirectory=str(built.unzipped),
                 modelIdentifier=ident,
                 instanceName=name,
+                **extra,
             )
             self.fmu.instantiate()
             self.fmu.setupExperiment(startTime=0.0)
@@ -144,6 +145,7 @@ class Slave:
                 unzipDirectory=str(built.unzipped),
                 modelIdentifier=ident,
                 instanceName=name,
+                **extra,
             )
             self.fmu.instantiate()
         self.fmu.enterInitializationMode()
@@ -364,7 +366,7 @@ def test_builds_from_its_sources_alone(fmus: dict[tuple[str, int], Built], tmp_p
     headers = Path(fp.__file__).parent / "c-code"
     assert (headers / "fmi3Functions.h").is_file()
     src = tmp_path / "sources"
-    with zipfile.ZipFile(fmus[("pick", 3)].path) as z:
+    with zipfile.ZipFile(fmus[("servo", 3)].path) as z:  # the smaller program
         for name in z.namelist():
             if name.startswith("sources/"):
                 z.extract(name, tmp_path)
@@ -374,3 +376,31 @@ def test_builds_from_its_sources_alone(fmus: dict[tuple[str, int], Built], tmp_p
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert lib.stat().st_size > 10_000
+    s = Slave(fmus[("servo", 3)], "alone", library=lib)  # FMPy runs this library
+    s.step(5)
+    assert s.ints(["ticks"]) == [5]
+    s.close()
+
+
+def test_api_endpoint(tmp_path: Path) -> None:
+    """GET /api/programs/{name}/generate.fmu: the FMU of a stored program (FMPy validates
+    it); bad input is a 4xx naming the rule, never a 500."""
+    from serverlib import client, error_of, make_valid_program
+
+    need_cc()
+    with client(tmp_path) as api:
+        make_valid_program(api, "P")
+        r = api.get("/api/programs/P/generate.fmu", params={"fmi": 3})
+        assert r.status_code == 200, r.text
+        assert 'filename="P-r3-fmi3.fmu"' in r.headers["content-disposition"]
+        fmu = tmp_path / "P.fmu"
+        fmu.write_bytes(r.content)
+        assert validate_fmu(str(fmu)) == []
+        assert read_model_description(str(fmu)).fmiVersion == "3.0"
+        assert api.get("/api/programs/P/generate.fmu", params={"fmi": 4}).status_code == 422
+        bad = api.get("/api/programs/P/generate.fmu", params={"mapping": "multi:9999"})
+        assert bad.status_code == 422 and error_of(bad)["code"] == "invalid_mapping"
+        assert api.get("/api/programs/Nope/generate.fmu").status_code == 404
+        assert api.post("/api/programs", json={"name": "Open"}).status_code == 201
+        open_ = api.get("/api/programs/Open/generate.fmu")  # its control flow never ends
+        assert open_.status_code == 422 and error_of(open_)["code"] == "check_failed"

@@ -3,9 +3,11 @@ of a stored program revision, and the generated directory as a zip.
 
     POST /api/programs/{name}/generate      {revision?, language, mapping, scenario?}
     GET  /api/programs/{name}/generate.zip  ?revision&language&mapping&scenario
+    GET  /api/programs/{name}/generate.fmu  ?revision&mapping&fmi&scenario   (docs/fmu.md)
 
 Generation writes text only; the generated code is never imported or run by the server
-(runs start a child process: server/routers/runs.py).
+(runs start a child process: server/routers/runs.py; an FMU's library is compiled by gcc
+in a child process with time and memory limits, never loaded here).
 """
 
 from __future__ import annotations
@@ -219,4 +221,64 @@ def generate_program_zip(
         buf.getvalue(),
         media_type="application/zip",
         headers={"Content-Disposition": f'attachment; filename="{top}.zip"'},
+    )
+
+
+@router.get(
+    "/{name}/generate.fmu",
+    operation_id="generateProgramFmu",
+    summary="The program's controller as a co-simulation FMU (FMI 2.0 or 3.0)",
+    description="The C back end's FMU (docs/fmu.md): the generated C and an FMI wrapper in "
+    "`sources/`, a Linux x86-64 shared library compiled by gcc in a child process with time "
+    "and memory limits, `modelDescription.xml`. A program with errors is refused (422 "
+    "`check_failed`).",
+    response_class=Response,
+    responses={200: {"content": {"application/octet-stream": {}}}, **busy_responses()},
+)
+def generate_program_fmu(
+    name: NamePath,
+    storage: StorageDep,
+    settings: SettingsDep,
+    loader: LoaderDep,
+    _cpu: CpuSlot,
+    revision: RevisionQuery = None,
+    mapping: Annotated[
+        str, Query(max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION)
+    ] = "sequential",
+    fmi: Annotated[int, Query(ge=2, le=3, description="FMI version: 2 or 3")] = 2,
+    scenario: Annotated[str | None, Query(pattern=SCENARIO_PATTERN)] = None,
+) -> Response:
+    import tempfile
+
+    from codegen.fmu import FmuBuildError, build_fmu
+
+    doc, rev = load_program(storage, name, revision)
+    overrides = _overrides(settings, scenario)
+    resolved = resolve_mapping(settings, mapping)
+    with tempfile.TemporaryDirectory(prefix="dualflow-fmu-api-") as tmp:
+        out = Path(tmp) / "program.fmu"
+        try:
+            build_fmu(doc, out, mapping=resolved, fmi=fmi, overrides=overrides, loader=loader)
+        except CheckFailed as exc:
+            errors = [d for d in exc.diagnostics if d.severity == "error"]
+            raise ApiError(
+                422,
+                "check_failed",
+                exc.message,
+                element=str(errors[0].ref) if errors else None,
+                rule=errors[0].code if errors else None,
+                details=[(str(d.ref), d.format()) for d in errors[:50]],
+            ) from None
+        except FmuBuildError as exc:  # gcc refused generated code: ours, not the request's
+            raise ApiError(500, "fmu_build_failed", str(exc)[:2000], rule="fmu") from None
+        except (CodegenError, ValueError, KeyError) as exc:
+            text = str(exc)
+            code = "invalid_mapping" if "mapping" in text.lower() else "codegen_failed"
+            raise ApiError(422, code, text, element="mapping", rule=code) from None
+        data = out.read_bytes()
+    top = f"{name}-r{rev}-fmi{fmi}"
+    return Response(
+        data,
+        media_type="application/octet-stream",
+        headers={"Content-Disposition": f'attachment; filename="{top}.fmu"'},
     )
