@@ -84,6 +84,9 @@ def test_generate_c_for_multi_shows_code_and_task_table(page: Any, live_server: 
         expect(procs.nth(i)).to_have_attribute("data-schedulable", str(p["schedulable"]).lower())
     href = page.get_by_test_id("code-zip").get_attribute("href")
     assert href and "generate.zip" in href and "language=c" in href and "mapping=multi" in href
+    for fmi in (2, 3):  # the C back end's FMU of the same revision and mapping (docs/fmu.md)
+        fmu = page.get_by_test_id(f"code-fmu{fmi}").get_attribute("href")
+        assert fmu and "generate.fmu" in fmu and "mapping=multi" in fmu and f"fmi={fmi}" in fmu
 
 
 def test_a_program_that_fails_checking_is_refused_with_its_code_and_element(

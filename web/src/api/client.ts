@@ -309,6 +309,17 @@ export function httpRunApi(base = ""): RunApi {
 export const generateZipLink = (name: string, body: GenerateRequest) =>
   `/api/programs/${encodeURIComponent(name)}/generate.zip?${zipQuery(body)}`;
 
+/** The program's controller as a co-simulation FMU (`generate.fmu`, docs/fmu.md), for a
+ * download link: FMI `fmi` (2 or 3), built by the C back end. */
+export const generateFmuLink = (name: string, body: GenerateRequest, fmi: 2 | 3) => {
+  const p = new URLSearchParams();
+  if (body.revision != null) p.set("revision", String(body.revision));
+  p.set("mapping", body.mapping ?? "sequential");
+  if (body.scenario) p.set("scenario", body.scenario);
+  p.set("fmi", String(fmi));
+  return `/api/programs/${encodeURIComponent(name)}/generate.fmu?${p.toString()}`;
+};
+
 // The 3D view (docs/view3d.md): one shared viser scene, embedded as a same-origin page.
 export type View3DInfo = Schemas["View3DInfo"];
 export type Interval = Schemas["Interval"];

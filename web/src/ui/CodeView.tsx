@@ -1,7 +1,7 @@
 // Program ▸ Generate: the generated files of the open program (texts from the zip of the
 // same revision), the task table and the schedulability report per processor.
 import { useState } from "react";
-import { generateZipLink, type CodegenApi, type ErrorInfo, type GenerateRequest } from "../api/client";
+import { generateFmuLink, generateZipLink, type CodegenApi, type ErrorInfo, type GenerateRequest } from "../api/client";
 import { generate, processorRows, taskRows, type Generated } from "../engine/codegen";
 import { errorInfo } from "../engine/run";
 import { ErrorBox, TargetPicker, mappingOf, type Target } from "./Target";
@@ -43,6 +43,13 @@ export function CodeView({ api, program, revision }: { api: CodegenApi; program:
         {out && (
           <a className="button" data-testid="code-zip" href={generateZipLink(program, out.req)} download>Download zip</a>
         )}
+        {out && out.req.language === "c" && ([2, 3] as const).map((fmi) => (
+          // the C back end's FMU of the same revision and mapping (docs/fmu.md)
+          <a key={fmi} className="button" data-testid={`code-fmu${fmi}`} href={generateFmuLink(program, out.req, fmi)}
+            title={`a co-simulation FMU (FMI ${fmi}.0) of the controller, compiled on the server`} download>
+            FMU (FMI {fmi})
+          </a>
+        ))}
         {result && (
           <p className="muted" data-testid="code-summary">
             {result.program} revision {result.revision}, {result.language}, mapping {result.mapping}: {result.files.length} files
