@@ -404,3 +404,27 @@ def test_api_endpoint(tmp_path: Path) -> None:
         assert api.post("/api/programs", json={"name": "Open"}).status_code == 201
         open_ = api.get("/api/programs/Open/generate.fmu")  # its control flow never ends
         assert open_.status_code == 422 and error_of(open_)["code"] == "check_failed"
+
+
+def test_no_user_text_unescaped() -> None:
+    """Names and descriptions reach modelDescription.xml escaped (it parses, and reads
+    back the same text) and the C table only as escaped string literals."""
+    import xml.etree.ElementTree as ET
+
+    from codegen import compile_program
+    from codegen.backends.c import c_string
+    from codegen.backends.c.fmu import FmuParameter, fmu_files
+
+    hostile = 'x"</ScalarVariable><!-- */ #include <y> ??/ \\ & é'
+    mapped = compile_program(blocks.load(SERVO), language="c").mapped
+    params = [FmuParameter(hostile, "Real", 1.5, "s", hostile + "\x01\n")]
+    for fmi in (2, 3):
+        files = fmu_files(mapped, fmi, params)
+        root = ET.fromstring(files["modelDescription.xml"])
+        names = [v.get("name") for v in root.iter() if v.get("name") == hostile]
+        assert names == [hostile]
+        descs = [v.get("description") for v in root.iter() if v.get("name") == hostile]
+        assert descs == [hostile + "\n"]  # the control character dropped
+        table = files["sources/df_fmu_model.c"]
+        assert c_string(hostile) in table  # every quote, backslash, ? and non-ASCII byte
+        assert 'x"<' not in table and "??/" not in table and "\\ &" not in table
