@@ -249,7 +249,7 @@ def generate_program_fmu(
         str, Query(max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION)
     ] = "sequential",
     fmi: Annotated[int, Query(ge=2, le=3, description="FMI version: 2 or 3")] = 2,
-    scenario: Annotated[str | None, Query(pattern=SCENARIO_PATTERN)] = None,
+    scenario: Annotated[str | None, Query(max_length=64, pattern=SCENARIO_PATTERN)] = None,
 ) -> Response:
     import tempfile
 
