@@ -31,6 +31,8 @@ from codegen.backends.c.fmu import FMI_HEADERS, compile_command
 from codegen.fmu import build_fmu
 from machine import CHANNEL_NAMES, Machine, load_scenario
 
+pytestmark = pytest.mark.slow  # gcc builds and co-simulations end to end (docs/testing.md)
+
 SERVO = ROOT / "examples" / "three_axis_servo.json"
 SCENARIOS_B2B = ["nominal", "dx_plus10"]
 
