@@ -107,6 +107,10 @@ class Sim:
 # time t_k, the plant's channel names and values at that tick (empty without a trace).
 # Set by the server's job wrapper; None: one call into C for the whole run.
 ProgressHook = Callable[[int, float, list[str], list[float]], None]
+# rows(names, values): the plant's channels of every tick run (values[k, j] is channel
+# names[j] at tick k), before the outcome is returned: a sweep's metrics without a trace
+# file (codegen/sweeps/worker.py).
+RowsHook = Callable[[list[str], Any], None]
 progress_hook: ProgressHook | None = None
 CHUNK = 250
 
@@ -161,6 +165,7 @@ def run(
     ticks: int | None = None,
     measure: bool = False,
     progress: ProgressHook | None = None,
+    rows: RowsHook | None = None,
 ) -> dict[str, Any]:
     import numpy as np
 
@@ -180,7 +185,8 @@ def run(
     lib.df_sim_set_measure(1 if measure else 0)
     n = scenario.ticks if ticks is None else ticks
     cols = sim.columns()
-    buf = np.empty((n, len(cols)), dtype=np.float64) if trace is not None else None
+    want = trace is not None or rows is not None
+    buf = np.empty((n, len(cols)), dtype=np.float64) if want else None
     if buf is not None:
         buf.fill(0.0)  # touch every page now, not inside the timed loop
     ev_cap = max(4096, 64 * n) if trace is not None else 0
@@ -270,6 +276,9 @@ def run(
                 "releases": int(t3[2]),
             }
         result["measured"] = measured
+    if rows is not None and buf is not None:
+        nprog = len(cols) - len(meta["machine_channels"])
+        rows(list(meta["machine_channels"]), buf[:ran, nprog:])
     if trace is not None:
         assert buf is not None and ev_tick is not None and ev_site is not None
         if lib.df_sim_events_overflow():

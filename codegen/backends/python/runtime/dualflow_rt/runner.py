@@ -43,7 +43,11 @@ def run(
     trace: Path | None = None,
     ticks: int | None = None,
     measure: bool = False,
+    rows: Any = None,
 ) -> dict[str, Any]:
+    """`rows(names, values)`, when given, receives the plant's channels of every tick
+    run (values[k, j] is channel names[j] at tick k) before the outcome is returned (a
+    sweep's metrics without a trace file, codegen/sweeps/worker.py)."""
     from . import core
     from .trace import Recorder
 
@@ -58,7 +62,7 @@ def run(
     machine = Machine(scenario)
     prog = core.load(mod, measure=measure)
     prog.hold = scenario.hold_ticks
-    rec = Recorder(prog, machine) if trace is not None else None
+    rec = Recorder(prog, machine) if trace is not None or rows is not None else None
     n = scenario.ticks if ticks is None else ticks
     gc.collect()
     gc.disable()  # the loop allocates no cycles: no collector pauses in the timing
@@ -106,6 +110,11 @@ def run(
             }
             for t, s in zip(mod.TASKS, prog.task_ns, strict=True)
         }
+    if rec is not None and rows is not None:
+        import numpy as np
+
+        names = machine.channel_names()
+        rows(names, np.array(rec.mrows, dtype=np.float64).reshape(len(rec.mrows), len(names)))
     if rec is not None and trace is not None:
         rec.save(str(trace), result)
     result["run_s"] = time.perf_counter() - t_start
