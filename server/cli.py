@@ -11,6 +11,7 @@ import blocks
 from .cli_auth import register as register_auth
 from .cli_run import register as register_run
 from .cli_serve import register
+from .cli_sweep import register as register_sweep
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -64,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_check)
     register(sub)
     register_run(sub)
+    register_sweep(sub)
     register_auth(sub)
     return parser
 

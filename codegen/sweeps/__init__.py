@@ -10,7 +10,15 @@ scenario and of global attributes, on this machine (`LocalEngine`) or a Ray clus
 """
 
 from .engines import Cancelled, Engine, LocalEngine, RayEngine, Task, cores, engine
-from .execute import SweepResult, base_scenario, generator_version, run_sweep
+from .execute import (
+    Prepared,
+    SweepResult,
+    base_scenario,
+    execute,
+    generator_version,
+    prepare,
+    run_sweep,
+)
 from .results import read_table, success_map, summary, summary_text, write_all, write_table
 from .spec import (
     MAX_AXES,
@@ -36,6 +44,7 @@ __all__ = [
     "Engine",
     "LocalEngine",
     "Point",
+    "Prepared",
     "RayEngine",
     "Sweep",
     "SweepError",
@@ -44,8 +53,10 @@ __all__ = [
     "base_scenario",
     "cores",
     "engine",
+    "execute",
     "expand",
     "generator_version",
+    "prepare",
     "read_table",
     "run_batch",
     "run_sweep",

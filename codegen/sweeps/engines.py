@@ -141,9 +141,7 @@ class RayEngine:
         try:
             import ray
         except ImportError as exc:
-            raise RuntimeError(
-                "the ray engine needs Ray: pip install 'dualflow[ray]'"
-            ) from exc
+            raise RuntimeError("the ray engine needs Ray: pip install 'dualflow[ray]'") from exc
         if ray.is_initialized():
             return ray, False
         kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}

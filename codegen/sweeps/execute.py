@@ -80,28 +80,43 @@ def batches(
     return tasks
 
 
-def run_sweep(
+@dataclass
+class Prepared:
+    """A sweep expanded, its programs generated (and, for C, built) once each: ready to
+    run on an engine. `close` removes the generated directories."""
+
+    sweep: Sweep
+    points: list[Point]
+    codes: dict[str, tuple[Code, Path]]
+    digests: dict[tuple[tuple[str, str], ...], str]
+    programs: list[dict[str, Any]]
+    work: Path
+    program_name: str
+    revision: str
+    base: dict[str, Any]
+    generate_s: float
+
+    def close(self) -> None:
+        for dg in self.codes:
+            forget(dg)
+        shutil.rmtree(self.work, ignore_errors=True)
+
+
+def prepare(
     sweep: Sweep,
     doc: Document,
     base: dict[str, Any],
-    engine: Engine,
     *,
     revision: str,
     loader: LibraryLoader = package_libraries,
-    progress: Progress | None = None,
-    cancel: threading.Event | None = None,
-    on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
-) -> SweepResult:
-    """Run `sweep` of `doc` (named `revision` in the results) over `base`; the rows in run
-    order. Cancelled (`cancel` set, or Ctrl-C): the rows done so far, `cancelled` true."""
+) -> Prepared:
+    """Expand the sweep and generate each distinct program once. Raises `SweepError`
+    (naming the field), `CheckFailed`, `CodegenError`."""
     t0 = time.perf_counter()
-    cancel = cancel or threading.Event()
     points = expand(sweep, base)
     groups = sorted({p.attributes for p in points})
     work = Path(tempfile.mkdtemp(prefix="dualflow-sweep-"))
-    codes: dict[str, tuple[Code, Path]] = {}
-    digests: dict[tuple[tuple[str, str], ...], str] = {}
-    programs = []
+    prep = Prepared(sweep, points, {}, {}, [], work, doc.name, revision, base, 0.0)
     try:
         for attrs in groups:
             compiled = compile_program(
@@ -122,54 +137,91 @@ def run_sweep(
                 (d / name).parent.mkdir(parents=True, exist_ok=True)
                 (d / name).write_text(text, encoding="utf-8")
             adopt(code.digest, code.language, d)  # builds the C library once, here
-            codes[code.digest] = (code, d)
-            digests[attrs] = code.digest
-            programs.append({"attributes": dict(attrs), "code_digest": code.digest})
-        t_gen = time.perf_counter() - t0
-        tasks = batches(points, digests, engine.workers())
-        got: dict[int, dict[str, Any]] = {}
-        values = {p.index: p.values for p in points}
+            prep.codes[code.digest] = (code, d)
+            prep.digests[attrs] = code.digest
+            prep.programs.append({"attributes": dict(attrs), "code_digest": code.digest})
+    except BaseException:
+        prep.close()
+        raise
+    prep.generate_s = time.perf_counter() - t0
+    return prep
 
-        def take(rows: list[dict[str, Any]]) -> None:
-            for r in rows:
-                for a, v in zip(sweep.axes, values[r["index"]], strict=True):
-                    r[f"axis:{a.path}"] = v
-                got[r["index"]] = r
-            if on_rows is not None:
-                on_rows(rows)
-            if progress is not None:
-                progress(len(got), len(points))
 
-        cancelled = False
-        try:
-            engine.run(codes, tasks, take, cancel)
-        except (Cancelled, KeyboardInterrupt):
-            cancelled = True
-        rows = [_ordered(sweep, got[i]) for i in sorted(got)]
-        meta = {
-            "sweep": sweep.model_dump(mode="json"),
-            "program": {"name": doc.name, "revision": revision},
-            "generator": {"name": "dualflow", "version": generator_version()},
-            "programs": programs,
-            "seeds": {
-                "samples": sweep.samples.seed if sweep.samples is not None else None,
-                "scenario_seed": base.get("seed"),
-            },
-            "language": sweep.language,
-            "mapping": sweep.mapping,
-            "engine": engine.name,
-            "workers": engine.workers(),
-            "runs": len(points),
-            "runs_done": len(rows),
-            "cancelled": cancelled,
-            "generate_s": t_gen,
-            "wall_s": time.perf_counter() - t0,
-        }
-        return SweepResult(sweep, rows, meta, cancelled, points)
+def execute(
+    prep: Prepared,
+    engine: Engine,
+    *,
+    progress: Progress | None = None,
+    cancel: threading.Event | None = None,
+    on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
+) -> SweepResult:
+    """Run a prepared sweep on an engine; the rows in run order. Cancelled (`cancel`
+    set, or Ctrl-C): the rows done so far, `cancelled` true."""
+    t0 = time.perf_counter()
+    sweep, points = prep.sweep, prep.points
+    cancel = cancel or threading.Event()
+    tasks = batches(points, prep.digests, engine.workers())
+    got: dict[int, dict[str, Any]] = {}
+    values = {p.index: p.values for p in points}
+
+    def take(rows: list[dict[str, Any]]) -> None:
+        for r in rows:
+            for a, v in zip(sweep.axes, values[r["index"]], strict=True):
+                r[f"axis:{a.path}"] = v
+            got[r["index"]] = r
+        if on_rows is not None:
+            on_rows(rows)
+        if progress is not None:
+            progress(len(got), len(points))
+
+    cancelled = False
+    try:
+        engine.run(prep.codes, tasks, take, cancel)
+    except (Cancelled, KeyboardInterrupt):
+        cancelled = True
+    rows = [_ordered(sweep, got[i]) for i in sorted(got)]
+    meta = {
+        "sweep": sweep.model_dump(mode="json"),
+        "program": {"name": prep.program_name, "revision": prep.revision},
+        "generator": {"name": "dualflow", "version": generator_version()},
+        "programs": prep.programs,
+        "seeds": {
+            "samples": sweep.samples.seed if sweep.samples is not None else None,
+            "scenario_seed": prep.base.get("seed"),
+            "per_run": "the table's column seed",
+        },
+        "language": sweep.language,
+        "mapping": sweep.mapping,
+        "engine": engine.name,
+        "workers": engine.workers(),
+        "runs": len(points),
+        "runs_done": len(rows),
+        "cancelled": cancelled,
+        "generate_s": prep.generate_s,
+        "run_s": time.perf_counter() - t0,
+    }
+    return SweepResult(sweep, rows, meta, cancelled, points)
+
+
+def run_sweep(
+    sweep: Sweep,
+    doc: Document,
+    base: dict[str, Any],
+    engine: Engine,
+    *,
+    revision: str,
+    loader: LibraryLoader = package_libraries,
+    progress: Progress | None = None,
+    cancel: threading.Event | None = None,
+    on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
+) -> SweepResult:
+    """`prepare` and `execute` in one: the sweep of `doc` (named `revision` in the
+    results) over `base` on `engine`."""
+    prep = prepare(sweep, doc, base, revision=revision, loader=loader)
+    try:
+        return execute(prep, engine, progress=progress, cancel=cancel, on_rows=on_rows)
     finally:
-        for dg in codes:
-            forget(dg)
-        shutil.rmtree(work, ignore_errors=True)
+        prep.close()
 
 
 def _ordered(sweep: Sweep, row: dict[str, Any]) -> dict[str, Any]:

@@ -88,13 +88,28 @@ def summary(sweep: Sweep, rows: list[dict[str, Any]]) -> dict[str, Any]:
         return {"value": r[key], "index": r["index"]}
 
     first_fail: dict[str, dict[str, float | None]] = {}
+    # along each axis, the other axes at their values nearest the middle of their ranges
+    # (a grid's centre line); a random sweep: over all runs
+    mids: dict[str, float] = {}
+    for a in sweep.axes:
+        vals = sorted({r[f"axis:{a.path}"] for r in rows})
+        if vals:
+            m = 0.5 * (vals[0] + vals[-1])
+            mids[a.path] = min(vals, key=lambda v: (abs(v - m), v))
     for a in sweep.axes:
         col = f"axis:{a.path}"
-        vals = sorted({r[col] for r in rows})
+        line = rows
+        if sweep.samples is None:
+            line = [
+                r
+                for r in rows
+                if all(r[f"axis:{b.path}"] == mids[b.path] for b in sweep.axes if b is not a)
+            ]
+        vals = sorted({r[col] for r in line})
         if not vals:
             continue
-        mid = 0.5 * (vals[0] + vals[-1])
-        failing = {r[col] for r in rows if r["event"] != "done"}
+        mid = mids[a.path]
+        failing = {r[col] for r in line if r["event"] != "done"}
         below = [v for v in vals if v <= mid and v in failing]
         above = [v for v in vals if v >= mid and v in failing]
         first_fail[a.path] = {
