@@ -25,11 +25,12 @@ from .events import EventStreams
 from .jobs import Job, JobManager
 from .pool import CpuPool
 from .ports import PortsCache
-from .routers import codegen, drawings, libraries, meta, programs, runs, view3d
+from .routers import codegen, drawings, libraries, meta, programs, runs, sweeps, view3d
 from .seed import seed
 from .settings import Settings
 from .static import mount_editor
 from .storage import Storage, open_storage
+from .sweeps import SweepManager
 from .view3d import targets_from_document
 from .view3d.service import View3D
 
@@ -50,6 +51,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     seed(store, settings.examples_dir)
     jobs = JobManager()  # runs: child processes, stopped at shutdown
     streams = EventStreams(settings.max_event_streams)  # GET …/events, ended at shutdown
+    sweep_jobs = SweepManager(workers=settings.sweep_workers, keep=settings.max_sweeps)
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
@@ -68,6 +70,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         yield
         streams.close()
         await asyncio.to_thread(jobs.shutdown)
+        await asyncio.to_thread(sweep_jobs.shutdown)
         await asyncio.to_thread(view.stop)
         if owned:
             store.close()
@@ -83,6 +86,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.settings = settings
     app.state.storage = store
     app.state.jobs = jobs
+    app.state.sweeps = sweep_jobs
     app.state.event_streams = streams
     app.state.view3d = view
     app.state.ports = PortsCache()
@@ -94,6 +98,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.include_router(meta.router)
     app.include_router(codegen.router)
     app.include_router(runs.router)
+    app.include_router(sweeps.router)
     app.include_router(view3d.router)
     auth.install(app, settings, store)  # /api/auth, and credentials on every route if on
     install_openapi(app)

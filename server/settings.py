@@ -31,6 +31,10 @@
     cpu_workers         2: requests doing CPU-heavy work (check, generate, drawings,
                         starting a run) at once
     cpu_queue           8: such requests waiting for a worker; more: 503 `server_busy`
+    max_sweep_runs      10,000: runs of one sweep (POST /api/sweeps; docs/sweeps.md)
+    sweep_workers       0: processes of the local engine running a sweep (0: one per core)
+    max_sweeps          16: sweeps kept (running or finished); one runs at a time, a second
+                        is 429 `sweep_running`
 
 `Settings(...)` is the defaults and what it is given, nothing else. `Settings.from_env`
 adds the environment (pydantic-settings): each setting that has a variable names it as its
@@ -39,7 +43,8 @@ DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREA
 DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_MAX_DRAWING_BLOCKS, DUALFLOW_ALLOWED_HOSTS (a JSON
 list), DUALFLOW_AUTH, DUALFLOW_SECURE_COOKIE, DUALFLOW_MAX_PROCESSORS, DUALFLOW_MAPPINGS
 (empty = none), DUALFLOW_MAX_RUN_DURATION_S, DUALFLOW_MAX_JSON_DEPTH, DUALFLOW_MAX_JSON_VALUES,
-DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE (docs/api.md "Storage and settings", "Bounds");
+DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE, DUALFLOW_MAX_SWEEP_RUNS, DUALFLOW_SWEEP_WORKERS,
+DUALFLOW_MAX_SWEEPS (docs/api.md "Storage and settings", "Bounds");
 the timings and `view3d_at_startup` have none (the timings are for tests). A bad value from the
 environment is a `ValidationError` (a `ValueError`) that names the variable.
 """
@@ -112,6 +117,11 @@ class Settings(BaseSettings):
     ] = 1_000_000
     cpu_workers: Annotated[int, Field(ge=1, le=256), _variable("DUALFLOW_CPU_WORKERS")] = 2
     cpu_queue: Annotated[int, Field(ge=0, le=10_000), _variable("DUALFLOW_CPU_QUEUE")] = 8
+    max_sweep_runs: Annotated[
+        int, Field(ge=1, le=100_000), _variable("DUALFLOW_MAX_SWEEP_RUNS")
+    ] = 10_000
+    sweep_workers: Annotated[int, Field(ge=0, le=256), _variable("DUALFLOW_SWEEP_WORKERS")] = 0
+    max_sweeps: Annotated[int, Field(ge=1, le=1000), _variable("DUALFLOW_MAX_SWEEPS")] = 16
     event_heartbeat_s: Annotated[float, Field(gt=0, le=300)] = 15.0
     allowed_hosts: Annotated[
         list[Annotated[str, Field(min_length=1, max_length=255)]],

@@ -7,7 +7,8 @@ batch's rows to `on_rows` as it finishes. `cancel` (a threading.Event) stops it:
 batches not yet run are dropped, the running ones are killed, and `Cancelled` is raised.
 
 - `LocalEngine`: a process pool on this machine (default: one worker per core). The
-  parent writes and builds each program once; each worker (spawned, SIGINT ignored: the
+  parent writes and builds each program once; each worker (forked from a fork server that
+  imported the runners, SIGINT ignored: the
   parent alone handles Ctrl-C) adopts those directories in its initializer and runs many
   scenarios in its one process. Cancelling terminates the pool's processes and joins them.
 - `RayEngine`: `ray.init(address=...)` (a running cluster, or a local instance when no
@@ -72,6 +73,24 @@ def _init_local(dirs: list[tuple[str, str, str]]) -> None:
         adopt(digest, language, Path(directory))
 
 
+_PRELOAD = [
+    "codegen.sweeps.worker",
+    "codegen.backends.c._runner",
+    "machine",
+    "numpy",
+    "scipy.linalg",
+]
+
+
+def _context() -> Any:
+    """Workers forked from a fork server that has imported what a worker needs (started
+    once per process, it ends with it): a pool starts in a fraction of a second, and no
+    worker inherits the threads or state of the caller (a server's, Ray's)."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(_PRELOAD)
+    return ctx
+
+
 def _run_task(task: Task) -> Rows:
     return run_batch(task.digest, task.items)
 
@@ -97,7 +116,7 @@ class LocalEngine:
     ) -> None:
         n = max(1, min(self._workers, len(tasks)))
         dirs = [(d, code.language, str(path)) for d, (code, path) in codes.items()]
-        ctx = multiprocessing.get_context("spawn")
+        ctx = _context()
         pool = ctx.Pool(n, initializer=_init_local, initargs=(dirs,))
         self.pids = [p.pid for p in pool._pool if p.pid is not None]  # type: ignore[attr-defined]
         done = False

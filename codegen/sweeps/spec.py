@@ -119,8 +119,8 @@ class Axis(_Model):
             if s.num == 1:
                 return [s.start]
             step = (s.stop - s.start) / (s.num - 1)
-            # the end values exactly, the inner ones rounded off the float noise
-            return [s.stop if i == s.num - 1 else s.start + i * step for i in range(s.num)]
+            # rounded to 12 significant digits: -0.03 + 1 * 0.01 is -0.02, not -0.019999…
+            return [float(f"{s.start + i * step:.12g}") for i in range(s.num - 1)] + [s.stop]
         raise SweepError("axes", "a grid axis needs values or linspace")
 
 
