@@ -3,9 +3,10 @@
 
     .venv/bin/python bench/sweep.py [--runs 1000] [--sample 20] [--no-ray] [--json OUT]
 
-Reports runs per second of the local engine with 1 and 2 workers (the program generated
-and built once, outside the timing: `generate_s`), against separate `dualflow run` calls
-(each one generating, compiling and running one scenario in its own processes; measured on
+Reports runs per second of the local engine with 1 and 2 workers, the outcome alone
+(`"metrics": false`), and with 2 workers with the metrics from every tick's plant channels
+(the program generated and built once, outside the timing: `generate_s`), against
+separate `dualflow run` calls (each one generating, compiling and running one scenario in its own processes; measured on
 `--sample` of them and extrapolated to `--runs`, said so in the output), and the same sweep
 on a local Ray (`ray.init(num_cpus=2)`) with Ray's overhead per task (no-op tasks).
 Target (issue 17): the local engine at least 20 times faster than separate calls.
@@ -41,7 +42,7 @@ from codegen.sweeps.execute import batches  # noqa: E402
 PROGRAM = ROOT / "examples" / "pick_and_place.json"
 
 
-def grid_sweep(runs: int) -> Sweep:
+def grid_sweep(runs: int, metrics: bool) -> Sweep:
     nx = max(1, int(math.sqrt(runs)))
     ny = math.ceil(runs / nx)
     return Sweep.model_validate(
@@ -51,6 +52,7 @@ def grid_sweep(runs: int) -> Sweep:
             "scenario": "nominal",
             "language": "c",
             "mapping": "single",
+            "metrics": metrics,
             "axes": [
                 {
                     "path": "object.x",
@@ -108,7 +110,7 @@ def main() -> int:
     ap.add_argument("--no-ray", action="store_true")
     ap.add_argument("--json", help="write the numbers here")
     args = ap.parse_args()
-    sweep = grid_sweep(args.runs)
+    sweep = grid_sweep(args.runs, False)
     doc = blocks.load(PROGRAM)
     base = base_scenario("nominal")
     load = os.getloadavg()[0]
@@ -116,12 +118,14 @@ def main() -> int:
     prep = prepare(sweep, doc, base, revision="bench")
     out["generate_s"] = prep.generate_s
     try:
-        for w in (1, 2):
+        for w, metrics in ((1, False), (2, False), (2, True)):
+            prep.sweep = grid_sweep(args.runs, metrics)
             t0 = time.perf_counter()
             res = execute(prep, LocalEngine(w))
             wall = time.perf_counter() - t0
             assert len(res.rows) == sweep.size()
-            out[f"local_{w}"] = {
+            key = f"local_{w}" + ("_metrics" if metrics else "")
+            out[key] = {
                 "wall_s": wall,
                 "runs_per_s": sweep.size() / wall,
                 "done": sum(r["event"] == "done" for r in res.rows),
@@ -129,10 +133,11 @@ def main() -> int:
                 "mean_sim_s": sum(r["sim_s"] for r in res.rows) / len(res.rows),
             }
             print(
-                f"local, {w} worker(s): {sweep.size()} runs in {wall:.1f} s = "
-                f"{sweep.size() / wall:.1f} runs/s",
+                f"local, {w} worker(s), {'with' if metrics else 'without'} metrics: "
+                f"{sweep.size()} runs in {wall:.1f} s = {sweep.size() / wall:.1f} runs/s",
                 flush=True,
             )
+        prep.sweep = sweep
         if not args.no_ray:
             import ray
 

@@ -138,11 +138,10 @@ def test_wider_grid_maps_where_the_centring_grasp_works(
     base = base_scenario("nominal")
     res = run_sweep(sweep, doc, base, LocalEngine(2), revision="test")
     width = base["object"]["width"]
-    pad = base["machine"]["pad"]
     opened = max(r["fingers"] for r in res.rows if r["event"] == "done")  # fingers open
     for r in res.rows:
         dx = r["axis:object.x"]
-        inside = abs(dx) + width / 2 + pad <= opened / 2
+        inside = abs(dx) + width / 2 <= opened / 2  # between the fingers' rigid faces
         if inside:
             assert r["event"] == "done", (dx, r)
         else:

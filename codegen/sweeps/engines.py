@@ -43,6 +43,7 @@ class Cancelled(Exception):
 class Task:
     digest: str
     items: list[tuple[int, dict[str, Any]]]
+    metrics: bool = True
 
 
 class Engine(Protocol):
@@ -68,7 +69,6 @@ def cores() -> int:
 
 def _init_local(dirs: list[tuple[str, str, str]]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     for digest, language, directory in dirs:
         adopt(digest, language, Path(directory))
 
@@ -86,13 +86,18 @@ def _context() -> Any:
     """Workers forked from a fork server that has imported what a worker needs (started
     once per process, it ends with it): a pool starts in a fraction of a second, and no
     worker inherits the threads or state of the caller (a server's, Ray's)."""
+    # one BLAS thread per worker (the scenario's matrix exponentials): a pool of
+    # multi-threaded BLAS on every core is many times slower; the fork server starts with
+    # this process's environment
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(_PRELOAD)
     return ctx
 
 
 def _run_task(task: Task) -> Rows:
-    return run_batch(task.digest, task.items)
+    return run_batch(task.digest, task.items, task.metrics)
 
 
 class LocalEngine:
@@ -141,8 +146,8 @@ class LocalEngine:
             pool.join()
 
 
-def _remote_batch(code: Code, items: list[tuple[int, dict[str, Any]]]) -> Rows:
-    return run_batch(code, items)
+def _remote_batch(code: Code, items: list[tuple[int, dict[str, Any]]], metrics: bool) -> Rows:
+    return run_batch(code, items, metrics)
 
 
 class RayEngine:
@@ -190,7 +195,7 @@ class RayEngine:
         try:
             remote = ray.remote(num_cpus=1, max_retries=2)(_remote_batch)
             refs = {d: ray.put(code) for d, (code, _p) in codes.items()}
-            pending = [remote.remote(refs[t.digest], t.items) for t in tasks]
+            pending = [remote.remote(refs[t.digest], t.items, t.metrics) for t in tasks]
             try:
                 while pending:
                     if cancel.is_set():

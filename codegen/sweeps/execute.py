@@ -66,7 +66,10 @@ class SweepResult:
 
 
 def batches(
-    points: list[Point], digests: dict[tuple[tuple[str, str], ...], str], workers: int
+    points: list[Point],
+    digests: dict[tuple[tuple[str, str], ...], str],
+    workers: int,
+    metrics: bool = True,
 ) -> list[Task]:
     """The runs in tasks of one program each, about four tasks per worker."""
     size = max(1, min(MAX_BATCH, math.ceil(len(points) / max(1, 4 * workers))))
@@ -76,7 +79,7 @@ def batches(
     tasks = []
     for d, items in groups.items():
         for i in range(0, len(items), size):
-            tasks.append(Task(d, items[i : i + size]))
+            tasks.append(Task(d, items[i : i + size], metrics))
     return tasks
 
 
@@ -160,7 +163,7 @@ def execute(
     t0 = time.perf_counter()
     sweep, points = prep.sweep, prep.points
     cancel = cancel or threading.Event()
-    tasks = batches(points, prep.digests, engine.workers())
+    tasks = batches(points, prep.digests, engine.workers(), sweep.metrics)
     got: dict[int, dict[str, Any]] = {}
     values = {p.index: p.values for p in points}
 

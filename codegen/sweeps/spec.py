@@ -168,6 +168,11 @@ class Sweep(_Model):
     axes: list[Axis] = Field(min_length=1, max_length=MAX_AXES)
     samples: Samples | None = None
     map: MapSpec = Field(default_factory=MapSpec)
+    metrics: bool = Field(
+        True,
+        description="the metrics from the plant's channels of every tick (grip, slip, "
+        "drive forces, settle, overshoot); false: the outcome alone, several times faster",
+    )
 
     @field_validator("axes")
     @classmethod

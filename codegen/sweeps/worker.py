@@ -87,9 +87,12 @@ def _runner(language: str, directory: Path) -> Any:
     return lambda scenario, rows: runner.run(directory / "program.py", scenario, rows=rows)
 
 
-def run_batch(code: Code | str, items: list[tuple[int, dict[str, Any]]]) -> list[dict[str, Any]]:
+def run_batch(
+    code: Code | str, items: list[tuple[int, dict[str, Any]]], metrics: bool = True
+) -> list[dict[str, Any]]:
     """Run the scenarios `items` ((index, scenario JSON) pairs) against the program
-    `code` (a `Code`, or the digest of one this process already has); a row per run."""
+    `code` (a `Code`, or the digest of one this process already has); a row per run.
+    `metrics`: the metrics from the plant's channels (else only the outcome's)."""
     if isinstance(code, Code):
         materialize(code)
         digest = code.digest
@@ -103,23 +106,17 @@ def run_batch(code: Code | str, items: list[tuple[int, dict[str, Any]]]) -> list
     for index, scenario in items:
         path = scen_dir / f"{index}.json"
         path.write_text(json.dumps(scenario), encoding="utf-8")
-        got: dict[str, Any] = {}
-
-        def rows(
-            names: list[str], values: Any, got: dict[str, Any] = got, tick: float = scenario["tick"]
-        ) -> None:
-            got.update(channel_metrics(names, values, tick))
-
+        acc = Metrics()
         t0 = time.perf_counter()
         try:
-            outcome = run(path, rows)
+            outcome = run(path, acc.add if metrics else None)
         except (SystemExit, Exception) as exc:  # the runner's own refusal: this run failed
             outcome = {"event": "failed", "error": {"code": "run_failed", "element": str(exc)}}
         wall = time.perf_counter() - t0
         path.unlink(missing_ok=True)
         params = directory / "build" / f"{scenario['name']}.params"
         params.unlink(missing_ok=True)
-        out.append(outcome_row(index, scenario, outcome, got, wall))
+        out.append(outcome_row(index, scenario, outcome, acc.result(scenario["tick"]), wall))
     return out
 
 
@@ -194,27 +191,51 @@ def _settle(pos: Any, tick: float) -> tuple[float | None, float | None]:
     return settle, max(0.0, float(np.max(tail)))
 
 
+class Metrics:
+    """The sweep's summary metrics of one run, from the plant's channels handed over in
+    chunks (the runners' `rows` hook): maxima as they come, the x and y positions kept
+    for the settle time and overshoot."""
+
+    def __init__(self) -> None:
+        self.max: dict[str, float] = {}
+        self.slip = 0
+        self.pos: dict[str, list[Any]] = {"x": [], "y": []}
+
+    def add(self, names: list[str], values: Any) -> None:
+        import numpy as np
+
+        col = {n: j for j, n in enumerate(names)}
+        v = np.asarray(values, dtype=np.float64)
+        if v.ndim != 2 or v.shape[0] == 0:
+            return
+        for key, name, absolute in (
+            ("max_grip_force", "grip.force", False),
+            ("max_force_x", "x.force", True),
+            ("max_force_y", "y.force", True),
+            ("max_force_fingers", "fingers.force", True),
+        ):
+            c = v[:, col[name]]
+            m = float(np.max(np.abs(c) if absolute else c))
+            self.max[key] = max(self.max.get(key, m), m)
+        self.slip += int(np.count_nonzero(v[:, col["grip.slip"]] > 0.5))
+        for a in ("x", "y"):
+            self.pos[a].append(v[:, col[f"{a}.pos"]].copy())
+
+    def result(self, tick: float) -> dict[str, Any]:
+        import numpy as np
+
+        if not self.pos["x"]:
+            return {}
+        m: dict[str, Any] = {**self.max, "slip_ticks": self.slip}
+        for a in ("x", "y"):
+            s, o = _settle(np.concatenate(self.pos[a]), tick)
+            m[f"settle_{a}"] = s
+            m[f"overshoot_{a}"] = o
+        return m
+
+
 def channel_metrics(names: list[str], values: Any, tick: float) -> dict[str, Any]:
-    """The sweep's summary metrics of one run from the plant's channels."""
-    import numpy as np
-
-    col = {n: j for j, n in enumerate(names)}
-    v = np.asarray(values, dtype=np.float64)
-    if v.ndim != 2 or v.shape[0] == 0:
-        return {}
-
-    def c(name: str) -> Any:
-        return v[:, col[name]]
-
-    m: dict[str, Any] = {
-        "max_grip_force": float(np.max(c("grip.force"))),
-        "slip_ticks": int(np.count_nonzero(c("grip.slip") > 0.5)),
-        "max_force_x": float(np.max(np.abs(c("x.force")))),
-        "max_force_y": float(np.max(np.abs(c("y.force")))),
-        "max_force_fingers": float(np.max(np.abs(c("fingers.force")))),
-    }
-    for a in ("x", "y"):
-        s, o = _settle(c(f"{a}.pos"), tick)
-        m[f"settle_{a}"] = s
-        m[f"overshoot_{a}"] = o
-    return m
+    """The metrics of one run from all its ticks at once."""
+    acc = Metrics()
+    acc.add(names, values)
+    return acc.result(tick)

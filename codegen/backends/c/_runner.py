@@ -107,9 +107,9 @@ class Sim:
 # time t_k, the plant's channel names and values at that tick (empty without a trace).
 # Set by the server's job wrapper; None: one call into C for the whole run.
 ProgressHook = Callable[[int, float, list[str], list[float]], None]
-# rows(names, values): the plant's channels of every tick run (values[k, j] is channel
-# names[j] at tick k), before the outcome is returned: a sweep's metrics without a trace
-# file (codegen/sweeps/worker.py).
+# rows(names, values): the plant's channels of the ticks run, in order, a chunk of up to
+# CHUNK ticks a call (values[k, j]: channel names[j] at the chunk's k-th tick), before the
+# outcome is returned: a sweep's metrics without a trace (codegen/sweeps/worker.py).
 RowsHook = Callable[[list[str], Any], None]
 progress_hook: ProgressHook | None = None
 CHUNK = 250
@@ -158,6 +158,31 @@ def _run_chunks(
             return ran, nev
 
 
+def _run_rows(
+    lib: Any, n: int, cols: list[tuple[str, str]], meta: dict[str, Any], rows: Any
+) -> int:
+    """Ticks run (negative: the C error), CHUNK ticks a call into one reused buffer, each
+    chunk's plant channels handed to `rows` in order: no trace of the whole run in memory
+    (df_sim_run resumes where it stopped, as in `_run_chunks`)."""
+    import numpy as np
+
+    names: list[str] = list(meta["machine_channels"])
+    nprog = len(cols) - len(names)
+    buf = np.zeros((min(n, CHUNK), len(cols)), dtype=np.float64)
+    ran = 0
+    while ran < n:
+        want = min(CHUNK, n - ran)
+        got = lib.df_sim_run(want, _ptr(buf), None, None, 0)
+        if got < 0:
+            return int(got)
+        ran += got
+        if got:
+            rows(names, buf[:got, nprog:])
+        if got < want:
+            break
+    return ran
+
+
 def run(
     directory: Path,
     scenario_path: Path,
@@ -185,8 +210,7 @@ def run(
     lib.df_sim_set_measure(1 if measure else 0)
     n = scenario.ticks if ticks is None else ticks
     cols = sim.columns()
-    want = trace is not None or rows is not None
-    buf = np.empty((n, len(cols)), dtype=np.float64) if want else None
+    buf = np.empty((n, len(cols)), dtype=np.float64) if trace is not None else None
     if buf is not None:
         buf.fill(0.0)  # touch every page now, not inside the timed loop
     ev_cap = max(4096, 64 * n) if trace is not None else 0
@@ -194,7 +218,10 @@ def run(
     ev_site = np.zeros(ev_cap, dtype=np.int32) if ev_cap else None
 
     hook = progress if progress is not None else progress_hook
-    ran, nev = _run_chunks(lib, n, buf, ev_tick, ev_site, ev_cap, cols, meta, hook)
+    if rows is not None and trace is None and hook is None:
+        ran, nev = _run_rows(lib, n, cols, meta, rows), 0
+    else:
+        ran, nev = _run_chunks(lib, n, buf, ev_tick, ev_site, ev_cap, cols, meta, hook)
     sim_s = lib.df_sim_loop_seconds()
     if ran < 0:
         code = INTERNAL.get(lib.df_sim_internal(), "internal")
@@ -276,7 +303,7 @@ def run(
                 "releases": int(t3[2]),
             }
         result["measured"] = measured
-    if rows is not None and buf is not None:
+    if rows is not None and buf is not None and ran >= 0:
         nprog = len(cols) - len(meta["machine_channels"])
         rows(list(meta["machine_channels"]), buf[:ran, nprog:])
     if trace is not None:
