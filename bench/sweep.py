@@ -4,11 +4,12 @@
     .venv/bin/python bench/sweep.py [--runs 1000] [--sample 20] [--no-ray] [--json OUT]
 
 Reports runs per second of the local engine with 1 and 2 workers, the outcome alone
-(`"metrics": false`), and with 2 workers with the metrics from every tick's plant channels
-(the program generated and built once, outside the timing: `generate_s`), against
-separate `dualflow run` calls (each one generating, compiling and running one scenario in
-its own processes; measured on `--sample` of them and extrapolated to `--runs`, said so in the output), and the same sweep
-on a local Ray (`ray.init(num_cpus=2)`) with Ray's overhead per task (no-op tasks).
+(`"metrics": false`), and with 2 workers with the metrics from every tick's plant
+channels (the program generated and built once, outside the timing: `generate_s`);
+against separate `dualflow run` calls (each generating, compiling and running one
+scenario in its own processes: measured on `--sample` of them and extrapolated to
+`--runs`, as the output says); and the same sweep on a local Ray (`ray.init(num_cpus=2)`)
+with Ray's overhead per task (no-op tasks).
 Target (issue 17): the local engine at least 20 times faster than separate calls.
 """
 
