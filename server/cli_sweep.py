@@ -30,6 +30,7 @@ from codegen.sweeps import (
     Sweep,
     SweepError,
     base_scenario,
+    check,
     engine,
     run_sweep,
     summary_text,
@@ -67,6 +68,7 @@ def _sweep(args: argparse.Namespace) -> int:
     path = Path(args.sweep)
     try:
         sweep = load_sweep(path)
+        check(sweep)
         if sweep.program.file is None:
             raise SweepError("program", "the command line runs a program file (program.file)")
         prog = (path.parent / sweep.program.file).resolve()

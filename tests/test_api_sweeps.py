@@ -144,6 +144,14 @@ def test_delete_cancels_and_leaves_no_process(c_toolchain: None, api: Any) -> No
         ),
         ({"axes": [{"path": "object.x", "values": []}]}, 422, None),
         ({"mapping": "bogus"}, 422, None),
+        # schema-valid, refused by the rules the schema cannot say: invalid_sweep
+        ({"axes": [{"path": "object.x"}]}, 422, "axes.0"),
+        ({"program": {}}, 422, "program"),
+        (
+            {"axes": [{"path": "seed", "distribution": {"kind": "uniform", "low": 2, "high": 1}}]},
+            422,
+            "axes.0.distribution",
+        ),
     ],
 )
 def test_bad_sweeps_are_refused_naming_the_field(

@@ -198,16 +198,12 @@ def test_random_samples_are_reproducible_and_refusals_name_the_field() -> None:
     big = {"start": 0, "stop": 1e-3, "num": 1000}
     e = refused([{"path": "object.x", "linspace": big}, {"path": "object.y", "linspace": big}])
     assert str(MAX_RUNS) in e.message
-    from pydantic import ValidationError
-
-    with pytest.raises(ValidationError, match="distribution needs samples"):
-        Sweep.model_validate(
-            {
-                "program": {"file": "x"},
-                "scenario": "nominal",
-                "axes": [{"path": "seed", "distribution": {"kind": "normal", "mean": 0, "std": 1}}],
-            }
-        )
+    e = refused([{"path": "seed", "distribution": {"kind": "normal", "mean": 0, "std": 1}}])
+    assert e.field == "axes.0.distribution" and "needs samples" in e.message
+    e = refused([{"path": "seed", "values": [1], "linspace": {"start": 0, "stop": 1, "num": 2}}])
+    assert e.field == "axes.0" and "exactly one" in e.message
+    e = refused([{"path": "seed", "values": [1]}, {"path": "seed", "values": [2]}])
+    assert e.field == "axes.1.path"
 
 
 def _session(sid: int) -> list[int]:

@@ -29,6 +29,7 @@ from .spec import (
     Point,
     Sweep,
     SweepError,
+    check,
     expand,
 )
 from .worker import Code, run_batch
@@ -51,6 +52,7 @@ __all__ = [
     "SweepResult",
     "Task",
     "base_scenario",
+    "check",
     "cores",
     "engine",
     "execute",

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field
 
 MAX_AXES = 8
 MAX_VALUES_PER_AXIS = 1000
@@ -54,12 +54,6 @@ class Uniform(_Model):
     low: Finite
     high: Finite
 
-    @model_validator(mode="after")
-    def _order(self) -> Uniform:
-        if not self.low <= self.high:
-            raise ValueError(f"low ({self.low}) must not exceed high ({self.high})")
-        return self
-
 
 class Normal(_Model):
     kind: Literal["normal"] = "normal"
@@ -71,14 +65,8 @@ class Integers(_Model):
     """Whole numbers from `low` to `high`, both included."""
 
     kind: Literal["integers"] = "integers"
-    low: int
-    high: int
-
-    @model_validator(mode="after")
-    def _order(self) -> Integers:
-        if not self.low <= self.high:
-            raise ValueError(f"low ({self.low}) must not exceed high ({self.high})")
-        return self
+    low: int = Field(ge=-(2**53), le=2**53)
+    high: int = Field(ge=-(2**53), le=2**53)
 
 
 class Choice(_Model):
@@ -103,13 +91,6 @@ class Axis(_Model):
     linspace: Linspace | None = None
     distribution: Distribution | None = None
     label: str | None = Field(None, max_length=64, description="for tables and the map")
-
-    @model_validator(mode="after")
-    def _one_kind(self) -> Axis:
-        given = [k for k in ("values", "linspace", "distribution") if getattr(self, k) is not None]
-        if len(given) != 1:
-            raise ValueError("an axis has exactly one of values, linspace, distribution")
-        return self
 
     def grid(self) -> list[float]:
         if self.values is not None:
@@ -140,12 +121,6 @@ class ProgramRef(_Model):
     id: str | None = Field(None, max_length=128)
     revision: int | None = Field(None, ge=1)
 
-    @model_validator(mode="after")
-    def _one(self) -> ProgramRef:
-        if (self.file is None) == (self.id is None):
-            raise ValueError("a program is given by exactly one of file, id")
-        return self
-
 
 class MapSpec(_Model):
     """The success map's two axes (by path); default: the sweep's first two axes."""
@@ -174,29 +149,43 @@ class Sweep(_Model):
         "drive forces, settle, overshoot); false: the outcome alone, several times faster",
     )
 
-    @field_validator("axes")
-    @classmethod
-    def _distinct(cls, axes: list[Axis]) -> list[Axis]:
-        seen: set[str] = set()
-        for a in axes:
-            if a.path in seen:
-                raise ValueError(f"the path {a.path!r} is on two axes")
-            seen.add(a.path)
-        return axes
-
-    @model_validator(mode="after")
-    def _kinds(self) -> Sweep:
-        for i, a in enumerate(self.axes):
-            if self.samples is None and a.distribution is not None:
-                raise ValueError(f"axes.{i}: a distribution needs samples (a random sweep)")
-            if self.samples is not None and a.distribution is None:
-                raise ValueError(f"axes.{i}: a random sweep draws every axis from a distribution")
-        return self
-
     def size(self) -> int:
+        """The number of runs (the document's rules checked first: `check`)."""
+        check(self)
         if self.samples is not None:
             return self.samples.n
         return math.prod(len(a.grid()) for a in self.axes)
+
+
+def check(sweep: Sweep) -> None:
+    """The rules of a sweep document that its JSON Schema does not say (so that a
+    schema-valid document is refused naming its field, never as malformed): one kind of
+    values per axis, distributions exactly in random sweeps, ranges in order, distinct
+    paths, one way to name the program."""
+    p = sweep.program
+    if (p.file is None) == (p.id is None):
+        raise SweepError("program", "a program is given by exactly one of file, id")
+    seen: set[str] = set()
+    for i, a in enumerate(sweep.axes):
+        given = [k for k in ("values", "linspace", "distribution") if getattr(a, k) is not None]
+        if len(given) != 1:
+            raise SweepError(
+                f"axes.{i}", "an axis has exactly one of values, linspace, distribution"
+            )
+        if a.path in seen:
+            raise SweepError(f"axes.{i}.path", f"the path {a.path!r} is on two axes")
+        seen.add(a.path)
+        if sweep.samples is None and a.distribution is not None:
+            raise SweepError(
+                f"axes.{i}.distribution", "a distribution needs samples (a random sweep)"
+            )
+        if sweep.samples is not None and a.distribution is None:
+            raise SweepError(f"axes.{i}", "a random sweep draws every axis from a distribution")
+        d = a.distribution
+        if isinstance(d, Uniform | Integers) and not d.low <= d.high:
+            raise SweepError(
+                f"axes.{i}.distribution", f"low ({d.low}) must not exceed high ({d.high})"
+            )
 
 
 @dataclass(frozen=True)
@@ -299,7 +288,7 @@ def expand(sweep: Sweep, base: dict[str, Any]) -> list[Point]:
     refused naming the axis values that make it so."""
     from machine import ScenarioError, scenario_from_json
 
-    n = sweep.size()
+    n = sweep.size()  # checks the document's rules first
     if n > MAX_RUNS:
         raise SweepError("axes", f"the sweep has {n} runs, more than the bound {MAX_RUNS}")
     check_axes(sweep, base)

@@ -27,7 +27,7 @@ from pydantic import BaseModel
 
 from blocks import LibraryLoader
 from codegen import CheckFailed, CodegenError
-from codegen.sweeps import Prepared, Sweep, SweepError, base_scenario, prepare
+from codegen.sweeps import Prepared, Sweep, SweepError, base_scenario, check, prepare
 
 from ..bounds import check_duration, resolve_mapping
 from ..errors import ERROR_RESPONSES, ApiError
@@ -74,11 +74,13 @@ def _refuse(field: str, message: str, code: str = "invalid_sweep") -> ApiError:
     return ApiError(422, code, f"{field}: {message}", element=field, rule="sweep")
 
 
-def _prepare(
-    body: Sweep, storage: Storage, settings: Settings, loader: LibraryLoader
-) -> Prepared:
+def _prepare(body: Sweep, storage: Storage, settings: Settings, loader: LibraryLoader) -> Prepared:
     import re
 
+    try:
+        check(body)
+    except SweepError as exc:
+        raise _refuse(exc.field, exc.message) from None
     if body.program.id is None:
         raise _refuse("program.file", "the server runs stored programs: give program.id")
     if not re.match(NAME_PATTERN, body.program.id):

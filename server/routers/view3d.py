@@ -1,11 +1,11 @@
 """The 3D view (docs/view3d.md): where it is served, replay, interference, HTML export.
 
-    GET  /api/view3d                      {port, url, direct_url, websocket, mode, run, ...}
-    POST /api/view3d/show                 {run, t} → the scene shows the run's trace at t
-    GET  /api/runs/{id}/interference      intervals of finger-in-object, push, end-stop hits
-    GET  /api/runs/{id}/replay.html       a self-contained HTML replay (download)
-    GET  /viser/                          viser's client page (same origin)
-    WS   /viser                           proxy to the viser server's websocket
+GET  /api/view3d                      {port, url, direct_url, websocket, mode, run, ...}
+POST /api/view3d/show                 {run, t} → the scene shows the run's trace at t
+GET  /api/runs/{id}/interference      intervals of finger-in-object, push, end-stop hits
+GET  /api/runs/{id}/replay.html       a self-contained HTML replay (download)
+GET  /viser/                          viser's client page (same origin)
+WS   /viser                           proxy to the viser server's websocket
 """
 
 from __future__ import annotations
