@@ -78,6 +78,9 @@ def test_attribute_sweep_with_progress_rows_and_map(c_toolchain: None, api: Any)
     assert by[3.0]["slip_ticks"] > 0  # it slipped before it was lost
     assert by[10.0]["event"] == "done" and by[10.0]["slip_ticks"] < by[3.0]["slip_ticks"]
     assert by[10.0]["max_grip_force"] == pytest.approx(10.0)
+    one = api.get(f"/api/sweeps/{sid}/runs/{by[3.0]['index']}/scenario").json()
+    assert one["attributes"]["Grasp.squeeze"] == "3.0" and one["object"]["mass"] == 2.0
+    assert api.get(f"/api/sweeps/{sid}/runs/2/scenario").status_code == 404
     svg = api.get(f"/api/sweeps/{sid}/map.svg")
     assert svg.status_code == 200 and "<svg" in svg.text
     assert api.get(f"/api/sweeps/{sid}/map.png").content[:4] == b"\x89PNG"

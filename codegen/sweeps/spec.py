@@ -38,7 +38,8 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+MAX_MAGNITUDE = 1e12  # every number of a sweep document lies within ±this
+Finite = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
 
 
 class Linspace(_Model):
@@ -58,7 +59,7 @@ class Uniform(_Model):
 class Normal(_Model):
     kind: Literal["normal"] = "normal"
     mean: Finite
-    std: Finite = Field(ge=0)
+    std: Annotated[float, Field(allow_inf_nan=False, ge=0, le=MAX_MAGNITUDE)]
 
 
 class Integers(_Model):
@@ -119,7 +120,7 @@ class ProgramRef(_Model):
 
     file: str | None = Field(None, max_length=1024)
     id: str | None = Field(None, max_length=128)
-    revision: int | None = Field(None, ge=1)
+    revision: int | None = Field(None, ge=1, le=2**53)
 
 
 class MapSpec(_Model):
@@ -134,7 +135,7 @@ class Sweep(_Model):
 
     name: str = Field("sweep", min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")
     program: ProgramRef
-    scenario: str | dict[str, Any] = Field(
+    scenario: Annotated[str, Field(max_length=1024)] | dict[str, Any] = Field(
         description="the base scenario: the name of a scenario of examples/scenarios, a "
         "scenario file (CLI, relative to the sweep file) or the scenario itself"
     )

@@ -5,6 +5,7 @@
     GET    /api/sweeps/{id}/events      SSE: the state first, `progress`, a final `end`
     GET    /api/sweeps/{id}/results     the rows, ?offset=&limit= (at most 10,000 a call)
     GET    /api/sweeps/{id}/map.svg     the success map (also map.png), once finished
+    GET    /api/sweeps/{id}/runs/{i}/scenario   one run's scenario (the editor runs it alone)
     DELETE /api/sweeps/{id}             cancel: stops the sweep's processes, waits for them
 
 A sweep document is refused with 422 naming the field (the sweep's own bounds, the
@@ -197,7 +198,7 @@ def _finite(row: dict[str, Any]) -> dict[str, Any]:
 def get_map(
     request: Request,
     sweep_id: SweepId,
-    fmt: Annotated[str, PathParam(pattern="^(svg|png)$")],
+    fmt: Annotated[str, PathParam(pattern="^(svg|png)$", max_length=3)],
 ) -> Any:
     job = _job(request, sweep_id)
     path = job.out / f"success_map.{fmt}"
@@ -206,6 +207,24 @@ def get_map(
             409, "no_map", f"sweep {sweep_id} has no map (state {job.state})", rule="state"
         )
     return FileResponse(path, media_type="image/svg+xml" if fmt == "svg" else "image/png")
+
+
+@router.get(
+    "/api/sweeps/{sweep_id}/runs/{index}/scenario",
+    operation_id="getSweepRunScenario",
+    summary="The scenario of one run of a sweep (to run it alone: POST /api/runs)",
+)
+def get_run_scenario(
+    request: Request, sweep_id: SweepId, index: Annotated[int, PathParam(ge=0, le=10_000_000)]
+) -> dict[str, Any]:
+    job = _job(request, sweep_id)
+    points = job.prep.points
+    if index >= len(points):
+        raise ApiError(
+            404, "not_found", f"sweep {sweep_id} has no run {index}", element="index", rule="run"
+        )
+    scenario: dict[str, Any] = points[index].scenario
+    return scenario
 
 
 @router.delete(
