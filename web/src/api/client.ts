@@ -332,3 +332,41 @@ export function httpView3DApi(base = ""): View3DApi {
 
 /** The self-contained HTML replay of a run, for a download link. */
 export const replayHtmlLink = (run: string) => `/api/runs/${encodeURIComponent(run)}/replay.html`;
+
+// Sweeps (docs/sweeps.md "API"): many runs over variations of a scenario, one at a time.
+export type SweepDocument = Schemas["Sweep"];
+export type SweepCreated = Schemas["SweepCreated"];
+
+/** A sweep's state as `GET /api/sweeps/{id}` answers it (a free object in the OpenAPI). */
+export interface SweepInfo {
+  id: string;
+  state: "running" | "done" | "cancelled" | "error";
+  runs: number;
+  done: number;
+  axes: string[];
+  summary: { success_rate: number; outcomes: Record<string, number> } | null;
+  error: string | null;
+}
+
+/** One run's row (docs/sweeps.md "Results"); the axis values are `axis:PATH`. */
+export type SweepRow = Record<string, number | string | null>;
+
+export interface SweepApi {
+  start(body: SweepDocument): Promise<SweepCreated>;
+  get(id: string): Promise<SweepInfo>;
+  cancel(id: string): Promise<SweepInfo>;
+  rows(id: string): Promise<{ rows: SweepRow[] }>;
+  /** The scenario of run `index`, written out in full (to run it alone). */
+  scenario(id: string, index: number): Promise<Record<string, unknown>>;
+}
+
+export function httpSweepApi(base = ""): SweepApi {
+  const sweep = (id: string) => `${base}/api/sweeps/${encodeURIComponent(id)}`;
+  return {
+    start: (body) => call("POST", `${base}/api/sweeps`, body),
+    get: (id) => call("GET", sweep(id)),
+    cancel: (id) => call("DELETE", sweep(id)),
+    rows: (id) => call("GET", `${sweep(id)}/results?limit=10000`),
+    scenario: (id, index) => call("GET", `${sweep(id)}/runs/${index}/scenario`),
+  };
+}

@@ -1,14 +1,15 @@
 // The bottom dock under both views: the code view and the run panel as tabs, resizable
 // by its top edge, closable. A tab once opened stays mounted, so switching keeps its state.
 import { useEffect, useMemo, useRef, useState } from "react";
-import { httpCodegenApi, httpRunApi, httpView3DApi } from "../api/client";
+import { httpCodegenApi, httpRunApi, httpSweepApi, httpView3DApi } from "../api/client";
 import { RunSession } from "../engine/run";
 import { CodeView } from "./CodeView";
 import { useEditor } from "./context";
 import { RunPanel } from "./RunPanel";
+import { SweepPanel } from "./SweepPanel";
 import { View3D } from "./View3D";
 
-export type DockTab = "code" | "run";
+export type DockTab = "code" | "run" | "sweep";
 
 /** Closed, the dock is hidden but kept, so a run goes on and its plots stay. */
 export function Dock({ tab, open, onTab, onClose }: { tab: DockTab; open: boolean; onTab: (t: DockTab) => void; onClose: () => void }) {
@@ -19,8 +20,10 @@ export function Dock({ tab, open, onTab, onClose }: { tab: DockTab; open: boolea
   if (!opened.has(tab)) setOpened(new Set([...opened, tab]));
   const codegen = useMemo(() => httpCodegenApi(), []);
   const view3d = useMemo(() => httpView3DApi(), []);
+  const sweeps = useMemo(() => httpSweepApi(), []);
+  const runApi = useMemo(() => httpRunApi(), []);
   // One run session per open program (the dock is keyed by the program's name).
-  const session = useMemo(() => new RunSession(httpRunApi(), () => editor.store.doc), [editor]);
+  const session = useMemo(() => new RunSession(runApi, () => editor.store.doc), [editor, runApi]);
   useEffect(() => () => session.dispose(), [session]);
   const drag = useRef<{ y: number; h: number } | null>(null);
   const revision = s.viewingRevision ?? (s.revision || undefined);
@@ -40,6 +43,7 @@ export function Dock({ tab, open, onTab, onClose }: { tab: DockTab; open: boolea
       <header className="dock-tabs">
         <button className={tab === "code" ? "active" : ""} data-testid="dock-tab-code" onClick={() => onTab("code")}>Code</button>
         <button className={tab === "run" ? "active" : ""} data-testid="dock-tab-run" onClick={() => onTab("run")}>Run</button>
+        <button className={tab === "sweep" ? "active" : ""} data-testid="dock-tab-sweep" onClick={() => onTab("sweep")}>Sweep</button>
         <span className="muted">{s.name}{revision !== undefined ? ` · revision ${revision}` : ""}</span>
         <button className="close" data-testid="dock-close" aria-label="Close the dock" onClick={onClose}>×</button>
       </header>
@@ -50,6 +54,15 @@ export function Dock({ tab, open, onTab, onClose }: { tab: DockTab; open: boolea
         {opened.has("run") && (
           <div hidden={tab !== "run"} className="dock-page"><RunPanel session={session} program={s.name} revision={revision}
             beside={(at, onTime) => <View3D api={view3d} at={at} onTime={onTime} />} /></div>
+        )}
+        {opened.has("sweep") && (
+          <div hidden={tab !== "sweep"} className="dock-page"><SweepPanel api={sweeps} scenarios={runApi.scenarios}
+            program={s.name} revision={revision}
+            onOpenRun={(scenario) => {
+              // the run alone, with its trace: the run panel's plots and 3D view show it
+              void session.start({ program: s.name, revision: revision ?? null, language: "c", mapping: "single", scenario });
+              onTab("run");
+            }} /></div>
         )}
       </div>
     </section>
