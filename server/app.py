@@ -27,12 +27,13 @@ from .jobs import Job, JobManager
 from .pool import CpuPool
 from .ports import PortsCache
 from .processes import ProcessInfo
-from .routers import cimport, codegen, drawings, libraries, meta, programs, runs, view3d
+from .routers import cimport, codegen, drawings, libraries, meta, programs, runs, sweeps, view3d
 from .routers.deps import library_loader
 from .seed import seed
 from .settings import Settings
 from .static import mount_editor
 from .storage import Storage, open_storage
+from .sweeps import SweepManager
 from .view3d import targets_from_document
 from .view3d.service import View3D
 
@@ -57,6 +58,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     change_feed = getattr(store, "change_feed", None)
     streams = EventStreams(settings.max_event_streams, change_feed() if change_feed else None)
     checks = BackgroundChecks(store, library_loader)  # large documents' diagnostics
+    sweep_jobs = SweepManager(workers=settings.sweep_workers, keep=settings.max_sweeps)
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
@@ -76,6 +78,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         streams.close()
         checks.close()
         await asyncio.to_thread(jobs.shutdown)
+        await asyncio.to_thread(sweep_jobs.shutdown)
         await asyncio.to_thread(view.stop)
         if owned:
             store.close()
@@ -92,6 +95,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.process = ProcessInfo.current(settings.url)  # runs' owner (server/processes.py)
     app.state.storage = store
     app.state.jobs = jobs
+    app.state.sweeps = sweep_jobs
     app.state.event_streams = streams
     app.state.view3d = view
     app.state.ports = PortsCache()
@@ -105,6 +109,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.include_router(meta.router)
     app.include_router(codegen.router)
     app.include_router(runs.router)
+    app.include_router(sweeps.router)
     app.include_router(view3d.router)
     app.include_router(cimport.router)
     cimport.sources_root(settings)  # the imported C sources, found by the code generators

@@ -13,6 +13,7 @@ from .cli_cimport import register as register_cimport
 from .cli_db import register as register_db
 from .cli_run import register as register_run
 from .cli_serve import register
+from .cli_sweep import register as register_sweep
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -66,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_check)
     register(sub)
     register_run(sub)
+    register_sweep(sub)
     register_auth(sub)
     register_db(sub)
     register_cimport(sub)
