@@ -831,9 +831,10 @@ def _header(em: CEmitter, z: _Sizes) -> list[str]:
         f"#define DF_QCAP {em.qcap}",
         f"#define DF_NTARGETS {max(1, len(z.targets))}",
         f"#define DF_PROCESSORS {mapping.processors}",
+        f"#define DF_NHAL {max(1, len(seq.hal))}  /* HAL bindings */",
         f"#define DF_NTRACE {len(trace_channels(em)[0])}  /* traced channels of the program */",
         "",
-        "/* the whole state of the program: fixed size, no heap */",
+        "/* the whole state of the program: every size from the program, no heap */",
         "typedef struct {",
         "    double r[DF_NR];",
         "    int32_t i[DF_NI];",
@@ -850,6 +851,12 @@ def _header(em: CEmitter, z: _Sizes) -> list[str]:
         "    int32_t count[DF_NTHREADS + 1];",
         "    int64_t target_tick[DF_NTARGETS];",
         "    int32_t target_writer[DF_NTARGETS];",
+        "    int hal_status[DF_NHAL];",
+        "    double hal_u[DF_NHAL];",
+        "    int64_t task_max_ns[DF_NTASKS], task_sum_ns[DF_NTASKS], task_n[DF_NTASKS];",
+        "    long task_tid[DF_NTASKS];",
+        "    long native_id[DF_PROCESSORS];",
+        "    df_worker worker[DF_PROCESSORS];  /* processors 1..N-1 use the first N-1 */",
         "} df_storage;",
         "",
         "extern const df_tables DF_PROGRAM;",
@@ -1041,8 +1048,6 @@ def _declarations(em: CEmitter, z: _Sizes) -> tuple[list[str], int]:
         for i, hb in enumerate(tb.hal)
     ]
     table("df_hal_decl", "HAL", rows, "{0, 0, 0, {0, 0}, 0, 0, 0, 0, 0}")
-    if len(tb.hal) > 64:
-        raise CodegenError("the C runtime takes at most 64 HAL bindings")
     # error and event sites
     rows = [
         f"    {{{c_string(e['code'])}, {c_string(e['element'])}, {c_string(e['ref'])}}},"
@@ -1142,6 +1147,14 @@ def _init_and_bind(
         "    P->count = st->count;",
         "    P->target_tick = st->target_tick;",
         "    P->target_writer = st->target_writer;",
+        "    P->hal_status = st->hal_status;",
+        "    P->hal_u = st->hal_u;",
+        "    P->task_max_ns = st->task_max_ns;",
+        "    P->task_sum_ns = st->task_sum_ns;",
+        "    P->task_n = st->task_n;",
+        "    P->task_tid = st->task_tid;",
+        "    P->native_id = st->native_id;",
+        "    P->worker = st->worker;",
         "}",
         "",
     ]

@@ -239,7 +239,7 @@ int df_sim_processors(void)
 
 long df_sim_native_id(int processor)
 {
-    return processor >= 0 && processor < DF_MAX_PROCESSORS ? sim_prog.native_id[processor] : 0;
+    return processor >= 0 && processor < DF_PROGRAM.processors ? sim_prog.native_id[processor] : 0;
 }
 
 void df_sim_task_times(int task, int64_t out[3])
@@ -251,7 +251,7 @@ void df_sim_task_times(int task, int64_t out[3])
 
 long df_sim_task_thread(int task)
 {
-    return task >= 0 && task < DF_MAX_TASKS ? sim_prog.task_tid[task] : 0;
+    return task >= 0 && task < DF_PROGRAM.ntasks ? sim_prog.task_tid[task] : 0;
 }
 
 int df_sim_ntasks(void)

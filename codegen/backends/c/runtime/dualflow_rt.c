@@ -677,11 +677,11 @@ void df_rt_init(df_prog *P)
     P->internal = 0;
     P->nev = 0;
     P->ev_overflow = 0;
-    for (t = 0; t < DF_MAX_HAL; t++) {
+    for (t = 0; t < P->T->nhal; t++) {
         P->hal_status[t] = 0;
         P->hal_u[t] = 0.0;
     }
-    for (t = 0; t < DF_MAX_TASKS; t++) {
+    for (t = 0; t < P->T->ntasks; t++) {
         P->task_max_ns[t] = P->task_sum_ns[t] = P->task_n[t] = 0;
         P->task_tid[t] = 0;
     }
@@ -747,11 +747,65 @@ void df_rt_set_hold(df_prog *P, int64_t ticks)
 
 /* ------------------------------------------------------------------ workers */
 
+/* A barrier that spins a little, then blocks: the two meetings of a released tick last
+ * about as long as the shortest task, so a waiter that arrives first usually sees the
+ * others arrive within its spin and never enters the kernel; on an overloaded machine
+ * (more runnable threads than cores) it stops spinning soon and sleeps on the condition
+ * instead of taking the core from the thread it waits for. */
+typedef struct {
+    pthread_mutex_t mu;
+    pthread_cond_t cv;
+    unsigned n;        /* parties */
+    unsigned arrived;  /* in this round (atomic) */
+    unsigned round;    /* the round number (atomic; bumped by the last to arrive) */
+} df_barrier;
+
+#define DF_SPIN 2000 /* polls before blocking */
+
+static int barrier_init(df_barrier *B, unsigned n)
+{
+    B->n = n;
+    B->arrived = 0;
+    B->round = 0;
+    if (pthread_mutex_init(&B->mu, NULL) != 0) {
+        return -1;
+    }
+    return pthread_cond_init(&B->cv, NULL) != 0 ? -1 : 0;
+}
+
+static void barrier_destroy(df_barrier *B)
+{
+    (void)pthread_cond_destroy(&B->cv);
+    (void)pthread_mutex_destroy(&B->mu);
+}
+
+static void barrier_wait(df_barrier *B)
+{
+    const unsigned round = __atomic_load_n(&B->round, __ATOMIC_ACQUIRE);
+    int i;
+    if (__atomic_add_fetch(&B->arrived, 1u, __ATOMIC_ACQ_REL) == B->n) {
+        __atomic_store_n(&B->arrived, 0u, __ATOMIC_RELAXED);
+        (void)pthread_mutex_lock(&B->mu);
+        __atomic_store_n(&B->round, round + 1u, __ATOMIC_RELEASE);
+        (void)pthread_cond_broadcast(&B->cv);
+        (void)pthread_mutex_unlock(&B->mu);
+        return;
+    }
+    for (i = 0; i < DF_SPIN; i++) {
+        if (__atomic_load_n(&B->round, __ATOMIC_ACQUIRE) != round) {
+            return;
+        }
+    }
+    (void)pthread_mutex_lock(&B->mu);
+    while (__atomic_load_n(&B->round, __ATOMIC_ACQUIRE) == round) {
+        (void)pthread_cond_wait(&B->cv, &B->mu);
+    }
+    (void)pthread_mutex_unlock(&B->mu);
+}
+
 struct df_workers {
-    pthread_barrier_t barrier;
-    pthread_t thread[DF_MAX_TASKS];
-    int task[DF_MAX_TASKS]; /* the task each worker runs */
-    int n;
+    df_barrier barrier;
+    int n; /* workers started */
     volatile int stop;
     df_prog *P;
 };
@@ -767,14 +821,14 @@ long df_native_thread_id(void)
 #endif
 }
 
-/* real time (df_rt_main.c): the worker of a task runs under SCHED_FIFO at the task's
- * rate-monotonic priority, on the CPU of its processor; without permission it says so
- * once and runs as it is */
-static void worker_sched(const df_prog *P, int t)
+/* real time (df_rt_main.c): the worker of a processor runs under SCHED_FIFO at the
+ * highest rate-monotonic priority of its tasks, on the CPU of its processor; without
+ * permission it says so once and runs as it is */
+static void worker_sched(const df_prog *P, int processor)
 {
-    const df_task_decl *task = &P->T->tasks[t];
+    const df_tables *T = P->T;
     struct sched_param sp;
-    int rc;
+    int rc, t, prio = 0;
     if (!P->realtime) {
         return;
     }
@@ -783,44 +837,64 @@ static void worker_sched(const df_prog *P, int t)
         cpu_set_t set;
         long cpus = sysconf(_SC_NPROCESSORS_ONLN);
         CPU_ZERO(&set);
-        CPU_SET((size_t)(cpus > 0 ? task->processor % cpus : 0), &set);
+        CPU_SET((size_t)(cpus > 0 ? processor % cpus : 0), &set);
         (void)pthread_setaffinity_np(pthread_self(), sizeof set, &set);
     }
 #endif
+    for (t = 0; t < T->ntasks; t++) {
+        if (T->tasks[t].processor == processor && T->tasks[t].priority > prio) {
+            prio = T->tasks[t].priority;
+        }
+    }
     memset(&sp, 0, sizeof sp);
-    sp.sched_priority = sched_get_priority_min(SCHED_FIFO) + task->priority;
+    sp.sched_priority = sched_get_priority_min(SCHED_FIFO) + prio;
     rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-    if (rc != 0 && t == the_workers.task[0]) { /* once */
+    if (rc != 0 && processor == 1) { /* once */
         (void)fprintf(stderr, "rt: no SCHED_FIFO for the workers (%s)\n", strerror(rc));
     }
 }
 
-/* one POSIX thread per task of processors 1..N-1: between the two barriers of a tick it
- * runs its task if it is due (processor 0's tasks run on the calling thread, which also
- * publishes the sensors, commits and drives the actuators) */
+/* is task t due at tick k (the test of the processor that runs it)? */
+static int task_due(const df_prog *P, int t, int64_t k)
+{
+    const df_task_decl *task = &P->T->tasks[t];
+    return k >= P->l[task->wake]
+           && (task->period == 1 || k % task->period == task->phase % task->period);
+}
+
+/* one POSIX thread per processor 1..N-1 (never more threads than the mapping's
+ * processors): between the two barriers of a tick it runs its processor's due tasks, in
+ * table (priority) order; processor 0's tasks run on the calling thread, which also
+ * publishes the sensors, commits and drives the actuators */
 static void *worker_main(void *arg)
 {
-    const int t = *(const int *)arg;
+    const df_worker *me = (const df_worker *)arg;
+    const int proc = me->processor;
     df_workers *W = &the_workers;
     df_prog *P = W->P;
-    const df_task_decl *task = &P->T->tasks[t];
+    const df_tables *T = P->T;
     long tid = df_native_thread_id();
-    P->task_tid[t] = tid;
-    if (P->native_id[task->processor] == 0) {
-        P->native_id[task->processor] = tid; /* the processor's first task */
+    int t;
+    P->native_id[proc] = tid;
+    for (t = 0; t < T->ntasks; t++) {
+        if (T->tasks[t].processor == proc) {
+            P->task_tid[t] = tid;
+        }
     }
-    worker_sched(P, t);
+    worker_sched(P, proc);
     for (;;) {
         int64_t k;
-        (void)pthread_barrier_wait(&W->barrier);
+        barrier_wait(&W->barrier);
         if (W->stop) {
             return NULL;
         }
         k = P->k;
-        if (k >= P->l[task->wake] && (task->period == 1 || k % task->period == task->phase % task->period)) {
-            run_task(P, t, k);
+        for (t = 0; t < T->ntasks; t++) {
+            if (T->tasks[t].processor == proc && task_due(P, t, k)) {
+                run_task(P, t, k);
+            }
         }
-        (void)pthread_barrier_wait(&W->barrier);
+        barrier_wait(&W->barrier);
     }
 }
 
@@ -828,35 +902,33 @@ int df_workers_start(df_prog *P)
 {
     df_workers *W = &the_workers;
     const df_tables *T = P->T;
-    int t, n = 0, i;
+    int i, t, n;
     if (T->processors <= 1) {
         return 0;
     }
-    if (T->processors > DF_MAX_PROCESSORS || T->ntasks > DF_MAX_TASKS) {
-        P->internal = DF_INT_THREADS;
-        return -1;
-    }
+    n = T->processors - 1;
     for (t = 0; t < T->ntasks; t++) {
         if (T->tasks[t].processor != 0) {
-            W->task[n++] = t;
+            break;
         }
     }
-    if (n == 0) {
-        return 0;
+    if (t == T->ntasks) {
+        return 0; /* every task on processor 0 */
     }
     W->P = P;
     W->stop = 0;
     W->n = 0;
-    for (i = 0; i < DF_MAX_PROCESSORS; i++) {
+    for (i = 0; i < T->processors; i++) {
         P->native_id[i] = 0;
     }
-    if (pthread_barrier_init(&W->barrier, NULL, (unsigned)(n + 1)) != 0) {
+    if (barrier_init(&W->barrier, (unsigned)(n + 1)) != 0) {
         P->internal = DF_INT_THREADS;
         return -1;
     }
     P->native_id[0] = df_native_thread_id();
     for (i = 0; i < n; i++) {
-        if (pthread_create(&W->thread[i], NULL, worker_main, &W->task[i]) != 0) {
+        P->worker[i].processor = i + 1;
+        if (pthread_create(&P->worker[i].thread, NULL, worker_main, &P->worker[i]) != 0) {
             /* the threads already started wait for a barrier that cannot fill: the run
              * stops with an internal error and the process ends with them */
             P->internal = DF_INT_THREADS;
@@ -876,11 +948,11 @@ void df_workers_stop(df_prog *P)
         return;
     }
     W->stop = 1;
-    (void)pthread_barrier_wait(&W->barrier);
+    barrier_wait(&W->barrier);
     for (i = 0; i < W->n; i++) {
-        (void)pthread_join(W->thread[i], NULL);
+        (void)pthread_join(P->worker[i].thread, NULL);
     }
-    (void)pthread_barrier_destroy(&W->barrier);
+    barrier_destroy(&W->barrier);
     P->workers = NULL;
 }
 
@@ -890,9 +962,7 @@ static int others_due(const df_prog *P, int64_t k)
     const df_tables *T = P->T;
     int t;
     for (t = 0; t < T->ntasks; t++) {
-        const df_task_decl *task = &T->tasks[t];
-        if (task->processor != 0 && k >= P->l[task->wake]
-            && (task->period == 1 || k % task->period == task->phase % task->period)) {
+        if (T->tasks[t].processor != 0 && task_due(P, t, k)) {
             return 1;
         }
     }
@@ -910,7 +980,7 @@ void df_rt_parallel(df_prog *P, int64_t k)
     const int others = others_due(P, k);
     P->k = k;
     if (others) {
-        (void)pthread_barrier_wait(&P->workers->barrier);
+        barrier_wait(&P->workers->barrier);
     }
     for (t = 0; t < T->ntasks; t++) {
         if (T->tasks[t].processor == 0 && k >= P->l[T->tasks[t].wake]) {
@@ -918,7 +988,7 @@ void df_rt_parallel(df_prog *P, int64_t k)
         }
     }
     if (others) {
-        (void)pthread_barrier_wait(&P->workers->barrier);
+        barrier_wait(&P->workers->barrier);
     }
 }
 

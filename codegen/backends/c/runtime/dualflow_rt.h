@@ -20,6 +20,7 @@
 #ifndef DUALFLOW_RT_H
 #define DUALFLOW_RT_H
 
+#include <pthread.h>
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -59,10 +60,9 @@
 #define DF_HAL_TOUCH 1
 #define DF_HAL_ACTUATOR 2
 
+/* the errors an outcome lists (a log, not a capacity of the program: the count of the
+ * errors seen goes on); every other size comes from the program (df_storage, program.h) */
 #define DF_MAX_ERRORS 256
-#define DF_MAX_TASKS 64
-#define DF_MAX_HAL 64
-#define DF_MAX_PROCESSORS 64
 
 /* internal errors of a run (not program errors: the run cannot go on) */
 #define DF_INT_QUEUE 1     /* a task queue overflowed */
@@ -187,6 +187,13 @@ typedef struct {
 
 typedef struct df_workers df_workers;
 
+/* one worker thread of a multi-processor mapping (processor 1..N-1): it runs the due
+ * tasks of its processor in priority order between the barriers of a tick */
+typedef struct {
+    pthread_t thread;
+    int processor;
+} df_worker;
+
 struct df_prog {
     const df_tables *T;
     double *r;
@@ -221,9 +228,9 @@ struct df_prog {
     int32_t *ev_site;
     long ev_cap, nev;
     int ev_overflow;
-    /* HAL: last status of each binding, last command of each actuator */
-    int hal_status[DF_MAX_HAL];
-    double hal_u[DF_MAX_HAL];
+    /* HAL: last status of each binding, last command of each actuator (nhal each) */
+    int *hal_status;
+    double *hal_u;
     /* the safe stop (docs/runtime.md): the tick `halt` in which the program's flow ended
      * with an error (DF_NEVER: not yet); from its step 5 on every actuator is held at
      * zero, for `hold` more ticks, then the run ends; `finished`: df_rt_tick returned 1 */
@@ -232,11 +239,12 @@ struct df_prog {
     /* measured execution time of the tasks (ns), when `measure` */
     int measure;
     int realtime; /* workers under SCHED_FIFO, pinned to their processor's CPU (df_rt_main.c) */
-    int64_t task_max_ns[DF_MAX_TASKS], task_sum_ns[DF_MAX_TASKS], task_n[DF_MAX_TASKS];
-    /* the workers of a multi-processor mapping */
+    int64_t *task_max_ns, *task_sum_ns, *task_n; /* ntasks each */
+    /* the workers of a multi-processor mapping: one per processor 1..N-1 */
     df_workers *workers;
-    long native_id[DF_MAX_PROCESSORS];
-    long task_tid[DF_MAX_TASKS]; /* the kernel thread that ran each task first */
+    df_worker *worker; /* processors - 1 of them (df_storage) */
+    long *native_id;   /* per processor */
+    long *task_tid;    /* per task: the kernel thread that ran it first */
 };
 
 /* ---- for the generated code ---- */
