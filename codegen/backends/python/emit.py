@@ -55,6 +55,7 @@ from ...ir.seq import (
     Table,
     Tick,
     Un,
+    walk,
 )
 from ..names import local_names
 from ..tables import Row, tables, thread_tasks
@@ -332,6 +333,7 @@ class PythonEmitter:
         out.append("")
         out.append("# ruff: noqa")
         out.append("import math")
+        out.append("from heapq import heappop, heappush")
         out.append("")
         out.append("from dualflow_rt import core")
         out.append("from dualflow_rt.ops import (")
@@ -404,12 +406,16 @@ class PythonEmitter:
     def build(self) -> list[str]:
         prog = self.prog
         out = [
-            "def build(S, Q):",
+            "def build(S, Q, H, D):",
             '    """The reaction functions over the state S; Q[task] = (R, L, E): the',
-            '    task\'s control requests, shared-write log and event log for the commit."""',
+            "    task's control requests, shared-write log and event log for the commit;",
+            "    H[task]: its release heap of (wake-up tick, thread), D[task]: its threads",
+            '    released and not yet run (docs/codegen.md, "Release heaps")."""',
         ]
         for task in self.mapping.tasks:
             out.append(f"    R{task.id}, L{task.id}, E{task.id} = Q[{task.id}]")
+            out.append(f"    H{task.id} = H[{task.id}]")
+            out.append(f"    D{task.id} = D[{task.id}]")
         for i in range(len(prog.tables)):
             out.append(f"    TB{i} = TABLES[{i}]")
         # group scope functions by thread: requests and events go to the thread's task
@@ -435,28 +441,54 @@ class PythonEmitter:
             if not body:
                 body = ["        pass"]
             out += body
-        # tasks: run the threads that are due
+        # tasks: run the threads that are due, and only those: each task's release heap
+        # holds (wake-up tick, thread) for every wake-up tick set (here after a reaction,
+        # by the runtime at a start or a wake-up); an entry whose tick is no longer the
+        # thread's is stale and dropped when it comes up
+        out.append("")
+        out.append("    WAKE = (" + "".join(f"{t.wake}, " for t in prog.threads) + ")")
+        out.append("    REACT = (" + "".join(f"react_T{t.id}, " for t in prog.threads) + ")")
         for task in self.mapping.tasks:
+            i = task.id
             out.append("")
-            out.append(f"    def task{task.id}(k):")
+            out.append(f"    def release{i}(k):")
             if self.provenance:
-                out.append(f"        # task {task.id}: {comment(task.name)}")
-            wakes = []
-            for t in task.threads:
-                th = prog.threads[t]
-                out.append(f"        if k >= S[{th.wake}]:")
-                out.append(f"            react_T{t}(k)")
-                wakes.append(f"S[{th.wake}]")
-            if len(wakes) == 1:
-                out.append(f"        S[{self.task_wake[task.id]}] = {wakes[0]}")
-            elif wakes:
-                out.append(f"        S[{self.task_wake[task.id]}] = min({', '.join(wakes)})")
+                out.append(
+                    f"        # task {i}: {comment(task.name)}: the threads released at k join D{i}"
+                )
+            out.append(f"        while H{i} and H{i}[0][0] <= k:")
+            out.append(f"            w, t = heappop(H{i})")
+            out.append("            if S[WAKE[t]] == w:")
+            out.append(f"                D{i}.add(t)")
+            out.append("")
+            out.append(f"    def task{i}(k):")
+            if self.provenance:
+                out.append(
+                    f"        # task {i}: {comment(task.name)}: its released threads react, "
+                    "in thread order"
+                )
+            out.append(f"        release{i}(k)")
+            out.append(f"        if D{i}:")
+            out.append(f"            for t in sorted(D{i}):")
+            out.append("                wk = WAKE[t]")
+            out.append("                if k >= S[wk]:")
+            out.append("                    REACT[t](k)")
+            out.append("                    w = S[wk]")
+            out.append(f"                    if w < {NEVER}:")
+            out.append(f"                        heappush(H{i}, (w, t))")
+            out.append(f"            D{i}.clear()")
+            out.append(f"        while H{i} and S[WAKE[H{i}[0][1]]] != H{i}[0][0]:")
+            out.append(f"            heappop(H{i})")
+            out.append(f"        S[{self.task_wake[i]}] = H{i}[0][0] if H{i} else {NEVER}")
         out.append("")
         out.append("    return {")
         out.append("        'react': [" + ", ".join(f"react_T{t.id}" for t in prog.threads) + "],")
         out.append("        'start': [" + ", ".join(f"start_T{t.id}" for t in prog.threads) + "],")
         out.append(
             "        'tasks': [" + ", ".join(f"task{t.id}" for t in self.mapping.tasks) + "],"
+        )
+        out.append(
+            "        'release': [" + ", ".join(f"release{t.id}" for t in self.mapping.tasks) + "],"
         )
         out.append("    }")
         return out
@@ -485,6 +517,8 @@ class PythonEmitter:
         for task in tasks:
             out.append(f"    R{task.id}, L{task.id}, E{task.id} = prog.Q[{task.id}]")
             out.append(f"    task{task.id} = prog.tasks[{task.id}]")
+            out.append(f"    release{task.id} = prog.release[{task.id}]")
+            out.append(f"    D{task.id} = prog.D[{task.id}]")
         # devices: their bindings and the threads using them
         devices: dict[str, list[Any]] = {}
         for h in prog.hal:
@@ -495,21 +529,7 @@ class PythonEmitter:
             out.append(f"    u{i} = S[{h.slot}]")
             out.append(f"    wa({h.channel}, u{i})")
         dev_names = list(devices)
-        for j, _d in enumerate(dev_names):
-            out.append(f"    st{j} = 0")
-        out.append("    halt = prog.halt  # the safe stop: commands 0 from step 5 of this tick")
-        out.append("    last = prog.halt + prog.hold")
-        if parallel:
-            out.append("    barrier = prog.barrier_for(m)")
-        out.append("    k = -1")
-        out.append("    try:")
-        out.append("        for k in range(ticks):")
-        b = "            "
-
-        def due_of(threads: list[int]) -> str:
-            if not threads:
-                return "False"
-            return " or ".join(f"k >= S[{prog.threads[t].wake}]" for t in threads)
+        out.append(f"    ST = [0] * {max(1, len(dev_names))}  # the last status of each device")
 
         def publish(h: Any, ind: str) -> list[str]:
             note = f"  # {comment(h.device + '.' + h.field)}" if self.provenance else ""
@@ -541,12 +561,46 @@ class PythonEmitter:
                 keep = []
             return [
                 f"{ind}st = {call}({h.channel})",
-                f"{ind}if st != st{j}:",
-                f"{ind}    st{j} = st",
+                f"{ind}if st != ST[{j}]:",
+                f"{ind}    ST[{j}] = st",
                 *keep,
                 f"{ind}    if st:",
                 f"{ind}        fault(k, {hal_index[id(h)]}, st)",
             ]
+
+        pubs: list[int] = []
+        uses: dict[int, list[int]] = {t.id: [] for t in prog.threads}
+        for j, d in enumerate(dev_names):
+            hs = devices[d]
+            body = publish_device(hs, "        ") + status(j, hs, "        ")
+            if not body:
+                continue
+            pubs.append(j)
+            for t in hs[0].readers:
+                uses[t].append(j)
+            out.append("")
+            out.append(f"    def publish{j}(k):")
+            if self.provenance:
+                out.append(f"        # {comment(d)}")
+            out += body
+        if pubs:
+            out.append("")
+            out.append("    PUBLISH = {" + ", ".join(f"{j}: publish{j}" for j in pubs) + "}")
+            out.append(
+                "    USES = ("
+                + "".join("(" + "".join(f"{j}, " for j in uses[t.id]) + "), " for t in prog.threads)
+                + ")  # the devices each thread reads"
+            )
+            out.append("    WAKE = (" + "".join(f"{t.wake}, " for t in prog.threads) + ")")
+            out.append("    PUB = set()  # the devices to publish at this tick")
+        out.append("    halt = prog.halt  # the safe stop: commands 0 from step 5 of this tick")
+        out.append("    last = prog.halt + prog.hold")
+        if parallel:
+            out.append("    barrier = prog.barrier_for(m)")
+        out.append("    k = -1")
+        out.append("    try:")
+        out.append("        for k in range(ticks):")
+        b = "            "
 
         any_due = " or ".join(f"k >= S[{t.wake}]" for t in tasks)
         out.append(f"{b}if recording:  # a trace sees the sensors at every tick")
@@ -556,13 +610,20 @@ class PythonEmitter:
         out += rec_lines or [f"{b}    pass"]
         out.append(f"{b}if {any_due}:")
         c = b + "    "
-        out.append(f"{c}# 1. the devices used by the threads due now publish (sensors at t_k)")
-        for j, d in enumerate(dev_names):
-            hs = devices[d]
-            body = publish_device(hs, c + "    ") + status(j, hs, c + "    ")
-            if body:
-                out.append(f"{c}if {due_of(hs[0].readers)}:")
-                out += body
+        out.append(f"{c}# 1. the threads released at k, and the devices they use publish")
+        out.append(f"{c}#    (sensors at t_k), in device order")
+        for task in tasks:
+            out.append(f"{c}if k >= S[{task.wake}]:")
+            out.append(f"{c}    release{task.id}(k)")
+        if pubs:
+            for task in tasks:
+                out.append(f"{c}for t in D{task.id}:")
+                out.append(f"{c}    if USES[t] and k >= S[WAKE[t]]:")
+                out.append(f"{c}        PUB.update(USES[t])")
+            out.append(f"{c}if PUB:")
+            out.append(f"{c}    for j in sorted(PUB):")
+            out.append(f"{c}        PUBLISH[j](k)")
+            out.append(f"{c}    PUB.clear()")
         out.append(f"{c}# 2.-3. event sources fire, the threads that are due react")
         if parallel:
             grids = sorted({(t.period, t.phase % t.period) for t in tasks if t.processor > 0})
@@ -594,19 +655,36 @@ class PythonEmitter:
                 out.append(f"{c}    task{task.id}(k)")
         out.append(f"{c}# 4. commit: the values written become visible to every thread")
         queues = " or ".join(f"R{t.id} or L{t.id} or E{t.id}" for t in tasks)
+        # an actuator whose slot no statement assigns (its writers write shadows) changes
+        # only in a commit: it is compared only after one
+        direct = directly_assigned(prog)
+        at_commit = [(i, h) for i, h in enumerate(acts) if h.slot not in direct]
+        every = [(i, h) for i, h in enumerate(acts) if h.slot in direct]
+        if at_commit:
+            out.append(f"{c}committed = False")
         out.append(f"{c}if {queues}:")
         out.append(f"{c}    commit(k)")
+        if at_commit:
+            out.append(f"{c}    committed = True")
         out.append(f"{c}    if prog.halt != halt:  # the program's flow ended with an error")
         out.append(f"{c}        halt = prog.halt")
         out.append(f"{c}        last = halt + prog.hold")
         out.append(f"{c}# 5. the plant reads the committed actuator values (held)")
         if acts:
             out.append(f"{c}if k < halt:")
-        for i, h in enumerate(acts):
+
+        def compare(i: int, h: Any, ind: str) -> None:
             note = f"  # {comment(h.device + '.' + h.field)}" if self.provenance else ""
-            out.append(f"{c}    if S[{h.slot}] != u{i}:{note}")
-            out.append(f"{c}        u{i} = S[{h.slot}]")
-            out.append(f"{c}        wa({h.channel}, u{i})")
+            out.append(f"{ind}if S[{h.slot}] != u{i}:{note}")
+            out.append(f"{ind}    u{i} = S[{h.slot}]")
+            out.append(f"{ind}    wa({h.channel}, u{i})")
+
+        for i, h in every:
+            compare(i, h, c + "    ")
+        if at_commit:
+            out.append(f"{c}    if committed:  # the actuators written through shadows")
+            for i, h in at_commit:
+                compare(i, h, c + "        ")
         out.append(f"{c}if S[{prog.threads[prog.root].status}] >= 2 and halt == {NEVER}:")
         out.append(f"{c}    if recording:")
         out.append(f"{c}        rec(k)")
@@ -632,6 +710,19 @@ class PythonEmitter:
         out.append("        prog.finish()")
         out.append("    return k + 1")
         return out
+
+
+def directly_assigned(prog: SeqProgram) -> set[int]:
+    """The slots some statement assigns (directly, or through a table of slots)."""
+    out: set[int] = set()
+    for f in prog.functions.values():
+        for st in walk(f.body):
+            if isinstance(st, Assign):
+                if isinstance(st.dst, LSlot):
+                    out.add(st.dst.index)
+                elif isinstance(st.dst, LTable):
+                    out.update(prog.tables[st.dst.table])
+    return out
 
 
 def emit_python(prog: SeqProgram, mapping: Any, provenance: bool = True) -> str:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
+from heapq import heappush
 from typing import Any
 
 NEVER = 2**62
@@ -41,10 +42,15 @@ class Program:
         self.mod = module
         self.S: list[Any] = list(module.INIT)
         self.Q: list[tuple[list[Any], list[int], list[int]]] = [([], [], []) for _ in module.TASKS]
-        funcs = module.build(self.S, self.Q)
+        # release heaps (docs/codegen.md, "Release heaps"): per task, (wake tick, thread)
+        # for every finite wake-up tick set; D[task]: the threads released and not yet run
+        self.H: list[list[tuple[int, int]]] = [[] for _ in module.TASKS]
+        self.D: list[set[int]] = [set() for _ in module.TASKS]
+        funcs = module.build(self.S, self.Q, self.H, self.D)
         self.react = funcs["react"]
         self.start = funcs["start"]
         self.tasks = list(funcs["tasks"])
+        self.release = funcs["release"]
         self.threads = module.THREADS
         self.blocks = module.BLOCKS
         self.parts = module.PARTS
@@ -94,9 +100,11 @@ class Program:
         if p > 1:
             nxt = ph if nxt <= ph else ph + -(-(nxt - ph) // p) * p
         S = self.S
+        task = self.task_of[t]
         if nxt < S[th["wake"]]:
             S[th["wake"]] = nxt
-        tw = self.task_wake[self.task_of[t]]
+            heappush(self.H[task], (nxt, t))
+        tw = self.task_wake[task]
         if nxt < S[tw]:
             S[tw] = nxt
 
@@ -107,9 +115,11 @@ class Program:
         if th["rate"][0] > 1:
             self.wake(t, k - 1)
             return
+        task = self.task_of[t]
         if k < S[th["wake"]]:
             S[th["wake"]] = k
-        tw = self.task_wake[self.task_of[t]]
+            heappush(self.H[task], (k, t))
+        tw = self.task_wake[task]
         if k < S[tw]:
             S[tw] = k
 
@@ -126,7 +136,10 @@ class Program:
         if p > 1 and w < NEVER and (w - ph) % p:
             w = ph + -(-(w - ph) // p) * p
             S[th["wake"]] = w
-        tw = self.task_wake[self.task_of[t]]
+        task = self.task_of[t]
+        if w < NEVER:
+            heappush(self.H[task], (w, t))
+        tw = self.task_wake[task]
         if w < S[tw]:
             S[tw] = w
 
