@@ -18,7 +18,7 @@ from typing import Any
 
 from .._common import ref_text
 from ..ir.map import MappedProgram
-from ..ir.seq import EventMark, SeqProgram, walk
+from ..ir.seq import Assign, EventMark, LSlot, LTable, SeqProgram, walk
 
 # The columns of each table: the fields of its IR declaration (codegen/ir/seq.py,
 # codegen/ir/map.py) and, last, what the mapping or the program adds.
@@ -134,3 +134,16 @@ def tables(seq: SeqProgram, mapping: MappedProgram) -> Tables:
         tasks=[_row(t, TASK_COLUMNS, t.name) for t in mapping.tasks],
         targets=targets,
     )
+
+
+def directly_assigned(prog: SeqProgram) -> set[int]:
+    """The slots some statement assigns (directly, or through a table of slots)."""
+    out: set[int] = set()
+    for f in prog.functions.values():
+        for st in walk(f.body):
+            if isinstance(st, Assign):
+                if isinstance(st.dst, LSlot):
+                    out.add(st.dst.index)
+                elif isinstance(st.dst, LTable):
+                    out.update(prog.tables[st.dst.table])
+    return out

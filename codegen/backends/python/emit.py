@@ -55,10 +55,9 @@ from ...ir.seq import (
     Table,
     Tick,
     Un,
-    walk,
 )
 from ..names import local_names
-from ..tables import Row, tables, thread_tasks
+from ..tables import Row, directly_assigned, tables, thread_tasks
 from .prims import BODIES
 
 
@@ -333,14 +332,13 @@ class PythonEmitter:
         out.append("")
         out.append("# ruff: noqa")
         out.append("import math")
-        out.append("from heapq import heappop, heappush")
         out.append("")
         out.append("from dualflow_rt import core")
         out.append("from dualflow_rt.ops import (")
         out.append(
             "    DFError, _ck, _cos, _exp, _i32, _idiv, _imod, _limit, _ln, _max, _min, _range,"
         )
-        out.append("    _rdiv, _sin, _sqrt, _tan, _trunc,")
+        out.append("    _rdiv, _sin, _sqrt, _tan, _trunc, heappop, heappush,")
         out.append(")")
         out.append("")
         out.append(f"NAME = {prog.name!r}")
@@ -710,19 +708,6 @@ class PythonEmitter:
         out.append("        prog.finish()")
         out.append("    return k + 1")
         return out
-
-
-def directly_assigned(prog: SeqProgram) -> set[int]:
-    """The slots some statement assigns (directly, or through a table of slots)."""
-    out: set[int] = set()
-    for f in prog.functions.values():
-        for st in walk(f.body):
-            if isinstance(st, Assign):
-                if isinstance(st.dst, LSlot):
-                    out.add(st.dst.index)
-                elif isinstance(st.dst, LTable):
-                    out.update(prog.tables[st.dst.table])
-    return out
 
 
 def emit_python(prog: SeqProgram, mapping: Any, provenance: bool = True) -> str:

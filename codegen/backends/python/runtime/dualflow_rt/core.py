@@ -47,6 +47,9 @@ class Program:
         self.H: list[list[tuple[int, int]]] = [[] for _ in module.TASKS]
         self.D: list[set[int]] = [set() for _ in module.TASKS]
         funcs = module.build(self.S, self.Q, self.H, self.D)
+        for t in module.THREADS:  # a thread with a wake-up tick from the start
+            if self.S[t["wake"]] < NEVER:
+                heappush(self.H[t["task"]], (self.S[t["wake"]], t["id"]))
         self.react = funcs["react"]
         self.start = funcs["start"]
         self.tasks = list(funcs["tasks"])

@@ -8,6 +8,7 @@ chosen by the code generator."""
 from __future__ import annotations
 
 import math
+from heapq import heappop, heappush  # noqa: F401  (re-exported: the release heaps of program.py)
 
 INT_MIN = -(2**31)
 INT_MAX = 2**31 - 1
