@@ -66,7 +66,7 @@ from ...ir.seq import (
     walk,
 )
 from ..names import ident, local_names
-from ..tables import Row, Tables, thread_tasks
+from ..tables import Row, Tables, directly_assigned, thread_tasks
 from ..tables import tables as declaration_tables
 from . import _prims
 
@@ -1232,6 +1232,8 @@ def hal_functions(em: CEmitter) -> list[str]:
     ]
     if touch_used:
         c.append("    bool left = false, right = false;")
+    if any(h.slot not in directly_assigned(seq) for _i, h in acts):
+        c.append("    int committed = 0;")
     if any(status(0, hs, "") for hs in devices.values()):
         c.append("    int st = 0;")
     body: list[str] = ["    if (recording) { /* a trace sees the sensors at every tick */"]
@@ -1264,23 +1266,41 @@ def hal_functions(em: CEmitter) -> list[str]:
         body.append(f"{ind}}}")
     if mapping.processors > 1:
         body.append("        }")
+    # an actuator whose slot no statement assigns (its writers write shadows) changes only
+    # in a commit: it is compared only after one
+    direct = directly_assigned(seq)
+    at_commit = [(i, h) for i, h in acts if h.slot not in direct]
+    every = [(i, h) for i, h in acts if h.slot in direct]
     body.append("        /* 4. commit: the values written become visible to every thread */")
-    body.append("        if (df_rt_pending(P)) {")
+    if at_commit:
+        body.append("        committed = df_rt_pending(P);")
+        body.append("        if (committed) {")
+    else:
+        body.append("        if (df_rt_pending(P)) {")
     body.append("            df_rt_commit(P, k);")
     body.append("        }")
     body.append("        /* 5. the plant reads the committed actuator values (held) */")
+
+    def compare(i: int, h: Any, ind: str) -> list[str]:
+        return [
+            f"{ind}if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
+            f"{ind}    P->hal_u[{i}] = {em.slot(h.slot)};",
+            f"{ind}    if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            f"{ind}        P->internal = DF_INT_HAL;",
+            f"{ind}        return -1;",
+            f"{ind}    }}",
+            f"{ind}}}",
+        ]
+
     if acts:
         body.append("        if (k < P->halt) { /* after an unhandled error: df_rt_tick */")
-    for i, h in acts:
-        body += [
-            f"            if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
-            f"                P->hal_u[{i}] = {em.slot(h.slot)};",
-            f"                if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
-            "                    P->internal = DF_INT_HAL;",
-            "                    return -1;",
-            "                }",
-            "            }",
-        ]
+    for i, h in every:
+        body += compare(i, h, "            ")
+    if at_commit:
+        body.append("            if (committed) { /* the actuators written through shadows */")
+        for i, h in at_commit:
+            body += compare(i, h, "                ")
+        body.append("            }")
     if acts:
         body.append("        }")
     body.append(
