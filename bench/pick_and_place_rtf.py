@@ -1,7 +1,8 @@
 """PickAndPlace real-time factor (not a test), per language and mapping.
 
     .venv/bin/python bench/pick_and_place_rtf.py [--scenario nominal] [--repeat 3]
-                     [--langs python c] [--mappings sequential single multi] [--ticks N] [--json]
+                     [--langs python c] [--mappings sequential single multi multi:2]
+                     [--ticks N] [--json]
 
 For each language and mapping: `codegen.run` of examples/pick_and_place.json against the
 scenario (`dualflow run --json`), best of --repeat, real-time factor = simulated time
@@ -10,12 +11,16 @@ Reference measured in the same run: the Python machine simulator alone
 (machine.Machine, `step()` for the same number of ticks, commands held at 0): the
 ceiling for a Python run, since every Python run steps it. Targets: >= 200x real time in
 Python, >= 10,000x in C. A language whose back end is not available is reported so.
+Printed after the table, each from this run: every `multi` mapping's real-time factor
+against `single`'s (issue 15 target >= 0.7) and Python `sequential`'s against the machine
+alone (target >= 0.6), and the load average before and after.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -48,12 +53,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="nominal")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--langs", nargs="+", default=["python", "c"])
-    ap.add_argument("--mappings", nargs="+", default=["sequential", "single", "multi"])
+    ap.add_argument("--mappings", nargs="+", default=["sequential", "single", "multi", "multi:2"])
     ap.add_argument("--ticks", type=int, default=None, help="fewer ticks (smoke tests)")
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON line")
     args = ap.parse_args(argv)
     from codegen import run
 
+    load_before = os.getloadavg()[0]
     scenario = ROOT / "examples" / "scenarios" / f"{args.scenario}.json"
     tick = load_scenario(scenario).tick
     doc = load(PROGRAM)
@@ -114,10 +120,39 @@ def main(argv: list[str] | None = None) -> int:
             + ("met" if r["met"] else "NOT met")
             + ("" if r["event"] == "done" else f" (run ended with {r['event']})")
         )
+    # the ratios of issue 15, each measured in this run: a multi mapping's real-time
+    # factor against single's (target 0.7), Python sequential against the machine alone
+    # (target 0.6: the program costs less than the machine it controls)
+    by = {(r["lang"], r["mapping"]): r for r in rows if r["available"]}
+    ratios: list[dict[str, Any]] = []
+    for lang in args.langs:
+        single = by.get((lang, "single"))
+        for m in args.mappings:
+            if m.startswith("multi") and single is not None and (lang, m) in by:
+                v = by[(lang, m)]["rtf"] / single["rtf"]
+                ratios.append({"ratio": f"{lang} {m} / {lang} single", "value": v, "target": 0.7})
+    if ("python", "sequential") in by:
+        v = by[("python", "sequential")]["rtf_vs_machine"]
+        ratios.append({"ratio": "python sequential / machine alone", "value": v, "target": 0.6})
+    for q in ratios:
+        q["met"] = q["value"] >= q["target"]
+        print(
+            f"{q['ratio']:>36}: {q['value']:6.3f}  target >= {q['target']}  "
+            + ("met" if q["met"] else "NOT met")
+        )
+    loadavg = [load_before, os.getloadavg()[0]]
+    print(f"load average (1 min) before / after: {loadavg[0]:.2f} / {loadavg[1]:.2f}")
     if args.json:
         print(
             json.dumps(
-                {"scenario": args.scenario, "machine_alone_s": ref_s, "ticks": ticks, "rows": rows}
+                {
+                    "scenario": args.scenario,
+                    "machine_alone_s": ref_s,
+                    "ticks": ticks,
+                    "rows": rows,
+                    "ratios": ratios,
+                    "load": loadavg,
+                }
             )
         )
     return 0

@@ -19,7 +19,10 @@ Measured, each the best of --repeat:
   discretised axis update (machine.discretise) with the end stops;
 - hand-written C: bench/servo_loop_ref.c, the same loop, compiled here with gcc -O2.
 The hand-written loops run as many ticks as the Dualflow run did. Ratios: Dualflow time /
-hand-written time of the same language; targets: Python within 5x, C within 3x.
+hand-written time of the same language; targets (issue 15): Python within 3x, C within 2x.
+Also printed: µs per tick per axis (the growth with the number of axes) and the machine's
+load average before and after the run (the figures move with it; the ratios, measured
+side by side, move less).
 `--lang c` is measured when the C back end is available, else reported "not available".
 """
 
@@ -28,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -48,7 +52,7 @@ from machine import SERVO_KI, SERVO_KP, SERVO_T, discretise, load_scenario  # no
 SCENARIO = ROOT / "examples" / "scenarios" / "three_axis_10s.json"
 PROGRAM = ROOT / "examples" / "three_axis_servo.json"
 REF_C = Path(__file__).resolve().parent / "servo_loop_ref.c"
-TARGETS = {"python": 5.0, "c": 3.0}
+TARGETS = {"python": 3.0, "c": 2.0}
 
 
 def plant(scenario: Path) -> dict[str, Any]:
@@ -179,6 +183,7 @@ def measure(n: int, repeat: int, ticks: int | None, work: Path, exe: Path) -> di
             "ticks": best["ticks"],
             "sim_s": best["sim_s"],
             "us_per_tick": best["sim_s"] / best["ticks"] * 1e6,
+            "us_per_tick_axis": best["sim_s"] / best["ticks"] * 1e6 / n,
             "fingers": best["fingers"],
         }
     n_ticks = ran or ticks or round(load_scenario(SCENARIO).duration / p["dt"])
@@ -188,7 +193,12 @@ def measure(n: int, repeat: int, ticks: int | None, work: Path, exe: Path) -> di
         ("c", lambda: hand_c(exe, n, n_ticks, p)),
     ):
         s, x = min((fn() for _ in range(repeat)), key=lambda r: r[0])
-        row[f"hand_{lang}"] = {"sim_s": s, "us_per_tick": s / n_ticks * 1e6, "x": x}
+        row[f"hand_{lang}"] = {
+            "sim_s": s,
+            "us_per_tick": s / n_ticks * 1e6,
+            "us_per_tick_axis": s / n_ticks * 1e6 / n,
+            "x": x,
+        }
         dual = row[f"dualflow_{lang}"]
         if dual["available"]:
             dual["ratio"] = dual["sim_s"] / s
@@ -200,7 +210,10 @@ def measure(n: int, repeat: int, ticks: int | None, work: Path, exe: Path) -> di
 def report(rows: list[dict[str, Any]], repeat: int) -> None:
     print(f"servo loop: sim_s, best of {repeat}; ratio = Dualflow / hand-written, same language")
     head = f"{'axes':>5} {'ticks':>6} {'lang':>7} {'Dualflow s':>11} {'hand s':>10} "
-    print(head + f"{'µs/tick D':>10} {'µs/tick h':>10} {'ratio':>7} {'target':>7}  verdict")
+    print(
+        head + f"{'µs/tick D':>10} {'µs/tick h':>10} {'µs/t/ax D':>10} {'ratio':>7} "
+        f"{'target':>7}  verdict"
+    )
     for r in rows:
         for lang in ("python", "c"):
             d, h = r[f"dualflow_{lang}"], r[f"hand_{lang}"]
@@ -208,13 +221,14 @@ def report(rows: list[dict[str, Any]], repeat: int) -> None:
             if not d["available"]:
                 print(
                     f"{start} {'n/a':>11} {h['sim_s']:>10.5f} {'n/a':>10} "
-                    f"{h['us_per_tick']:>10.3f} {'n/a':>7} {TARGETS[lang]:>6g}x  "
+                    f"{h['us_per_tick']:>10.3f} {'n/a':>10} {'n/a':>7} {TARGETS[lang]:>6g}x  "
                     f"Dualflow {lang}: not available ({d['reason'][:70]})"
                 )
                 continue
             print(
                 f"{start} {d['sim_s']:>11.5f} {h['sim_s']:>10.5f} {d['us_per_tick']:>10.3f} "
-                f"{h['us_per_tick']:>10.3f} {d['ratio']:>7.2f} {TARGETS[lang]:>6g}x  "
+                f"{h['us_per_tick']:>10.3f} {d['us_per_tick_axis']:>10.4f} "
+                f"{d['ratio']:>7.2f} {TARGETS[lang]:>6g}x  "
                 + ("met" if d["met"] else "NOT met")
                 + ("" if d["event"] == "done" else f" (run ended with {d['event']})")
             )
@@ -228,14 +242,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON line")
     args = ap.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="dualflow-bench-"))
+    load_before = os.getloadavg()[0]
     try:
         exe = build_ref_c(work)
         rows = [measure(n, args.repeat, args.ticks, work, exe) for n in args.axes]
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    load = [load_before, os.getloadavg()[0]]
     report(rows, args.repeat)
+    print(f"load average (1 min) before / after: {load[0]:.2f} / {load[1]:.2f}")
     if args.json:
-        print(json.dumps({"rows": rows}))
+        print(json.dumps({"rows": rows, "load": load}))
     return 0
 
 
