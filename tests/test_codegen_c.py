@@ -401,7 +401,7 @@ def test_multi_runs_its_tasks_on_separate_os_threads(gen: dict[str, Path]) -> No
     d = gen["multi"]
     meta = json.loads((d / "program.json").read_text())
     assert meta["processors"] > 1
-    assert "pthread_barrier_wait" in (d / "dualflow_rt.c").read_text()
+    assert "barrier_wait(&P->workers->barrier)" in (d / "dualflow_rt.c").read_text()
     assert "df_rt_parallel" in (d / "program.c").read_text()
     out = run_directory(d, "c", SCEN / "nominal.json", ticks=200, measure=True)
     measured = out["measured"]  # execution times per task, for the schedulability report
