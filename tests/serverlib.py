@@ -1,5 +1,8 @@
-"""Helpers for the server tests: an app on a per-test SQLite file, a real server in a
-subprocess on a free 127.0.0.1 port, and small programs that pass the checker."""
+"""Helpers for the server tests: an app on a per-test database, a real server in a
+subprocess on a free 127.0.0.1 port, and small programs that pass the checker.
+
+The database is a SQLite file in the test's tmp_path, or the test's PostgreSQL database
+while `DATABASE_URL` is set (the `both_databases` fixture of tests/conftest.py does)."""
 
 from __future__ import annotations
 
@@ -23,15 +26,23 @@ from fastapi.testclient import TestClient  # noqa: E402
 
 from server.app import create_app  # noqa: E402
 from server.settings import Settings  # noqa: E402
-from server.storage import SqliteStorage  # noqa: E402
+from server.storage import Storage, open_storage  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+
+# The database of the running test when it is not its SQLite file (tests/conftest.py)
+DATABASE_URL: str | None = None
+
+
+def database(tmp_path: Path) -> str:
+    """The running test's database: its URL, or its SQLite file in tmp_path."""
+    return DATABASE_URL or str(tmp_path / "dualflow.db")
 
 
 def settings(tmp_path: Path, **overrides: Any) -> Settings:
     # allowed_hosts: TestClient sends `Host: testserver` (server/guard.py refuses others)
     values: dict[str, Any] = {
-        "database": str(tmp_path / "dualflow.db"),
+        "database": database(tmp_path),
         "examples_dir": None,
         "allowed_hosts": ["testserver"],
     }
@@ -43,8 +54,8 @@ def client(tmp_path: Path, **overrides: Any) -> TestClient:
     return TestClient(create_app(settings(tmp_path, **overrides)))
 
 
-def storage(tmp_path: Path) -> SqliteStorage:
-    return SqliteStorage(tmp_path / "dualflow.db")
+def storage(tmp_path: Path) -> Storage:
+    return open_storage(database(tmp_path))
 
 
 def error_of(response: httpx.Response) -> dict[str, Any]:
@@ -85,6 +96,22 @@ def make_valid_program(http: httpx.Client | TestClient, name: str = "P") -> dict
     return result
 
 
+def get_answers(api: TestClient, kinds: dict[str, list[str]]) -> dict[str, Any]:
+    """Every GET answer about every stored document, keyed by its path."""
+    out: dict[str, Any] = {}
+    for kind, names in kinds.items():
+        base = f"/api/{kind}"
+        out[base] = api.get(base).json()
+        for name in names:
+            history = api.get(f"{base}/{name}/revisions").json()
+            out[f"{base}/{name}/revisions"] = history
+            out[f"{base}/{name}/export"] = api.get(f"{base}/{name}/export").text
+            for h in history:
+                path = f"{base}/{name}?revision={h['revision']}"
+                out[path] = api.get(path).json()
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # A real server
 
@@ -96,20 +123,26 @@ def free_port() -> int:
 
 
 class ServerProcess:
-    """`python -m server.cli_serve serve` on a free port, as a child process."""
+    """`python -m server.cli_serve serve` on a free port, as a child process, on a SQLite
+    file or a database URL (its log beside the file, else in `log`)."""
 
     def __init__(
         self,
-        db: Path,
+        db: Path | str,
         *,
         seed: bool = False,
         log: Path | None = None,
         extra: tuple[str, ...] = (),
+        env: dict[str, str] | None = None,
+        wait: bool = True,
     ) -> None:
         self.db = db
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        self.log = log or db.with_suffix(".log")
+        if log is None:
+            assert isinstance(db, Path), "a server on a database URL needs a log file"
+            log = db.with_suffix(".log")
+        self.log = log
         args = [
             sys.executable,
             "-m",
@@ -126,13 +159,14 @@ class ServerProcess:
             args.append("--no-seed")
         args.extend(extra)  # e.g. --auth (then /api/health answers 401: the server is up)
         self._log_file = self.log.open("ab")
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        environ = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.proc = subprocess.Popen(
-            args, cwd=ROOT, stdout=self._log_file, stderr=subprocess.STDOUT, env=env
+            args, cwd=ROOT, stdout=self._log_file, stderr=subprocess.STDOUT, env=environ
         )
-        self._wait_ready()
+        if wait:  # else the caller calls wait_ready (several servers start side by side)
+            self.wait_ready()
 
-    def _wait_ready(self, timeout_s: float = 30.0) -> None:
+    def wait_ready(self, timeout_s: float = 60.0) -> None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -165,8 +199,10 @@ class ServerProcess:
 
 
 @contextmanager
-def running_server(db: Path, *, seed: bool = False) -> Iterator[ServerProcess]:
-    server = ServerProcess(db, seed=seed)
+def running_server(
+    db: Path | str, *, seed: bool = False, log: Path | None = None
+) -> Iterator[ServerProcess]:
+    server = ServerProcess(db, seed=seed, log=log)
     try:
         yield server
     finally:

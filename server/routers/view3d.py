@@ -13,21 +13,26 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, WebSocket
+from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..errors import ERROR_RESPONSES, ApiError
 from ..jobs import Job
+from ..processes import RUN_ELSEWHERE, unknown_run
 from ..view3d.proxy import client_index, proxy, subprotocol
 from ..view3d.service import NoTrace, View3D
 from ..view3d.traces import RunTrace
 from ..wire import ErrorBody
+
+RunId = Annotated[str, PathParam(min_length=1, max_length=64)]
 
 router = APIRouter(
     tags=["view3d"],
     responses={
         **ERROR_RESPONSES,
         503: {"model": ErrorBody, "description": "The 3D view's viser server cannot start"},
+        421: RUN_ELSEWHERE,
     },
 )
 
@@ -49,8 +54,8 @@ def _started(view: View3D) -> int:
 
 def _job(request: Request, run_id: str) -> Job:
     job = request.app.state.jobs.get(run_id)
-    if job is None:
-        raise ApiError(404, "not_found", f"no run {run_id!r}", element=run_id, rule="run")
+    if job is None:  # 404, or 421 when another server process owns it (server/processes.py)
+        raise unknown_run(request.app.state.storage, request.app.state.process, run_id)
     assert isinstance(job, Job)
     return job
 
@@ -156,7 +161,7 @@ def show(request: Request, body: ShowRequest) -> ShowResult:
     operation_id="getRunInterference",
     summary="A run's interference: finger in object, object pushed, end-stop hits",
 )
-def get_interference(request: Request, run_id: str) -> InterferenceList:
+def get_interference(request: Request, run_id: RunId) -> InterferenceList:
     job = _job(request, run_id)
     rt = _trace(request, job)
     return InterferenceList(
@@ -176,7 +181,7 @@ def get_interference(request: Request, run_id: str) -> InterferenceList:
 )
 def get_replay_html(
     request: Request,
-    run_id: str,
+    run_id: RunId,
     fps: Annotated[int, Query(ge=1, le=60)] = 30,
 ) -> Response:
     job = _job(request, run_id)
