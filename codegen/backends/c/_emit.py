@@ -67,7 +67,7 @@ from ...ir.seq import (
 )
 from .. import cfun
 from ..names import ident, local_names
-from ..tables import Row, Tables, thread_tasks
+from ..tables import Row, Tables, directly_assigned, thread_tasks
 from ..tables import tables as declaration_tables
 from . import _cprims, _prims
 
@@ -840,9 +840,10 @@ def _header(em: CEmitter, z: _Sizes) -> list[str]:
         f"#define DF_QCAP {em.qcap}",
         f"#define DF_NTARGETS {max(1, len(z.targets))}",
         f"#define DF_PROCESSORS {mapping.processors}",
+        f"#define DF_NHAL {max(1, len(seq.hal))}  /* HAL bindings */",
         f"#define DF_NTRACE {len(trace_channels(em)[0])}  /* traced channels of the program */",
         "",
-        "/* the whole state of the program: fixed size, no heap */",
+        "/* the whole state of the program: every size from the program, no heap */",
         "typedef struct {",
         "    double r[DF_NR];",
         "    int32_t i[DF_NI];",
@@ -859,6 +860,12 @@ def _header(em: CEmitter, z: _Sizes) -> list[str]:
         "    int32_t count[DF_NTHREADS + 1];",
         "    int64_t target_tick[DF_NTARGETS];",
         "    int32_t target_writer[DF_NTARGETS];",
+        "    int hal_status[DF_NHAL];",
+        "    double hal_u[DF_NHAL];",
+        "    int64_t task_max_ns[DF_NTASKS], task_sum_ns[DF_NTASKS], task_n[DF_NTASKS];",
+        "    long task_tid[DF_NTASKS];",
+        "    long native_id[DF_PROCESSORS];",
+        "    df_worker worker[DF_PROCESSORS];  /* processors 1..N-1 use the first N-1 */",
         "} df_storage;",
         "",
         "extern const df_tables DF_PROGRAM;",
@@ -1050,8 +1057,6 @@ def _declarations(em: CEmitter, z: _Sizes) -> tuple[list[str], int]:
         for i, hb in enumerate(tb.hal)
     ]
     table("df_hal_decl", "HAL", rows, "{0, 0, 0, {0, 0}, 0, 0, 0, 0, 0}")
-    if len(tb.hal) > 64:
-        raise CodegenError("the C runtime takes at most 64 HAL bindings")
     # error and event sites
     rows = [
         f"    {{{c_string(e['code'])}, {c_string(e['element'])}, {c_string(e['ref'])}}},"
@@ -1151,6 +1156,14 @@ def _init_and_bind(
         "    P->count = st->count;",
         "    P->target_tick = st->target_tick;",
         "    P->target_writer = st->target_writer;",
+        "    P->hal_status = st->hal_status;",
+        "    P->hal_u = st->hal_u;",
+        "    P->task_max_ns = st->task_max_ns;",
+        "    P->task_sum_ns = st->task_sum_ns;",
+        "    P->task_n = st->task_n;",
+        "    P->task_tid = st->task_tid;",
+        "    P->native_id = st->native_id;",
+        "    P->worker = st->worker;",
         "}",
         "",
     ]
@@ -1228,6 +1241,8 @@ def hal_functions(em: CEmitter) -> list[str]:
     ]
     if touch_used:
         c.append("    bool left = false, right = false;")
+    if any(h.slot not in directly_assigned(seq) for _i, h in acts):
+        c.append("    int committed = 0;")
     if any(status(0, hs, "") for hs in devices.values()):
         c.append("    int st = 0;")
     body: list[str] = ["    if (recording) { /* a trace sees the sensors at every tick */"]
@@ -1260,23 +1275,41 @@ def hal_functions(em: CEmitter) -> list[str]:
         body.append(f"{ind}}}")
     if mapping.processors > 1:
         body.append("        }")
+    # an actuator whose slot no statement assigns (its writers write shadows) changes only
+    # in a commit: it is compared only after one
+    direct = directly_assigned(seq)
+    at_commit = [(i, h) for i, h in acts if h.slot not in direct]
+    every = [(i, h) for i, h in acts if h.slot in direct]
     body.append("        /* 4. commit: the values written become visible to every thread */")
-    body.append("        if (df_rt_pending(P)) {")
+    if at_commit:
+        body.append("        committed = df_rt_pending(P);")
+        body.append("        if (committed) {")
+    else:
+        body.append("        if (df_rt_pending(P)) {")
     body.append("            df_rt_commit(P, k);")
     body.append("        }")
     body.append("        /* 5. the plant reads the committed actuator values (held) */")
+
+    def compare(i: int, h: Any, ind: str) -> list[str]:
+        return [
+            f"{ind}if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
+            f"{ind}    P->hal_u[{i}] = {em.slot(h.slot)};",
+            f"{ind}    if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
+            f"{ind}        P->internal = DF_INT_HAL;",
+            f"{ind}        return -1;",
+            f"{ind}    }}",
+            f"{ind}}}",
+        ]
+
     if acts:
         body.append("        if (k < P->halt) { /* after an unhandled error: df_rt_tick */")
-    for i, h in acts:
-        body += [
-            f"            if ({em.slot(h.slot)} != P->hal_u[{i}]) {{{note(h)}",
-            f"                P->hal_u[{i}] = {em.slot(h.slot)};",
-            f"                if (df_hal_write_actuator(hal, {h.channel}, P->hal_u[{i}]) < 0) {{",
-            "                    P->internal = DF_INT_HAL;",
-            "                    return -1;",
-            "                }",
-            "            }",
-        ]
+    for i, h in every:
+        body += compare(i, h, "            ")
+    if at_commit:
+        body.append("            if (committed) { /* the actuators written through shadows */")
+        for i, h in at_commit:
+            body += compare(i, h, "                ")
+        body.append("            }")
     if acts:
         body.append("        }")
     body.append(
