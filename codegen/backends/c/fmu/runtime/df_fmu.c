@@ -10,17 +10,17 @@
 
 double df_hal_read_position(df_hal *hal, int channel)
 {
-    return channel >= 0 && channel < DF_MAX_HAL ? hal->pos[channel] : 0.0;
+    return channel >= 0 && channel < DFM_NCHANNELS ? hal->pos[channel] : 0.0;
 }
 
 int df_hal_position_status(df_hal *hal, int channel)
 {
-    return channel >= 0 && channel < DF_MAX_HAL ? hal->pos_status[channel] : -1;
+    return channel >= 0 && channel < DFM_NCHANNELS ? hal->pos_status[channel] : -1;
 }
 
 int df_hal_read_touch(df_hal *hal, int channel, bool *left, bool *right)
 {
-    if (channel < 0 || channel >= DF_MAX_HAL) {
+    if (channel < 0 || channel >= DFM_NCHANNELS) {
         return -1;
     }
     *left = hal->left[channel];
@@ -30,12 +30,12 @@ int df_hal_read_touch(df_hal *hal, int channel, bool *left, bool *right)
 
 int df_hal_actuator_status(df_hal *hal, int channel)
 {
-    return channel >= 0 && channel < DF_MAX_HAL ? hal->act_status[channel] : -1;
+    return channel >= 0 && channel < DFM_NCHANNELS ? hal->act_status[channel] : -1;
 }
 
 int df_hal_write_actuator(df_hal *hal, int channel, double u)
 {
-    if (channel < 0 || channel >= DF_MAX_HAL || u != u) {
+    if (channel < 0 || channel >= DFM_NCHANNELS || u != u) {
         return -1;
     }
     hal->u[channel] = u;

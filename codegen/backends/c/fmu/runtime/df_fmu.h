@@ -17,16 +17,17 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "df_fmu_model.h"
 #include "dualflow_rt.h"
 #include "program.h"
 
 /* the HAL of the FMU: the inputs the program reads, the commands it writes */
 struct df_hal {
-    double pos[DF_MAX_HAL];
-    int pos_status[DF_MAX_HAL];
-    int act_status[DF_MAX_HAL];
-    bool left[DF_MAX_HAL], right[DF_MAX_HAL];
-    double u[DF_MAX_HAL];
+    double pos[DFM_NCHANNELS];
+    int pos_status[DFM_NCHANNELS];
+    int act_status[DFM_NCHANNELS];
+    bool left[DFM_NCHANNELS], right[DFM_NCHANNELS];
+    double u[DFM_NCHANNELS];
 };
 
 /* variable types */
