@@ -74,6 +74,20 @@ class GenerateResult(BaseModel):
 # Helpers shared with the runs router (no HTTP here beyond ApiError)
 
 
+def check_failed_error(exc: CheckFailed) -> ApiError:
+    """A program that fails its check, as the API answers it: 422 `check_failed` naming
+    the first error's element and code, the errors (up to 50) in the details."""
+    errors = [d for d in exc.diagnostics if d.severity == "error"]
+    return ApiError(
+        422,
+        "check_failed",
+        exc.message,
+        element=str(errors[0].ref) if errors else None,
+        rule=errors[0].code if errors else None,
+        details=[(str(d.ref), d.format()) for d in errors[:50]],
+    )
+
+
 def scenarios_dir(settings: Settings) -> Path:
     return Path(settings.examples_dir or DEFAULT_EXAMPLES) / "scenarios"
 
@@ -117,15 +131,7 @@ def compile_or_refuse(
             doc, language=language, mapping=mapping, overrides=overrides, loader=loader
         )
     except CheckFailed as exc:
-        errors = [d for d in exc.diagnostics if d.severity == "error"]
-        raise ApiError(
-            422,
-            "check_failed",
-            exc.message,
-            element=str(errors[0].ref) if errors else None,
-            rule=errors[0].code if errors else None,
-            details=[(str(d.ref), d.format()) for d in errors[:50]],
-        ) from None
+        raise check_failed_error(exc) from None
     except (CodegenError, ValueError, KeyError) as exc:
         text = str(exc)
         code = "invalid_mapping" if "mapping" in text.lower() else "codegen_failed"
@@ -263,15 +269,7 @@ def generate_program_fmu(
         try:
             build_fmu(doc, out, mapping=resolved, fmi=fmi, overrides=overrides, loader=loader)
         except CheckFailed as exc:
-            errors = [d for d in exc.diagnostics if d.severity == "error"]
-            raise ApiError(
-                422,
-                "check_failed",
-                exc.message,
-                element=str(errors[0].ref) if errors else None,
-                rule=errors[0].code if errors else None,
-                details=[(str(d.ref), d.format()) for d in errors[:50]],
-            ) from None
+            raise check_failed_error(exc) from None
         except FmuBuildError as exc:  # gcc refused generated code: ours, not the request's
             raise ApiError(500, "fmu_build_failed", str(exc)[:2000], rule="fmu") from None
         except (CodegenError, ValueError, KeyError) as exc:

@@ -37,7 +37,7 @@ from ..settings import Settings
 from ..storage import Storage
 from ..sweeps import TERMINAL, SweepBusy, SweepJob, SweepManager
 from ..wire import NAME_PATTERN, ErrorBody
-from .codegen import check_language, load_program
+from .codegen import check_failed_error, check_language, load_program
 from .deps import LoaderDep, SettingsDep, StorageDep
 
 router = APIRouter(tags=["sweeps"], responses=ERROR_RESPONSES)
@@ -105,15 +105,7 @@ def _prepare(body: Sweep, storage: Storage, settings: Settings, loader: LibraryL
     except SweepError as exc:
         raise _refuse(exc.field, exc.message) from None
     except CheckFailed as exc:
-        errors = [d for d in exc.diagnostics if d.severity == "error"]
-        raise ApiError(
-            422,
-            "check_failed",
-            exc.message,
-            element=str(errors[0].ref) if errors else None,
-            rule=errors[0].code if errors else None,
-            details=[(str(d.ref), d.format()) for d in errors[:50]],
-        ) from None
+        raise check_failed_error(exc) from None
     except (CodegenError, ValueError) as exc:
         raise _refuse("program", str(exc), "codegen_failed") from None
     try:
