@@ -84,6 +84,9 @@ REQUEST_NAMES = {
     "forward": "DF_REQ_FORWARD",
 }
 THREAD_KINDS = {"device": 0, "flow": 1, "path": 2}
+# threads per release group of a task's scan; a task of fewer than two groups' threads
+# scans them one by one (docs/codegen_c.md, "Release groups")
+GROUP = 16
 
 
 def comment(text: str) -> str:
@@ -195,6 +198,22 @@ class CEmitter:
             counts[ty] += 1
             if ty == "s":
                 self.str_off.append(self.str_off[-1] + s.scalar.capacity + 1)
+        # the release groups of a task's scan (docs/codegen_c.md, "Release groups"): a
+        # task of many threads tests a group's earliest wake-up before its threads'; the
+        # group minima and the task's flag "a wake-up came from the runtime" are control
+        # slots after the program's
+        self.groups: dict[int, tuple[int, list[tuple[int, list[int]]]]] = {}
+        for task in mapping.tasks:
+            ths = list(task.threads)
+            if len(ths) < 2 * GROUP:
+                continue
+            flag = counts["l"]
+            counts["l"] += 1
+            gs: list[tuple[int, list[int]]] = []
+            for j in range(0, len(ths), GROUP):
+                gs.append((counts["l"], ths[j : j + GROUP]))
+                counts["l"] += 1
+            self.groups[task.id] = (flag, gs)
         self.counts = counts
         self.fnames = {name: "f_" + ident(name) for name in seq.functions}
         if len(set(self.fnames.values())) != len(self.fnames):
@@ -931,6 +950,51 @@ def _state(em: CEmitter, z: _Sizes) -> tuple[list[str], list[tuple[int, str]]]:
     return c, strings
 
 
+def _scan(em: CEmitter, threads: list[int], ind: str, w: str) -> list[str]:
+    """The due threads react, in order; then `w` := the earliest wake-up of them."""
+    seq = em.seq
+    c: list[str] = []
+    for t in threads:
+        th = seq.threads[t]
+        note = f" /* {comment(th.path)} */" if em.provenance else ""
+        c.append(f"{ind}if (k >= {em.slot(th.wake)}) {{{note}")
+        c.append(f"{ind}    (void){em.fnames[th.react]}(P, k);")
+        c.append(f"{ind}}}")
+    for t in threads:
+        th = seq.threads[t]
+        c.append(f"{ind}if ({em.slot(th.wake)} < {w}) {{")
+        c.append(f"{ind}    {w} = {em.slot(th.wake)};")
+        c.append(f"{ind}}}")
+    return c
+
+
+def _grouped_scan(em: CEmitter, flag: int, groups: list[tuple[int, list[int]]]) -> list[str]:
+    """A task's scan by release groups (docs/codegen_c.md, "Release groups"): l[g] is no
+    later than the earliest wake-up of group g's threads. A reaction writes only its own
+    thread's wake-up, inside its group's scan, which recomputes l[g]; every other wake-up
+    comes from the runtime (a commit, a fault), which sets the task's flag l[flag]: then
+    every group is scanned and every minimum recomputed. The threads react in the same
+    order as without groups."""
+    seq = em.seq
+    c = [
+        "    int64_t g;",
+        f"    const int64_t dirty = P->l[{flag}]; /* a wake-up came from the runtime */",
+    ]
+    for gslot, threads in groups:
+        first, last = seq.threads[threads[0]], seq.threads[threads[-1]]
+        note = f" /* T{first.id}..T{last.id} */" if em.provenance else ""
+        c.append(f"    if (dirty != 0 || k >= P->l[{gslot}]) {{{note}")
+        c.append("        g = DF_NEVER;")
+        c += _scan(em, threads, "        ", "g")
+        c.append(f"        P->l[{gslot}] = g;")
+        c.append("    }")
+        c.append(f"    if (P->l[{gslot}] < w) {{")
+        c.append(f"        w = P->l[{gslot}];")
+        c.append("    }")
+    c.append(f"    P->l[{flag}] = 0;")
+    return c
+
+
 def _code(em: CEmitter) -> list[str]:
     """The functions of the program, one per task and the start of each thread."""
     seq, mapping = em.seq, em.mapping
@@ -953,17 +1017,10 @@ def _code(em: CEmitter) -> list[str]:
         c.append(f"static void task_{task.id}(df_prog *P, int64_t k)")
         c.append("{")
         c.append("    int64_t w = DF_NEVER;")
-        for t in task.threads:
-            th = seq.threads[t]
-            note = f" /* {comment(th.path)} */" if em.provenance else ""
-            c.append(f"    if (k >= {em.slot(th.wake)}) {{{note}")
-            c.append(f"        (void){em.fnames[th.react]}(P, k);")
-            c.append("    }")
-        for t in task.threads:
-            th = seq.threads[t]
-            c.append(f"    if ({em.slot(th.wake)} < w) {{")
-            c.append(f"        w = {em.slot(th.wake)};")
-            c.append("    }")
+        if task.id in em.groups:
+            c += _grouped_scan(em, *em.groups[task.id])
+        else:
+            c += _scan(em, task.threads, "    ", "w")
         c.append(f"    {em.slot(task.wake)} = w;")
         c.append("}")
         c.append("")
@@ -1070,7 +1127,8 @@ def _declarations(em: CEmitter, z: _Sizes) -> tuple[list[str], int]:
     table("df_event_decl", "EVENTS", rows, '{"", "", -1}')
     rows = [
         f"    {{{c_string(t['name'])}, {t['period']}, {t['phase']}, {t['priority']}, "
-        f"{t['processor']}, {idx(t['wake'])}}},"
+        f"{t['processor']}, {idx(t['wake'])}, "
+        f"{em.groups[t['id']][0] if t['id'] in em.groups else -1}}},"
         for t in tb.tasks
     ]
     table("df_task_decl", "TASKS", rows, "")

@@ -236,9 +236,12 @@ static void copy_slot(df_prog *P, df_ref dst, df_ref src)
 
 static void wake_task(df_prog *P, int t, int64_t at)
 {
-    int32_t tw = P->T->tasks[P->T->threads[t].task].wake;
-    if (at < P->l[tw]) {
-        P->l[tw] = at;
+    const df_task_decl *task = &P->T->tasks[P->T->threads[t].task];
+    if (at < P->l[task->wake]) {
+        P->l[task->wake] = at;
+    }
+    if (task->dirty >= 0) {
+        P->l[task->dirty] = 1; /* the task scans every release group once */
     }
 }
 
@@ -663,6 +666,9 @@ void df_rt_init(df_prog *P)
     P->T->init(P);
     for (t = 0; t < P->T->ntasks; t++) {
         P->q[t].nreq = P->q[t].nlog = P->q[t].nev = 0;
+        if (P->T->tasks[t].dirty >= 0) {
+            P->l[P->T->tasks[t].dirty] = 1;
+        }
     }
     for (t = 0; t < P->T->ntargets; t++) {
         P->target_tick[t] = -DF_NEVER;

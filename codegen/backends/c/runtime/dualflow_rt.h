@@ -133,7 +133,9 @@ typedef struct {
 typedef struct {
     const char *name;
     int period, phase, priority, processor;
-    int32_t wake; /* l[] */
+    int32_t wake;  /* l[] */
+    int32_t dirty; /* l[]: set at a wake-up by the runtime (the task's scan is by release
+                    * groups, docs/codegen_c.md); -1: the task has no groups */
 } df_task_decl;
 
 typedef struct df_prog df_prog;
