@@ -1310,12 +1310,33 @@ def hal_functions(em: CEmitter) -> list[str]:
     any_due = " || ".join(f"k >= {em.slot(t.wake)}" for t in mapping.tasks) or "false"
     body.append(f"    if ({any_due}) {{")
     body.append("        /* 1. the devices used by the threads due now publish (sensors at t_k) */")
+    # a run of devices whose readers are all in one release group is looked at only when
+    # that group can be due (docs/codegen_c.md, "Release groups")
+    group_of = {
+        t: (flag, gslot)
+        for flag, gs in em.groups.values()
+        for gslot, threads in gs
+        for t in threads
+    }
+    open_group: tuple[int, int] | None = None
     for j, hs in enumerate(devices.values()):
-        inner = publish(hs, "            ") + status(j, hs, "            ")
-        if inner:
-            body.append(f"        if ({due(hs[0][1].readers)}) {{")
-            body += inner
+        keys = {group_of.get(t) for t in hs[0][1].readers}
+        key = keys.pop() if len(keys) == 1 else None
+        if key != open_group and open_group is not None:
             body.append("        }")
+            open_group = None
+        ind = "            " if key is not None else "        "
+        inner = publish(hs, ind + "    ") + status(j, hs, ind + "    ")
+        if not inner:
+            continue
+        if key is not None and open_group is None:
+            body.append(f"        if (P->l[{key[0]}] != 0 || k >= P->l[{key[1]}]) {{")
+            open_group = key
+        body.append(f"{ind}if ({due(hs[0][1].readers)}) {{")
+        body += inner
+        body.append(f"{ind}}}")
+    if open_group is not None:
+        body.append("        }")
     body.append("        /* 2.-3. event sources fire, the threads that are due react */")
     if mapping.processors > 1:
         body.append("        if (P->workers != NULL) {")

@@ -415,32 +415,54 @@ static int end_class(int32_t code)
 void df_rt_commit(df_prog *P, int64_t k)
 {
     const df_tables *T = P->T;
-    int nthreads = T->nthreads, t, i, n;
-    int32_t *count = P->count;
+    int nthreads = T->nthreads, t, i, n, sorted;
+    int32_t *count = P->count, prev;
     end_req ends[256];
     int nends = 0;
     /* 1. shared writes, by thread (a stable counting sort: the same order whatever the
-     * mapping put the threads in) */
+     * mapping put the threads in; entries already in thread order, as one task logs
+     * them, are taken as they are: the sort would keep that order) */
     n = 0;
-    memset(count, 0, sizeof(int32_t) * (size_t)(nthreads + 1));
+    sorted = 1;
+    prev = 0;
     for (t = 0; t < T->ntasks; t++) {
-        df_queue *q = &P->q[t];
+        const df_queue *q = &P->q[t];
         for (i = 0; i < q->nlog; i++) {
-            count[T->commit[q->log[i]].thread + 1]++;
+            int32_t th = T->commit[q->log[i]].thread;
+            sorted = sorted && th >= prev;
+            prev = th;
         }
         n += q->nlog;
     }
     if (n) {
-        for (i = 0; i < nthreads; i++) {
-            count[i + 1] += count[i];
-        }
-        for (t = 0; t < T->ntasks; t++) {
-            df_queue *q = &P->q[t];
-            for (i = 0; i < q->nlog; i++) {
-                int32_t e = q->log[i];
-                P->scratch_log[count[T->commit[e].thread]++] = e;
+        if (sorted) {
+            n = 0;
+            for (t = 0; t < T->ntasks; t++) {
+                df_queue *q = &P->q[t];
+                for (i = 0; i < q->nlog; i++) {
+                    P->scratch_log[n++] = q->log[i];
+                }
+                q->nlog = 0;
             }
-            q->nlog = 0;
+        } else {
+            memset(count, 0, sizeof(int32_t) * (size_t)(nthreads + 1));
+            for (t = 0; t < T->ntasks; t++) {
+                const df_queue *q = &P->q[t];
+                for (i = 0; i < q->nlog; i++) {
+                    count[T->commit[q->log[i]].thread + 1]++;
+                }
+            }
+            for (i = 0; i < nthreads; i++) {
+                count[i + 1] += count[i];
+            }
+            for (t = 0; t < T->ntasks; t++) {
+                df_queue *q = &P->q[t];
+                for (i = 0; i < q->nlog; i++) {
+                    int32_t e = q->log[i];
+                    P->scratch_log[count[T->commit[e].thread]++] = e;
+                }
+                q->nlog = 0;
+            }
         }
         for (i = 0; i < n; i++) {
             const df_commit_decl *c = &T->commit[P->scratch_log[i]];
@@ -454,33 +476,62 @@ void df_rt_commit(df_prog *P, int64_t k)
                 P->target_tick[c->target] = k;
                 P->target_writer[c->target] = c->thread;
             }
-            copy_slot(P, c->committed, c->shadow);
+            if (c->committed.kind == DF_K_REAL && c->shadow.kind == DF_K_REAL) {
+                P->r[c->committed.idx] = P->r[c->shadow.idx]; /* the common case, inline */
+            } else {
+                copy_slot(P, c->committed, c->shadow);
+            }
             for (j = 0; j < c->nothers; j++) {
-                copy_slot(P, c->others[j], c->committed);
+                if (c->others[j].kind == DF_K_REAL && c->committed.kind == DF_K_REAL) {
+                    P->r[c->others[j].idx] = P->r[c->committed.idx];
+                } else {
+                    copy_slot(P, c->others[j], c->committed);
+                }
             }
         }
     }
     /* events, for the trace (by the thread that took the transition) */
     n = 0;
-    memset(count, 0, sizeof(int32_t) * (size_t)(nthreads + 1));
+    sorted = 1;
+    prev = 0;
     for (t = 0; t < T->ntasks; t++) {
-        df_queue *q = &P->q[t];
+        const df_queue *q = &P->q[t];
         for (i = 0; i < q->nev; i++) {
-            count[T->events[q->ev[i]].thread + 1]++;
+            int32_t th = (int32_t)T->events[q->ev[i]].thread;
+            sorted = sorted && th >= prev;
+            prev = th;
         }
         n += q->nev;
     }
     if (n) {
-        for (i = 0; i < nthreads; i++) {
-            count[i + 1] += count[i];
-        }
-        for (t = 0; t < T->ntasks; t++) {
-            df_queue *q = &P->q[t];
-            for (i = 0; i < q->nev; i++) {
-                int32_t e = q->ev[i];
-                P->scratch_log[count[T->events[e].thread]++] = e;
+        if (sorted) {
+            n = 0;
+            for (t = 0; t < T->ntasks; t++) {
+                df_queue *q = &P->q[t];
+                for (i = 0; i < q->nev; i++) {
+                    P->scratch_log[n++] = q->ev[i];
+                }
+                q->nev = 0;
             }
-            q->nev = 0;
+        } else {
+            memset(count, 0, sizeof(int32_t) * (size_t)(nthreads + 1));
+            for (t = 0; t < T->ntasks; t++) {
+                const df_queue *q = &P->q[t];
+                for (i = 0; i < q->nev; i++) {
+                    count[T->events[q->ev[i]].thread + 1]++;
+                }
+            }
+            for (i = 0; i < nthreads; i++) {
+                count[i + 1] += count[i];
+            }
+            for (t = 0; t < T->ntasks; t++) {
+                df_queue *q = &P->q[t];
+                for (i = 0; i < q->nev; i++) {
+                    int32_t e = q->ev[i];
+                    P->scratch_log[count[T->events[e].thread]++] = e;
+                }
+                q->nev = 0;
+            }
         }
         for (i = 0; i < n; i++) {
             if (P->nev < P->ev_cap) {
@@ -494,26 +545,46 @@ void df_rt_commit(df_prog *P, int64_t k)
     }
     /* 2. control requests, by issuing thread */
     n = 0;
-    memset(count, 0, sizeof(int32_t) * (size_t)(nthreads + 1));
+    sorted = 1;
+    prev = 0;
     for (t = 0; t < T->ntasks; t++) {
-        df_queue *q = &P->q[t];
+        const df_queue *q = &P->q[t];
         for (i = 0; i < q->nreq; i++) {
-            count[q->req[i].issuer + 1]++;
+            sorted = sorted && q->req[i].issuer >= prev;
+            prev = q->req[i].issuer;
         }
         n += q->nreq;
     }
     if (!n) {
         return;
     }
-    for (i = 0; i < nthreads; i++) {
-        count[i + 1] += count[i];
-    }
-    for (t = 0; t < T->ntasks; t++) {
-        df_queue *q = &P->q[t];
-        for (i = 0; i < q->nreq; i++) {
-            P->scratch_req[count[q->req[i].issuer]++] = q->req[i];
+    if (sorted) {
+        n = 0;
+        for (t = 0; t < T->ntasks; t++) {
+            df_queue *q = &P->q[t];
+            for (i = 0; i < q->nreq; i++) {
+                P->scratch_req[n++] = q->req[i];
+            }
+            q->nreq = 0;
         }
-        q->nreq = 0;
+    } else {
+        memset(count, 0, sizeof(int32_t) * (size_t)(nthreads + 1));
+        for (t = 0; t < T->ntasks; t++) {
+            const df_queue *q = &P->q[t];
+            for (i = 0; i < q->nreq; i++) {
+                count[q->req[i].issuer + 1]++;
+            }
+        }
+        for (i = 0; i < nthreads; i++) {
+            count[i + 1] += count[i];
+        }
+        for (t = 0; t < T->ntasks; t++) {
+            df_queue *q = &P->q[t];
+            for (i = 0; i < q->nreq; i++) {
+                P->scratch_req[count[q->req[i].issuer]++] = q->req[i];
+            }
+            q->nreq = 0;
+        }
     }
     for (i = 0; i < n; i++) {
         const df_req *r = &P->scratch_req[i];
