@@ -115,6 +115,9 @@ class Context:
         self.doc = ws.document
         self._types: dict[int, TypeEnv] = {}
         self._interfaces: dict[tuple[str, str], Interface | None] = {}
+        # the interface of a function with neither generic ports nor open arrays is the
+        # same for every instance of it: built once (by the declaration's identity)
+        self._plain: dict[tuple[int, int], tuple[FunctionDecl, Interface]] = {}
         self._attrs: dict[str, dict[str, AttrInfo]] = {}
         self._parts: list[Part] | None = None
         self._nodes: dict[str, dict[str, DataFlowNode]] = {}
@@ -235,9 +238,30 @@ class Context:
         found = self.function(node.function, part.document)
         iface = None
         if found is not None:
-            iface = self._build_interface(part, node, *found)
+            fn, owner = found
+            plain = (id(fn), id(owner))
+            cached = self._plain.get(plain)
+            if cached is not None and cached[0] is fn and not node.array_length:
+                iface = cached[1]
+            else:
+                iface = self._build_interface(part, node, fn, owner)
+                if (
+                    not fn.generic
+                    and not node.array_length
+                    and iface.array_length is None
+                    and not self._has_open_arrays(fn, owner)
+                ):
+                    self._plain[plain] = (fn, iface)
         self._interfaces[key] = iface
         return iface
+
+    def _has_open_arrays(self, fn: FunctionDecl, owner: Document) -> bool:
+        tenv = self.types(owner)
+        for p in (*fn.inputs, *fn.outputs):
+            t = tenv.resolve(p.type)
+            if isinstance(t, ty.ArrayType) and t.length is None:
+                return True
+        return False
 
     def _build_interface(
         self, part: Part, node: InstanceNode, fn: FunctionDecl, owner: Document

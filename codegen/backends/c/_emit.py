@@ -92,7 +92,10 @@ GROUP = 16
 def comment(text: str) -> str:
     """User-derived text, safe inside a C block comment: printable ASCII on one line,
     no comment delimiters, no trigraphs, no line splicing."""
-    clean = "".join(ch if " " <= ch <= "~" else "?" for ch in text)
+    if text.isascii() and text.isprintable():  # printable ASCII: nothing to replace
+        clean = text
+    else:
+        clean = "".join(ch if " " <= ch <= "~" else "?" for ch in text)
     clean = clean.replace("\\", "/")
     while "*/" in clean or "/*" in clean or "??" in clean:
         clean = clean.replace("*/", "* /").replace("/*", "/ *").replace("??", "?-?")

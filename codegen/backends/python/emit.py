@@ -66,6 +66,8 @@ from .prims import BODIES
 
 def comment(text: str) -> str:
     """One line of user-derived text, safe inside a Python comment."""
+    if text.isascii() and text.isprintable():  # the common case: nothing to replace
+        return text[:160]
     clean = "".join(ch if ch.isprintable() else " " for ch in text)
     clean = clean.encode("ascii", "backslashreplace").decode("ascii")
     return clean[:160]
