@@ -51,8 +51,12 @@ run: $(VENV)/stamp web/dist/index.html
 # The whole suite in parallel (pytest-xdist; tests/conftest.py prints a line per finished
 # file); `make test-fast` leaves out the tests marked slow (docs/testing.md). Outputs go
 # under var/, so the tree stays clean.
+# Bytecode under var/pycache even where the environment says PYTHONDONTWRITEBYTECODE (some
+# container images do): the suite starts hundreds of Python processes (servers, `dualflow`
+# commands, generated programs), and each would otherwise compile the project's sources anew.
 JOBS ?= 2
-PYTEST = DUALFLOW_TESTS=require $(PY) -m pytest -n $(JOBS) --dist loadscope
+PYTEST = PYTHONDONTWRITEBYTECODE= PYTHONPYCACHEPREFIX=$(CURDIR)/var/pycache \
+	DUALFLOW_TESTS=require $(PY) -m pytest -n $(JOBS) --dist loadscope
 test: $(VENV)/stamp web/dist/index.html tools
 	$(VENV)/bin/ruff check .
 	npm --prefix web test
