@@ -24,7 +24,8 @@ database through the storage interface: `Big` (--blocks data-flow blocks) and `S
    --generates `POST …/PickAndPlace/generate` and a batch of max(--batches) operations
    on Small run beside it; their statuses (429/503 counted: the server may refuse work
    it has no room for);
-6. the server's peak RSS (VmHWM in /proc/PID/status), and the load average.
+6. the server's peak RSS (VmHWM in /proc/PID/status), also after each step (`hwm_mb`),
+   and the load average.
 
 Prints the figures, then with --json the figures as one JSON line. --quick: small sizes
 (tests/test_bench_smoke.py). Every request has a --timeout (s); one that times out is
@@ -324,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
         server = Server(db, {"DUALFLOW_EXAMPLES": str(ROOT / "examples")})
+        start_hwm = server.peak_rss_mb()
         try:
             with httpx.Client(base_url=server.url, timeout=args.timeout) as c:
                 # 1. batches
@@ -340,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
                 for r in rows:
                     r["growth"] = r["per_op_ms"] / first
                 report["batches"] = rows
+                report["hwm_mb"] = {"start": start_hwm, "batches": server.peak_rss_mb()}
                 # 2. edits on Big, answered as diffs: the first reads it into the cache
                 df = big.body.dataflow
                 edits = []
@@ -351,6 +354,9 @@ def main(argv: list[str] | None = None) -> int:
                         else {"op": "update_variable", "view": df.id, "node": node, "initial": k}
                     )
                     edits.append(batch(c, "Big", [op], answer="diff"))
+                    if k == 0:
+                        report["hwm_mb"]["first_big_edit"] = server.peak_rss_mb()
+                report["hwm_mb"]["big_edits"] = server.peak_rss_mb()
                 warm = sorted(e["s"] for e in edits[1:]) or [edits[0]["s"]]
                 report["big_edit"] = {
                     "first": edits[0],
@@ -376,6 +382,7 @@ def main(argv: list[str] | None = None) -> int:
                 r = timed(c, "GET", "/api/programs/Big/drawing.svg")
                 r.pop("json", None)
                 report["big_drawing"] = r
+                report["hwm_mb"]["drawing"] = server.peak_rss_mb()
                 what = (
                     f"refused {r['status']} {r.get('code')} (rule {r.get('rule')})"
                     if r["status"] != 200
@@ -385,6 +392,7 @@ def main(argv: list[str] | None = None) -> int:
             # 4. write storm
             s = storm(server.url, args.writers, args.storm_s, args.timeout)
             report["storm"] = s
+            report["hwm_mb"]["storm"] = server.peak_rss_mb()
             print(
                 f"write storm, {s['writers']} writers: {s['edits_per_s']:.1f} accepted"
                 f" edits/s, answers {s['answers']}",
@@ -410,6 +418,7 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
             report["peak_rss_mb"] = server.peak_rss_mb()
+            report["hwm_mb"]["reads_beside"] = report["peak_rss_mb"]
         finally:
             server.stop()
     report["load_average_end"] = load_average()
@@ -423,7 +432,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"server peak RSS {report['peak_rss_mb']:.0f} MB (target <= {TARGET_RSS_MB} MB);"
         f" 429/503 answers: {refused}; load average {report['load_average_start']} ->"
-        f" {report['load_average_end']}",
+        f" {report['load_average_end']}; peak RSS after each step (MB): {report['hwm_mb']}",
         flush=True,
     )
     if args.json:

@@ -53,6 +53,9 @@ def serve(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    # Reads stay fast beside CPU-heavy requests: a thread waiting for the interpreter
+    # lock gets it after this long at most (docs/performance.md, "API under load").
+    sys.setswitchinterval(settings.gil_switch_ms / 1000)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(name)s: %(message)s")
     try:
         app = create_app(settings)

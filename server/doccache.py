@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -105,6 +106,24 @@ class DocumentCache:
                     break
                 total -= self._order.pop(old)
                 self._slots[old].entry = None  # its next use reads it again
+
+    @contextmanager
+    def held(
+        self, storage: Storage, kind: DocumentKind, name: str, revision: int | None = None
+    ) -> Iterator[Entry | None]:
+        """The entry of the latest revision while the caller reads it (under the document's
+        lock, so no edit changes the tree meanwhile; it must not be changed), or None when
+        the cache does not hold it or `revision` is not the latest. A whole-document read
+        of a document being edited uses it instead of building a second tree of it."""
+        key = (kind, name)
+        slot = self._slot(key)
+        with slot.lock:
+            entry = slot.entry
+            if entry is not None:
+                latest = storage.latest_revision(kind, name)
+                if entry.revision != latest or revision not in (None, latest):
+                    entry = None
+            yield entry
 
     def forget(self, kind: DocumentKind, name: str) -> None:
         slot = self._slot((kind, name))

@@ -32,6 +32,10 @@
     cpu_workers         2: requests doing CPU-heavy work (check, generate, drawings,
                         starting a run) at once
     cpu_queue           8: such requests waiting for a worker; more: 503 `server_busy`
+    gil_switch_ms       0.5: the interpreter's thread switch interval under `dualflow serve`
+                        (`sys.setswitchinterval`; Python's default is 5 ms): how long a
+                        request thread waits at most for a CPU-heavy one to let it run
+                        (docs/performance.md, "API under load")
     document_cache_bytes    160 MiB: canonical text of the latest revisions kept in memory
                         for edits (server/doccache.py; the trees take about 3x that)
     inline_check_max_bytes  4 MiB: documents up to this size are checked in the answer to
@@ -50,8 +54,8 @@ DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREA
 DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_MAX_DRAWING_BLOCKS, DUALFLOW_ALLOWED_HOSTS (a JSON
 list), DUALFLOW_AUTH, DUALFLOW_SECURE_COOKIE, DUALFLOW_MAX_PROCESSORS, DUALFLOW_MAPPINGS
 (empty = none), DUALFLOW_MAX_RUN_DURATION_S, DUALFLOW_MAX_JSON_DEPTH, DUALFLOW_MAX_JSON_VALUES,
-DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE, DUALFLOW_MAX_SWEEP_RUNS, DUALFLOW_SWEEP_WORKERS,
-DUALFLOW_MAX_SWEEPS (docs/api.md "Storage and settings", "Bounds");
+DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE, DUALFLOW_GIL_SWITCH_MS, DUALFLOW_MAX_SWEEP_RUNS,
+DUALFLOW_SWEEP_WORKERS, DUALFLOW_MAX_SWEEPS (docs/api.md "Storage and settings", "Bounds");
 the timings and `view3d_at_startup` have none (the timings are for tests). A bad value from the
 environment is a `ValidationError` (a `ValueError`) that names the variable.
 """
@@ -128,6 +132,9 @@ class Settings(BaseSettings):
     ] = 1_000_000
     cpu_workers: Annotated[int, Field(ge=1, le=256), _variable("DUALFLOW_CPU_WORKERS")] = 2
     cpu_queue: Annotated[int, Field(ge=0, le=10_000), _variable("DUALFLOW_CPU_QUEUE")] = 8
+    gil_switch_ms: Annotated[
+        float, Field(gt=0, le=100, allow_inf_nan=False), _variable("DUALFLOW_GIL_SWITCH_MS")
+    ] = 0.5
     max_sweep_runs: Annotated[
         int, Field(ge=1, le=100_000), _variable("DUALFLOW_MAX_SWEEP_RUNS")
     ] = 10_000

@@ -259,3 +259,36 @@ def test_small_documents_keep_their_diagnostics_in_the_answer(tmp_path: Path) ->
         out = _edit(api, base, _error_edit(base), "diff")
         assert out["diagnostics_status"] == "included" and out["document"] is None
         assert any(d["severity"] == "error" for d in out["diagnostics"])
+
+
+def test_a_drawing_of_a_held_document_is_counted_from_the_cache(tmp_path: Path) -> None:
+    # The edit cache holds P's tree; the drawing's refusal counts it there (no second
+    # tree, docs/performance.md) and answers what the storage's revision gives.
+    blocks = len(DOC.body.dataflow.nodes) + len(DOC.body.controlflow.nodes)
+    with client(tmp_path, inline_check_max_bytes=0, max_drawing_blocks=blocks - 1) as api:
+        base = _create(api)
+        refused = api.get("/api/programs/P/drawing.svg")
+        rev = _edit(
+            api,
+            base,
+            [{"op": "set_box", "view": DF, "element": VARIABLES[0], "box": {"x": 5.0, "y": 6.0}}],
+            "diff",
+        )["revision"]
+        documents = api.app.state.documents
+        with documents.held(api.app.state.storage, "program", "P") as entry:
+            assert entry is not None and entry.revision == rev
+        with documents.held(api.app.state.storage, "program", "P", base) as entry:
+            assert entry is None  # not the latest revision
+        held = api.get("/api/programs/P/drawing.svg")
+        assert held.status_code == 413 and held.json() == refused.json()
+        assert api.get("/api/programs/P/drawing.pdf").json() == refused.json()
+    with client(tmp_path / "b", inline_check_max_bytes=0, max_drawing_blocks=blocks) as api:
+        base = _create(api)
+        rev = _edit(
+            api,
+            base,
+            [{"op": "set_box", "view": DF, "element": VARIABLES[0], "box": {"x": 5.0, "y": 6.0}}],
+            "diff",
+        )["revision"]
+        r = api.get("/api/programs/P/drawing.svg")
+        assert r.status_code == 200 and f"-r{rev}.svg" in r.headers["content-disposition"]

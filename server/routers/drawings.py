@@ -17,12 +17,13 @@ from pydantic import StringConstraints
 
 from blocks import Document, LibraryLoader, document_from_json, parts
 
+from ..doccache import DocumentCache
 from ..drawing import Page, UnknownPart, draw, part_keys, render_pdf, render_svg
 from ..errors import ERROR_RESPONSES, ApiError
 from ..pool import CpuSlot, busy_responses
 from ..storage import DocumentKind, Storage
 from ._documents import PLURAL, NamePath, RevisionQuery, _read, _ShippedLibrary
-from .deps import LoaderDep, SettingsDep, StorageDep
+from .deps import DocumentsDep, LoaderDep, SettingsDep, StorageDep
 
 PART_PATTERN = r"^(program|function:[A-Za-z0-9_.:-]{1,64}|device_type:[A-Za-z0-9_.:-]{1,64})$"
 PART_HELP = (
@@ -54,6 +55,7 @@ IDS: dict[DocumentKind, tuple[str, str]] = {
 
 def _load(
     storage: Storage,
+    documents: DocumentCache,
     kind: DocumentKind,
     name: str,
     revision: int | None,
@@ -65,7 +67,15 @@ def _load(
     shipped one; unknown documents and revisions raise NotFound (404). A stored document
     whose parts `keys` (None: all, or the first for `first_only`) hold more than `bound`
     blocks is refused from its JSON, before the document is validated (which costs more
-    than the refusal, docs/performance.md)."""
+    than the refusal, docs/performance.md). A document the edit cache holds
+    (server/doccache.py) is counted and refused from its tree there, without a second
+    tree of it (docs/performance.md, "server RSS")."""
+    with documents.held(storage, kind, name, revision) as entry:
+        if entry is not None:
+            sizes = _raw_sizes(entry.tree)
+            wanted = keys or (list(sizes)[:1] if first_only else list(sizes))
+            _refuse_over(kind, name, sizes, wanted, bound)
+            revision = entry.revision  # read below: the revision just counted
     try:
         rev = _read(storage, kind, name, revision)
     except _ShippedLibrary as shipped:
@@ -228,6 +238,7 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         storage: StorageDep,
         loader: LoaderDep,
         settings: SettingsDep,
+        documents: DocumentsDep,
         _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: SvgPart = None,
@@ -236,7 +247,14 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
             part = "program"
         keys = None if part is None else [part]
         doc, number, shipped = _load(
-            storage, kind, name, revision, keys, settings.max_drawing_blocks, first_only=True
+            storage,
+            documents,
+            kind,
+            name,
+            revision,
+            keys,
+            settings.max_drawing_blocks,
+            first_only=True,
         )
         page = _pages(
             doc, loader, keys, number, shipped, settings.max_drawing_blocks, first_only=True
@@ -260,12 +278,13 @@ def _add_routes(router: APIRouter, kind: DocumentKind) -> None:
         storage: StorageDep,
         loader: LoaderDep,
         settings: SettingsDep,
+        documents: DocumentsDep,
         _cpu: CpuSlot,
         revision: RevisionQuery = None,
         part: PdfParts = None,
     ) -> Response:
         doc, number, shipped = _load(
-            storage, kind, name, revision, part, settings.max_drawing_blocks
+            storage, documents, kind, name, revision, part, settings.max_drawing_blocks
         )
         pages = _pages(doc, loader, part, number, shipped, settings.max_drawing_blocks)
         suffix = f"-{_slug(pages[0].part)}" if len(pages) == 1 else ""
