@@ -23,6 +23,7 @@ from .bounds import JsonGuard
 from .checks import BackgroundChecks
 from .doccache import DocumentCache
 from .events import EventStreams
+from .genpool import GeneratePool
 from .jobs import Job, JobManager
 from .pool import CpuPool
 from .ports import PortsCache
@@ -59,6 +60,12 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     streams = EventStreams(settings.max_event_streams, change_feed() if change_feed else None)
     checks = BackgroundChecks(store, library_loader)  # large documents' diagnostics
     sweep_jobs = SweepManager(workers=settings.sweep_workers, keep=settings.max_sweeps)
+    # code generation in child processes that open the same database (server/genpool.py)
+    generate_pool = (
+        GeneratePool(settings.generate_processes, settings.database)
+        if owned and settings.generate_processes > 0
+        else None
+    )
 
     def targets_for(job: Job) -> Mapping[str, tuple[float, float]]:
         rev = store.get_revision("program", job.meta["program"], job.meta.get("revision"))
@@ -80,6 +87,8 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
         await asyncio.to_thread(jobs.shutdown)
         await asyncio.to_thread(sweep_jobs.shutdown)
         await asyncio.to_thread(view.stop)
+        if generate_pool is not None:
+            await asyncio.to_thread(generate_pool.close)
         if owned:
             store.close()
 
@@ -102,6 +111,7 @@ def create_app(settings: Settings | None = None, storage: Storage | None = None)
     app.state.documents = DocumentCache(settings.document_cache_bytes)
     app.state.checks = checks
     app.state.cpu_pool = CpuPool(settings.cpu_workers, settings.cpu_queue)
+    app.state.generate_pool = generate_pool
     errors.install(app)
     app.include_router(programs.router)
     app.include_router(libraries.router)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,6 +42,10 @@ def serve(args: argparse.Namespace) -> int:
         )
         if args.no_seed:
             settings = Settings(**{**settings.model_dump(), "examples_dir": None})
+        if "DUALFLOW_GENERATE_PROCESSES" not in os.environ:  # code generation off the GIL
+            settings = Settings(
+                **{**settings.model_dump(), "generate_processes": settings.cpu_workers}
+            )
     except ValueError as exc:
         print(f"dualflow serve: invalid settings: {exc}", file=sys.stderr)
         return 2

@@ -32,6 +32,11 @@
     cpu_workers         2: requests doing CPU-heavy work (check, generate, drawings,
                         starting a run) at once
     cpu_queue           8: such requests waiting for a worker; more: 503 `server_busy`
+    generate_processes  0: child processes generating code for generate requests (POST
+                        …/generate, generate.zip; server/genpool.py), 0 = in the server's
+                        own process; `dualflow serve` makes it cpu_workers unless
+                        DUALFLOW_GENERATE_PROCESSES says otherwise (the database must be
+                        one the server opened itself)
     gil_switch_ms       0.5: the interpreter's thread switch interval under `dualflow serve`
                         (`sys.setswitchinterval`; Python's default is 5 ms): how long a
                         request thread waits at most for a CPU-heavy one to let it run
@@ -54,8 +59,9 @@ DUALFLOW_EXAMPLES (empty = none), DUALFLOW_VIEW3D_PORT, DUALFLOW_MAX_EVENT_STREA
 DUALFLOW_MAX_EVENT_REPLAY, DUALFLOW_MAX_DRAWING_BLOCKS, DUALFLOW_ALLOWED_HOSTS (a JSON
 list), DUALFLOW_AUTH, DUALFLOW_SECURE_COOKIE, DUALFLOW_MAX_PROCESSORS, DUALFLOW_MAPPINGS
 (empty = none), DUALFLOW_MAX_RUN_DURATION_S, DUALFLOW_MAX_JSON_DEPTH, DUALFLOW_MAX_JSON_VALUES,
-DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE, DUALFLOW_GIL_SWITCH_MS, DUALFLOW_MAX_SWEEP_RUNS,
-DUALFLOW_SWEEP_WORKERS, DUALFLOW_MAX_SWEEPS (docs/api.md "Storage and settings", "Bounds");
+DUALFLOW_CPU_WORKERS, DUALFLOW_CPU_QUEUE, DUALFLOW_GENERATE_PROCESSES, DUALFLOW_GIL_SWITCH_MS,
+DUALFLOW_MAX_SWEEP_RUNS, DUALFLOW_SWEEP_WORKERS, DUALFLOW_MAX_SWEEPS (docs/api.md "Storage and
+settings", "Bounds");
 the timings and `view3d_at_startup` have none (the timings are for tests). A bad value from the
 environment is a `ValidationError` (a `ValueError`) that names the variable.
 """
@@ -132,6 +138,9 @@ class Settings(BaseSettings):
     ] = 1_000_000
     cpu_workers: Annotated[int, Field(ge=1, le=256), _variable("DUALFLOW_CPU_WORKERS")] = 2
     cpu_queue: Annotated[int, Field(ge=0, le=10_000), _variable("DUALFLOW_CPU_QUEUE")] = 8
+    generate_processes: Annotated[
+        int, Field(ge=0, le=256), _variable("DUALFLOW_GENERATE_PROCESSES")
+    ] = 0
     gil_switch_ms: Annotated[
         float, Field(gt=0, le=100, allow_inf_nan=False), _variable("DUALFLOW_GIL_SWITCH_MS")
     ] = 0.5

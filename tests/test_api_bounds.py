@@ -110,9 +110,7 @@ def test_mapping_files_only_from_the_mappings_dir(tmp_path: Path, job_tmp: Path)
     )
     (mappings / "huge.json").write_text(json.dumps({"processors": 10_000_000, "tasks": []}))
     (mappings / "broken.json").write_text("{")
-    app = create_app(
-        settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, mappings_dir=str(mappings))
-    )
+    app = create_app(settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, mappings_dir=str(mappings)))
     with TestClient(app) as c:
         for name in ("two", "two.json"):
             r = c.post("/api/programs/PickAndPlace/generate", json={"mapping": name})
@@ -172,9 +170,7 @@ def _nested(depth: int) -> Any:
 
 
 @pytest.mark.parametrize("op", ["add_constant", "update_constant"])
-def test_deeply_nested_constant_values_are_refused(
-    api: TestClient, job_tmp: Path, op: str
-) -> None:
+def test_deeply_nested_constant_values_are_refused(api: TestClient, job_tmp: Path, op: str) -> None:
     rev = _latest(api)
     item = {"op": op, "view": "df1", "type": "real", "value": _nested(400)}
     if op == "update_constant":
@@ -438,9 +434,7 @@ def test_cancel_answers_cancelled_and_kills_the_process_group(
 def test_cpu_heavy_requests_beyond_the_pool_are_refused_and_reads_go_on(
     tmp_path: Path,
 ) -> None:
-    app = create_app(
-        settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, cpu_workers=1, cpu_queue=1)
-    )
+    app = create_app(settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, cpu_workers=1, cpu_queue=1))
     with TestClient(app) as c:
         pool = app.state.cpu_pool
         pool.admit()  # one running …
@@ -573,3 +567,46 @@ def test_hostile_values_inside_valid_requests(tmp_path: Path, job_tmp: Path) -> 
         r = c.post("/api/programs/P/operations", json={"base_revision": rev, "operations": many})
         _refused(r, 422, "invalid_request")
     assert _jobs_left(job_tmp) == []
+
+
+def _without_timings(answer: dict[str, Any]) -> dict[str, Any]:
+    return {**answer, "passes": [p["pass"] for p in answer["passes"]]}
+
+
+def test_generation_in_child_processes_answers_as_in_process(tmp_path: Path) -> None:
+    # server/genpool.py: `dualflow serve` generates in child processes that open the
+    # database themselves; every answer (and every refusal, in its order) is the same.
+    gen = "/api/programs/PickAndPlace/generate"
+    with (
+        TestClient(create_app(settings(tmp_path / "here", examples_dir=DEFAULT_EXAMPLES))) as here,
+        TestClient(
+            create_app(
+                settings(tmp_path / "pool", examples_dir=DEFAULT_EXAMPLES, generate_processes=1)
+            )
+        ) as pool,
+    ):
+        assert here.app.state.generate_pool is None and pool.app.state.generate_pool is not None
+        for c in (here, pool):
+            make_valid_program(c, "Fine")
+            assert c.post("/api/programs", json={"name": "Empty"}).status_code == 201
+        body = {"language": "python", "mapping": "multi:2"}
+        a, b = here.post(gen, json=body), pool.post(gen, json=body)
+        assert a.status_code == b.status_code == 200
+        assert _without_timings(a.json()) == _without_timings(b.json())
+        zips = [c.get(gen + ".zip") for c in (here, pool)]
+        assert zips[0].status_code == zips[1].status_code == 200
+        assert zips[0].headers["content-disposition"] == zips[1].headers["content-disposition"]
+        assert b.json()["files"] and len(zips[1].content) > 1000
+        refusals: list[tuple[str, dict[str, Any]]] = [
+            ("/api/programs/Nope/generate", {"language": "cobol"}),  # 404 before the language
+            (gen, {"revision": 999}),
+            (gen, {"language": "cobol", "mapping": "nofile"}),  # the mapping first
+            (gen, {"language": "cobol"}),
+            ("/api/programs/Empty/generate", {}),  # fails its check
+        ]
+        for url, req in refusals:
+            r1, r2 = here.post(url, json=req), pool.post(url, json=req)
+            assert r1.status_code == r2.status_code and r1.status_code in (404, 422), r1.text
+            assert error_of(r1) == error_of(r2), (url, req)
+        ok = pool.post("/api/programs/Fine/generate", json={})
+        assert ok.status_code == 200 and ok.json()["revision"] >= 2

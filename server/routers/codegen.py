@@ -17,18 +17,18 @@ import zipfile
 from pathlib import Path
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, Response
+from fastapi import APIRouter, Query, Request, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from blocks import Document, LibraryLoader, document_from_json
 from codegen import BACKENDS, CheckFailed, CodegenError, Compiled, compile_program
-from codegen.ir.map import load_table, task_table
 
 from ..bounds import MAPPING_DESCRIPTION, MAPPING_PATTERN, resolve_mapping
 from ..errors import ERROR_RESPONSES, ApiError
+from ..genpool import Generated, GeneratePool, generate_here
 from ..pool import CpuSlot, busy_responses
 from ..settings import DEFAULT_EXAMPLES, Settings
-from ..storage import Storage
+from ..storage import NotFound, Storage
 from ._documents import NamePath, RevisionQuery
 from .deps import LoaderDep, SettingsDep, StorageDep
 
@@ -149,19 +149,31 @@ def _overrides(settings: Settings, scenario: str | None) -> dict[str, str]:
 def _generate(
     storage: Storage,
     settings: Settings,
-    loader: LibraryLoader,
+    pool: GeneratePool | None,
     name: str,
     req: GenerateRequest,
-) -> tuple[Compiled, int]:
-    doc, revision = load_program(storage, name, req.revision)
-    compiled = compile_or_refuse(
-        doc,
-        language=req.language,
-        mapping=resolve_mapping(settings, req.mapping),
-        overrides=_overrides(settings, req.scenario),
-        loader=loader,
-    )
-    return compiled, revision
+) -> Generated:
+    # In a child process when the app has a generate pool (`dualflow serve`,
+    # server/genpool.py), so that reads are not held up by this work; else here. The
+    # refusals come in the order they always did: the program, the mapping, the
+    # scenario, the language, the check.
+    latest = storage.latest_revision("program", name)  # NotFound → 404
+    if req.revision is not None and req.revision > latest:  # numbered without gaps
+        raise NotFound("program", name, req.revision)
+    kw: dict[str, Any] = {
+        "language": req.language,
+        "mapping": resolve_mapping(settings, req.mapping),
+        "overrides": _overrides(settings, req.scenario),
+    }
+    check_language(req.language)
+    if pool is None:
+        return generate_here(storage, name, req.revision, **kw)
+    return pool.generate(name, req.revision, **kw)
+
+
+def _pool(request: Request) -> GeneratePool | None:
+    pool: GeneratePool | None = getattr(request.app.state, "generate_pool", None)
+    return pool
 
 
 # --------------------------------------------------------------------------------------
@@ -179,23 +191,23 @@ def generate_program(
     body: GenerateRequest,
     storage: StorageDep,
     settings: SettingsDep,
-    loader: LoaderDep,
+    request: Request,
     _cpu: CpuSlot,
 ) -> GenerateResult:
-    compiled, revision = _generate(storage, settings, loader, name, body)
+    generated = _generate(storage, settings, _pool(request), name, body)
     return GenerateResult(
         program=name,
-        revision=revision,
+        revision=generated.revision,
         language=body.language,
         mapping=body.mapping,
         main=BACKENDS[body.language].main,
         files=[
             GeneratedFile(path=p, bytes=len(t.encode("utf-8")))
-            for p, t in sorted(compiled.files.items())
+            for p, t in sorted(generated.files.items())
         ],
-        tasks=task_table(compiled.mapped),
-        processors=load_table(compiled.mapped),
-        passes=[{"pass": n, "s": s} for n, s in compiled.timings],
+        tasks=generated.tasks,
+        processors=generated.processors,
+        passes=[{"pass": n, "s": s} for n, s in generated.timings],
     )
 
 
@@ -210,7 +222,7 @@ def generate_program_zip(
     name: NamePath,
     storage: StorageDep,
     settings: SettingsDep,
-    loader: LoaderDep,
+    request: Request,
     _cpu: CpuSlot,
     revision: RevisionQuery = None,
     language: Annotated[str, Query(max_length=32)] = "python",
@@ -220,11 +232,11 @@ def generate_program_zip(
     scenario: Annotated[str | None, Query(max_length=64, pattern=SCENARIO_PATTERN)] = None,
 ) -> Response:
     req = GenerateRequest(revision=revision, language=language, mapping=mapping, scenario=scenario)
-    compiled, rev = _generate(storage, settings, loader, name, req)
-    top = f"{name}-r{rev}-{language}"
+    generated = _generate(storage, settings, _pool(request), name, req)
+    top = f"{name}-r{generated.revision}-{language}"
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
-        for path, text in sorted(compiled.files.items()):
+        for path, text in sorted(generated.files.items()):
             zf.writestr(f"{top}/{path}", text)
     return Response(
         buf.getvalue(),
