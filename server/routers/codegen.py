@@ -35,13 +35,19 @@ from .deps import LoaderDep, SettingsDep, StorageDep
 router = APIRouter(prefix="/api/programs", tags=["codegen"], responses=ERROR_RESPONSES)
 
 SCENARIO_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
+# The OpenAPI names the languages; any other is refused by `check_language` (422
+# `unknown_language`), in the order the refusals always came.
+LANGUAGES: dict[str, Any] = {"enum": sorted(BACKENDS)}
+LANGUAGE_HELP = "the back end: " + ", ".join(sorted(BACKENDS))
 
 
 class GenerateRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     revision: int | None = Field(None, ge=1, le=2**53)
-    language: str = Field("python", max_length=32)
+    language: str = Field(
+        "python", max_length=32, description=LANGUAGE_HELP, json_schema_extra=LANGUAGES
+    )
     mapping: str = Field(
         "sequential", max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION
     )
@@ -225,7 +231,9 @@ def generate_program_zip(
     request: Request,
     _cpu: CpuSlot,
     revision: RevisionQuery = None,
-    language: Annotated[str, Query(max_length=32)] = "python",
+    language: Annotated[
+        str, Query(max_length=32, description=LANGUAGE_HELP, json_schema_extra=LANGUAGES)
+    ] = "python",
     mapping: Annotated[
         str, Query(max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION)
     ] = "sequential",

@@ -44,6 +44,8 @@ from ..settings import Settings
 from ..storage import Storage
 from ..wire import NAME_PATTERN, ErrorBody
 from .codegen import (
+    LANGUAGE_HELP,
+    LANGUAGES,
     SCENARIO_PATTERN,
     check_language,
     compile_or_refuse,
@@ -61,7 +63,9 @@ class RunRequest(BaseModel):
 
     program: str = Field(pattern=NAME_PATTERN, max_length=64)
     revision: int | None = Field(None, ge=1, le=2**53)
-    language: str = Field("python", max_length=32)
+    language: str = Field(
+        "python", max_length=32, description=LANGUAGE_HELP, json_schema_extra=LANGUAGES
+    )
     mapping: str = Field(
         "sequential", max_length=69, pattern=MAPPING_PATTERN, description=MAPPING_DESCRIPTION
     )
