@@ -11,12 +11,15 @@ database itself and reads the program and its libraries as the server would
 (`load_program`, `library_loader`), checks it and generates its code
 (`compile_or_refuse`); it answers the generated files and the tables the API answers, or
 the refusal the server would have answered (an `ApiError`, a `NotFound`), rebuilt here.
-The CPU pool (server/pool.py) still bounds how many such requests run and wait.
+The CPU pool (server/pool.py) still bounds how many such requests run and wait; the
+children run at a lower priority (`CHILD_NICE`), so that on a busy machine the server's
+own threads, which answer the reads, get the processor first.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -72,8 +75,12 @@ def generate_here(
 _child_storage: Storage | None = None
 
 
+CHILD_NICE = 5  # below the server's own threads: its reads get the CPU first
+
+
 def _start_child(database: str) -> None:
     global _child_storage
+    os.nice(CHILD_NICE)
     _child_storage = open_storage(database)
 
 

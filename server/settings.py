@@ -37,7 +37,7 @@
                         own process; `dualflow serve` makes it cpu_workers unless
                         DUALFLOW_GENERATE_PROCESSES says otherwise (the database must be
                         one the server opened itself)
-    gil_switch_ms       0.5: the interpreter's thread switch interval under `dualflow serve`
+    gil_switch_ms       0.1: the interpreter's thread switch interval under `dualflow serve`
                         (`sys.setswitchinterval`; Python's default is 5 ms): how long a
                         request thread waits at most for a CPU-heavy one to let it run
                         (docs/performance.md, "API under load")
@@ -143,7 +143,7 @@ class Settings(BaseSettings):
     ] = 0
     gil_switch_ms: Annotated[
         float, Field(gt=0, le=100, allow_inf_nan=False), _variable("DUALFLOW_GIL_SWITCH_MS")
-    ] = 0.5
+    ] = 0.1
     max_sweep_runs: Annotated[
         int, Field(ge=1, le=100_000), _variable("DUALFLOW_MAX_SWEEP_RUNS")
     ] = 10_000
