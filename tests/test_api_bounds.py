@@ -6,11 +6,13 @@ on cancel. Real app, real child processes, real gcc (docs/api.md "Bounds")."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
 import tempfile
 import time
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -593,10 +595,14 @@ def test_generation_in_child_processes_answers_as_in_process(tmp_path: Path) -> 
         a, b = here.post(gen, json=body), pool.post(gen, json=body)
         assert a.status_code == b.status_code == 200
         assert _without_timings(a.json()) == _without_timings(b.json())
-        zips = [c.get(gen + ".zip") for c in (here, pool)]
+        zips = [c.get("/api/programs/Fine/generate.zip") for c in (here, pool)]
         assert zips[0].status_code == zips[1].status_code == 200
         assert zips[0].headers["content-disposition"] == zips[1].headers["content-disposition"]
-        assert b.json()["files"] and len(zips[1].content) > 1000
+        listed = [
+            {i.filename: z.read(i) for i in z.infolist()}
+            for z in (zipfile.ZipFile(io.BytesIO(r.content)) for r in zips)
+        ]
+        assert listed[0] == listed[1] and listed[0]
         refusals: list[tuple[str, dict[str, Any]]] = [
             ("/api/programs/Nope/generate", {"language": "cobol"}),  # 404 before the language
             (gen, {"revision": 999}),

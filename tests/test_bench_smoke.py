@@ -91,3 +91,7 @@ def test_api_load_prints_figures() -> None:
     assert data["storm"]["accepted"] > 0
     assert data["reads"]["loaded"]["n"] > 0 and data["reads"]["idle"]["p95_s"] > 0
     assert data["peak_rss_mb"] > 0
+    steps = ["start", "batches", "first_big_edit", "big_edits", "drawing", "storm"]
+    assert list(data["hwm_mb"]) == [*steps, "reads_beside"]  # peak RSS after each step
+    peaks = list(data["hwm_mb"].values())
+    assert peaks == sorted(peaks) and peaks[0] > 0  # VmHWM never goes down
