@@ -13,13 +13,16 @@ database itself and reads the program and its libraries as the server would
 the refusal the server would have answered (an `ApiError`, a `NotFound`), rebuilt here.
 The CPU pool (server/pool.py) still bounds how many such requests run and wait; the
 children run at a lower priority (`CHILD_NICE`), so that on a busy machine the server's
-own threads, which answer the reads, get the processor first.
+own threads, which answer the reads, get the processor first; a child whose server
+was killed outright ends itself within a second.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -78,9 +81,18 @@ _child_storage: Storage | None = None
 CHILD_NICE = 5  # below the server's own threads: its reads get the CPU first
 
 
-def _start_child(database: str) -> None:
+def _orphaned(parent: int) -> None:
+    # A server killed outright (SIGKILL) leaves its children waiting for work that never
+    # comes: each one ends itself once it is no longer the server's child.
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(0)
+
+
+def _start_child(database: str, parent: int) -> None:
     global _child_storage
     os.nice(CHILD_NICE)
+    threading.Thread(target=_orphaned, args=(parent,), daemon=True).start()
     _child_storage = open_storage(database)
 
 
@@ -102,7 +114,7 @@ class GeneratePool:
             workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_start_child,
-            initargs=(database,),
+            initargs=(database, os.getpid()),
         )
 
     def generate(
