@@ -165,9 +165,10 @@ def pytest_report_teststatus(report: pytest.TestReport, config: pytest.Config) -
 
 
 # --------------------------------------------------------------------------------------
-# Order: the modules with long tests first (slow-marked, or driving a browser), so that on
-# two workers the short ones fill in at the end instead of one long module finishing
-# alone. A stable sort by module keeps each module's tests together (--dist loadscope).
+# Order: the longest modules first (LONGEST), then the other modules with long tests
+# (slow-marked, or driving a browser), so that on two workers the short ones fill in at
+# the end instead of one long module finishing alone. A stable sort by module keeps each
+# module's tests together (--dist loadscope).
 
 
 def _long(item: pytest.Item) -> bool:
@@ -175,6 +176,31 @@ def _long(item: pytest.Item) -> bool:
     return item.get_closest_marker("slow") is not None or bool(browser)
 
 
+# The longest modules by their measured seconds (a full run, 2026-12-17), longest first:
+# a worker that takes one of these late would finish alone (longest-first scheduling).
+LONGEST = (
+    "tests/test_codegen_c_runs.py",
+    "tests/test_run_pick_and_place.py",
+    "tests/test_web_collab.py",
+    "tests/test_web_rebuild.py",
+    "tests/test_api_concurrency.py",
+    "tests/test_web_view3d.py",
+    "tests/test_codegen_names.py",
+    "tests/test_api_schemathesis.py",
+    "tests/test_codegen_c.py",
+    "tests/test_programs.py",
+    "tests/test_security.py",
+    "tests/test_ops_properties.py",
+)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     long_modules = {item.nodeid.split("::", 1)[0] for item in items if _long(item)}
-    items.sort(key=lambda item: item.nodeid.split("::", 1)[0] not in long_modules)
+
+    def rank(item: pytest.Item) -> tuple[int, int]:
+        module = item.nodeid.split("::", 1)[0]
+        if module in LONGEST:
+            return (0, LONGEST.index(module))
+        return (1 if module in long_modules else 2, 0)
+
+    items.sort(key=rank)

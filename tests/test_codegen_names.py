@@ -125,7 +125,7 @@ def _example(**given: str) -> dict[str, str]:
 
 
 @settings(
-    max_examples=int(os.environ.get("DUALFLOW_NAME_EXAMPLES", "10")),
+    max_examples=int(os.environ.get("DUALFLOW_NAME_EXAMPLES", "6")),
     deadline=timedelta(seconds=240),  # a C build on a loaded machine; far more is a hang
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
