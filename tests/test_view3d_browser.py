@@ -14,7 +14,7 @@ from typing import Any
 import httpx
 import pytest
 import weblib
-from weblib import free_port, require_browser
+from weblib import free_port, require_browser, webgl_browser  # noqa: F401  (`browser`, with WebGL)
 
 from server.app import create_app
 from server.settings import DEFAULT_EXAMPLES, Settings

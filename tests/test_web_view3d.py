@@ -14,7 +14,7 @@ import pictures
 import pytest
 import weblib
 from playwright.sync_api import expect
-from weblib import ROOT, open_program
+from weblib import ROOT, open_program, webgl_browser  # noqa: F401  (`browser`, with WebGL)
 
 from machine import load_scenario
 

@@ -29,7 +29,11 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 DIST = ROOT / "web" / "dist"
 CHROMIUM = os.environ.get("DUALFLOW_CHROMIUM", "/usr/bin/chromium")
-LAUNCH_ARGS = ["--disable-quic", "--disable-sync", "--use-angle=swiftshader"]
+# The editor's pages draw with the CPU rasteriser (--disable-gpu): SwiftShader's emulated
+# GPU compositing cost the browser tests about a fifth more CPU. The 3D view needs WebGL
+# (viser), which only SwiftShader gives here: its modules use `webgl_browser`.
+LAUNCH_ARGS = ["--disable-quic", "--disable-sync", "--disable-gpu"]
+WEBGL_ARGS = ["--disable-quic", "--disable-sync", "--use-angle=swiftshader"]
 # One generous wait for everything the page must show, for Playwright's actions and for
 # its `expect` assertions alike (whose own default is 5 s): a wait ends as soon as what it
 # waits for is there, so only a failing test pays it, and two busy cores running
@@ -76,6 +80,15 @@ def require_browser() -> None:
 def browser_type_launch_args(browser_type_launch_args: dict[str, Any]) -> dict[str, Any]:
     """Debian's Chromium, never a downloaded one (docs/testing.md)."""
     return {**browser_type_launch_args, "executable_path": CHROMIUM, "args": LAUNCH_ARGS}
+
+
+@pytest.fixture(scope="module", name="browser")
+def webgl_browser(launch_browser: Any) -> Iterator[Any]:
+    """A Chromium with WebGL (SwiftShader), for the modules that show the 3D view: they
+    import this fixture, which takes the place of pytest-playwright's `browser` there."""
+    browser = launch_browser(args=WEBGL_ARGS)
+    yield browser
+    browser.close()
 
 
 @pytest.fixture(scope="session")
