@@ -5,7 +5,10 @@ the C back end's third output (docs/fmu.md).
 
 The program goes through the pass driver as for `dualflow gen --lang c`; the FMU's
 files come from the back end (`codegen.backends.c.fmu`), its parameters (the program's
-attributes, folded) from the resolved program; the shared library is compiled by gcc
+attributes) from the resolved program: compiled with `tunable=True`, those a primitive
+reads unchanged live in the instance's state and are settable before initialisation,
+the others (periods, folds, expressions) stay folded and fixed (docs/fmu.md,
+"Parameters"); the shared library is compiled by gcc
 in a **separate process** with the limits of a run (RLIMIT_AS, RLIMIT_CPU, a wall-clock
 timeout), then everything is zipped into the .fmu.
 """
@@ -91,7 +94,7 @@ def parameters(
     doc: Document, overrides: dict[str, str] | None, loader: LibraryLoader
 ) -> list[FmuParameter]:
     """The FMU's parameters: `tick`, the program's own attributes and those of the parts
-    its diagram draws (`xAxis.Kp`, as `--attr` names them), with their folded values;
+    its diagram draws (`xAxis.Kp`, as `--attr` names them), with their compiled values;
     HAL channels (`channel`) are the inputs' and outputs' own and left out."""
     res = doc2res(doc, loader, overrides)
     docs = _attribute_docs(doc, loader)
@@ -136,7 +139,7 @@ def build_fmu(
         raise CodegenError(f"--fmi takes 2 or 3, got {fmi}")
     t0 = time.perf_counter()
     compiled = compile_program(
-        doc, language="c", mapping=mapping, overrides=overrides, loader=loader
+        doc, language="c", mapping=mapping, overrides=overrides, loader=loader, tunable=True
     )
     params = parameters(doc, overrides, loader)
     files = fmu_files(compiled.mapped, fmi, params)

@@ -89,12 +89,17 @@ def compile_program(
     dump: list[str] | None = None,
     measured: dict[str, float] | None = None,
     check: bool = True,
+    tunable: bool = False,
 ) -> Compiled:
     """Run every pass from the document to the back end's files (with the objects that
-    exist before out of the garbage collector's walks: `blocks.frozen_heap`)."""
+    exist before out of the garbage collector's walks: `blocks.frozen_heap`).
+    `tunable`: the program's parameters that primitives read unchanged live in "param"
+    slots of the instance's state instead of folded constants (the FMU's compile,
+    docs/fmu.md "Parameters"); `dualflow gen` and `run` fold them all."""
     with blocks.frozen_heap():
         return _compile(
-            doc, language, mapping, overrides, loader, provenance, dump, measured, check
+            doc, language, mapping, overrides, loader, provenance, dump, measured, check,
+            tunable,
         )
 
 
@@ -108,6 +113,7 @@ def _compile(
     dump: list[str] | None,
     measured: dict[str, float] | None,
     check: bool,
+    tunable: bool = False,
 ) -> Compiled:
     wanted = {stage_of(d) for d in dump or []}
     be = backend(language)
@@ -140,7 +146,7 @@ def _compile(
             return doc
 
         run(p["check"], do_check)
-    res = run(p["resolve"], lambda: doc2res(doc, loader, overrides, ctx))
+    res = run(p["resolve"], lambda: doc2res(doc, loader, overrides, ctx, tunable))
     thr = run(p["threads"], lambda: res2thr(res))
     sch = run(p["schedule"], lambda: thr2sch(thr))
     # the IR is complete (every local declared): checked here, at its source, since a back

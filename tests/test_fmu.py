@@ -415,7 +415,7 @@ def test_no_user_text_unescaped() -> None:
 
     from codegen import compile_program
     from codegen.backends.c import c_string
-    from codegen.backends.c.fmu import FmuParameter, fmu_files
+    from codegen.backends.c.fmu import FIXED_NOTE, FmuParameter, fmu_files
 
     hostile = 'x"</ScalarVariable><!-- */ #include <y> ??/ \\ & é'
     mapped = compile_program(blocks.load(SERVO), language="c").mapped
@@ -426,7 +426,7 @@ def test_no_user_text_unescaped() -> None:
         names = [v.get("name") for v in root.iter() if v.get("name") == hostile]
         assert names == [hostile]
         descs = [v.get("description") for v in root.iter() if v.get("name") == hostile]
-        assert descs == [hostile + "\n"]  # the control character dropped
+        assert descs == [f"{hostile}\n; {FIXED_NOTE}"]  # the control character dropped
         table = files["sources/df_fmu_model.c"]
         assert c_string(hostile) in table  # every quote, backslash, ? and non-ASCII byte
         assert 'x"<' not in table and "??/" not in table and "\\ &" not in table

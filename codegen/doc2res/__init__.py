@@ -43,13 +43,16 @@ def doc2res(
     loader: LibraryLoader = package_libraries,
     overrides: dict[str, str] | None = None,
     ctx: Context | None = None,
+    tunable: bool = False,
 ) -> ResProgram:
     """The elaborated program. `ctx`: the checker's context of `doc` (with `loader`), when
     the caller checked it: what it resolved (types, interfaces, out-ports) is not
-    resolved again."""
+    resolved again. `tunable`: track the program's parameters (its own attributes and those of
+the parts its diagram draws) to the primitives that read them unchanged, for the FMU
+(docs/fmu.md, "Parameters"); the program is the same, `ResProgram.tunable` names them."""
     if doc.kind != "program" or doc.body is None:
         raise CodegenError(f"{doc.name} is a library: only a program can be generated")
-    return _Elaborator(doc, loader, dict(overrides or {}), ctx).run()
+    return _Elaborator(doc, loader, dict(overrides or {}), ctx, tunable).run()
 
 
 class _Elaborator(Attributes, Composites, Instances, Ports, Flows):
@@ -89,4 +92,8 @@ class _Elaborator(Attributes, Composites, Instances, Ports, Flows):
                 "the run configuration sets attributes that no part of the program has "
                 f"(or that are local): {', '.join(sorted(unused))}"
             )
-        return ResProgram(doc.name, doc.name, self.tick, self.parts, self.datums, self.overrides)
+        out = ResProgram(doc.name, doc.name, self.tick, self.parts, self.datums, self.overrides)
+        if self.tunable:
+            used = {q for part in self.parts.values() for q in part.params.values()}
+            out.tunable = used - self.param_folded
+        return out

@@ -105,7 +105,7 @@ class Instances(ResolveState):
             if text is None:
                 raise CodegenError(f"{path}: attribute {a.name!r} has no value: set it")
             decls.append((a, text, scope))
-        return self._fold(decls, owner, base, path)
+        return self._fold(decls, owner, base, path, self._param_track(path, decl))
 
     def _instance(
         self,
@@ -154,6 +154,8 @@ class Instances(ResolveState):
             length=length,
             events=function_events(fn.events),
         )
+        if self.tunable and kind == "primitive":
+            child.params = self._attr_params(cenv, child.attrs)
         self.parts[path] = child
         in_ports = list(fn.inputs)
         out_ports_ = list(fn.outputs)

@@ -35,6 +35,11 @@ class ResolveState:
     # the elaboration's own
     depth: int
     _defs: dict[str, tuple[DefPart, dict[str, AttrInfo], int | None]]
+    # tunable elaboration (docs/fmu.md, "Parameters"): the program's parameters are
+    # tracked through the attributes that copy them; any other read of one folds it
+    tunable: bool
+    param_folded: set[str]  # parameters some fold, expression or period read
+    param_quiet: int  # > 0: a read is the tracking's own, not a fold
 
     def __init__(
         self,
@@ -42,8 +47,12 @@ class ResolveState:
         loader: LibraryLoader,
         overrides: dict[str, str],
         ctx: Context | None = None,
+        tunable: bool = False,
     ) -> None:
         self.doc = doc
+        self.tunable = tunable
+        self.param_folded = set()
+        self.param_quiet = 0
         self.ctx = ctx if ctx is not None else Context(Workspace(doc, loader))
         self.overrides = overrides
         self.used = set()

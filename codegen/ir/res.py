@@ -175,6 +175,9 @@ class ResPart:
     formulas: dict[str, ex.TypedExpr] = field(default_factory=dict)
     formula_text: dict[str, str] = field(default_factory=dict)
     input_types: dict[str, ty.Type] = field(default_factory=dict)
+    # tunable elaboration (docs/fmu.md, "Parameters"): attribute → the program parameter
+    # whose value it is, unchanged (a primitive reads it from the instance's state)
+    params: dict[str, str] = field(default_factory=dict)
 
     @property
     def primitive_device(self) -> bool:
@@ -189,6 +192,9 @@ class ResProgram:
     parts: dict[str, ResPart]  # by path, in elaboration order (pre-order)
     datums: list[Datum]
     overrides: dict[str, str]
+    # tunable elaboration: the parameters a primitive reads unchanged and nothing folds
+    # (ResPart.params), by name (`xAxis.Kp`); empty otherwise
+    tunable: set[str] = field(default_factory=set)
 
     @property
     def root(self) -> ResPart:

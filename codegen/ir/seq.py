@@ -223,6 +223,9 @@ class Prim:
     site: int
     sites: dict[str, int] = field(default_factory=dict)  # code → site, for the body's errors
     ref: SourceRef | None = field(default=None, compare=False)
+    # tunable lowering (the FMU's, docs/fmu.md "Parameters"): attribute → the "param"
+    # slot the body reads it from instead of its folded value (the same value at start)
+    params: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -358,6 +361,7 @@ SlotRole = Literal[
     "data",
     "shadow",
     "const",
+    "param",
     "pc",
     "due",
     "fired",
@@ -377,6 +381,7 @@ CONTROL_ROLES: frozenset[str] = frozenset(get_args(SlotRole)) - {
     "data",
     "shadow",
     "const",
+    "param",
     "fired",
     "prev",
 }
@@ -541,6 +546,9 @@ class SeqProgram:
     channels: dict[str, int]  # trace channel name → slot (program data, by path)
     conflicts: dict[int, int] = field(default_factory=dict)  # shared slot → write-conflict site
     notes: list[str] = field(default_factory=list)
+    # tunable lowering: program parameter (`xAxis.Kp`) → its "param" slot, which holds
+    # the compiled value from the start and is written only from outside (the FMU)
+    params: dict[str, int] = field(default_factory=dict)
 
 
 def expr_locals(e: Expr) -> Iterator[str]:
@@ -791,7 +799,8 @@ def stmt_lines(s: Stmt, ind: str, prog: SeqProgram | None = None) -> list[str]:
         )
         outs = "; ".join(f"{p}=[{', '.join(ls)}]" for p, ls in s.outputs.items())
         attrs = ", ".join(
-            f"{k}={format_value(sc, v) if sc else v}" for k, (v, sc) in sorted(s.attrs.items())
+            f"{k}=S[{s.params[k]}]" if k in s.params else f"{k}={format_value(sc, v) if sc else v}"
+            for k, (v, sc) in sorted(s.attrs.items())
         )
         n = f" n={s.length}" if s.length is not None else ""
         return [

@@ -101,4 +101,5 @@ class _Lower(Accesses, Slots, Threads, Scopes, Transitions, Dispatching, Actions
             states=self.states,
             channels=channels,
             conflicts=conflicts,
+            params=dict(self.param_slots),
         )

@@ -170,6 +170,7 @@ class Actions(LowerState):
                 c.events,
                 site,
                 sites,
+                params=self._param_slots(c),
             )
         )
         for pname, io in c.ports.items():
@@ -181,6 +182,22 @@ class Actions(LowerState):
         return out
 
     # ---- conditions ------------------------------------------------------------------
+
+    def _param_slots(self, c: ResPart) -> dict[str, int]:
+        """Tunable lowering: the primitive's attributes that are tunable parameters →
+        their "param" slots (one per parameter, its compiled value at start)."""
+        out: dict[str, int] = {}
+        for name, param in c.params.items():
+            if param not in self.res.tunable:
+                continue
+            got = self.param_slots.get(param)
+            if got is None:
+                value, sc = c.attrs[name]
+                assert sc is not None
+                got = self.slot(f"param {param}", sc, value, "param", ref=c.ref)
+                self.param_slots[param] = got
+            out[name] = got
+        return out
 
     def cond(
         self,

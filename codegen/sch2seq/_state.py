@@ -72,6 +72,7 @@ class LowerState:
     committed: dict[Loc, int]
     shadow: dict[tuple[Loc, int], tuple[int, int]]  # (loc, thread) → (slot, entry)
     const_slots: dict[tuple[object, str], int]
+    param_slots: dict[str, int]  # tunable lowering: parameter → its slot
     # control slots, per thread, activity, scope timer and interrupt (Slots.alloc_control)
     t_status: dict[int, int]
     t_wake: dict[int, int]
@@ -109,6 +110,7 @@ class LowerState:
         self.committed = {}
         self.shadow = {}
         self.const_slots = {}
+        self.param_slots = {}
         self.hal_status = {}
         self.guard_raises = []
         self.states = {}

@@ -663,7 +663,13 @@ class CEmitter:
         if self.provenance:
             out.append(f"{ind}/* {comment(p.symbol + ' ' + p.instance)} */")
         ctx = _prims.PrimCtx(
-            p, ins, outs, fn.cnames[p.event], fn, lambda site, o, i: self.fail(fn, site, o, i)
+            p,
+            ins,
+            outs,
+            fn.cnames[p.event],
+            fn,
+            lambda site, o, i: self.fail(fn, site, o, i),
+            self.slot,
         )
         body(ctx, out, ind)
 

@@ -28,10 +28,17 @@ class PrimCtx:
     event: str  # C local of the event index
     fn: Any  # the function being written (for temporaries)
     fail: Fail  # fail(site, out, indent): raise an error site
+    slot: Callable[[int], str] | None = None  # a "param" slot's C lvalue (tunable lowering)
 
     def attr(self, name: str) -> str:
+        """The attribute's folded value, or (tunable lowering, Prim.params) the read of its
+        parameter's slot in the instance's state, which holds the same value unless the
+        FMU set it before initialisation (docs/fmu.md, "Parameters")."""
         from ._emit import c_int, c_real
 
+        got = self.p.params.get(name)
+        if got is not None and self.slot is not None:
+            return self.slot(got)
         value, _sc = self.p.attrs[name]
         if isinstance(value, bool):
             return "true" if value else "false"

@@ -20,6 +20,8 @@ from ....ir.map import MappedProgram
 from .. import _build
 from .._emit import CEmitter, emit_module
 from ._model import (
+    FIXED_NOTE,
+    TUNABLE_NOTE,
     FmuParameter,
     FmuVar,
     build_description,
@@ -98,7 +100,9 @@ def compile_command(sources: Path, out: Path, fmi: int, headers: Path = FMI_HEAD
 
 
 __all__ = [
+    "FIXED_NOTE",
     "FMI_HEADERS",
+    "TUNABLE_NOTE",
     "FmuParameter",
     "FmuVar",
     "binary_dir",

@@ -17,21 +17,42 @@ from typing import Literal
 
 from ...._common import CodegenError
 from ....ir.map import MappedProgram
-from .._emit import c_real, c_string, comment
+from .._emit import c_real, c_string, comment, slot_type
 
 VarType = Literal["Real", "Integer", "Boolean", "String"]
 
 
 @dataclass(frozen=True)
 class FmuParameter:
-    """A parameter of the FMU: an attribute of the program (`xAxis.Kp`), its folded
-    value, unit and description."""
+    """A parameter of the FMU: an attribute of the program (`xAxis.Kp`), its compiled
+    value, unit and description. Settable before initialisation when the tunable lowering
+    gave it a "param" slot (`SeqProgram.params`); else folded into the code (fixed)."""
 
     name: str
     type: Literal["Real", "Integer"]
     value: float
     unit: str = ""
     description: str = ""
+
+
+TUNABLE_NOTE = "settable before initialisation"
+FIXED_NOTE = (
+    "fixed at generation (a period, an expression or another attribute uses it): "
+    "build the FMU again with --attr to change it"
+)
+
+
+def _param_index(mapped: MappedProgram, name: str, vtype: str) -> int:
+    """The index of a tunable parameter's slot in its typed array of the instance's
+    state (df_storage: `r` for Real, `i` for Integer), or -1: folded."""
+    seq = mapped.seq
+    slot = seq.params.get(name)
+    if slot is None:
+        return -1
+    ty_ = slot_type(seq.slots[slot])
+    if ty_ != ("d" if vtype == "Real" else "i"):
+        return -1
+    return sum(1 for s in seq.slots[:slot] if slot_type(s) == ty_)
 
 
 @dataclass(frozen=True)
@@ -148,7 +169,10 @@ def variables(mapped: MappedProgram, parameters: list[FmuParameter]) -> list[Fmu
         if p.name in names:
             raise CodegenError(f"the FMU parameter {p.name!r} has the name of a variable")
         names.add(p.name)
-        out.append(FmuVar(p.name, p.type, "PARAM", "parameter", 0, p.value, p.unit, p.description))
+        index = _param_index(mapped, p.name, p.type)
+        note = TUNABLE_NOTE if index >= 0 else FIXED_NOTE
+        text = f"{p.description}; {note}" if p.description else note
+        out.append(FmuVar(p.name, p.type, "PARAM", "parameter", index, p.value, p.unit, text))
     return out
 
 

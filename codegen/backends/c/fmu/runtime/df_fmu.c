@@ -202,7 +202,7 @@ int df_fmu_get_real(df_fmu *F, unsigned vr, double *v)
         *v = F->hal.u[d->channel];
         return 0;
     case DFM_PARAM:
-        *v = d->start;
+        *v = d->channel >= 0 ? F->st.r[d->channel] : d->start;
         return 0;
     default:
         *v = 0.0;
@@ -235,7 +235,7 @@ int df_fmu_get_int(df_fmu *F, unsigned vr, int32_t *v)
         *v = F->k > INT32_MAX ? INT32_MAX : (int32_t)F->k;
         return 0;
     case DFM_PARAM:
-        *v = (int32_t)d->start;
+        *v = d->channel >= 0 ? F->st.i[d->channel] : (int32_t)d->start;
         return 0;
     default:
         *v = 0;
@@ -295,6 +295,14 @@ int df_fmu_set_real(df_fmu *F, unsigned vr, double v)
         F->hal.pos[d->channel] = v;
         return 0;
     }
+    if (d->role == DFM_PARAM && d->channel >= 0) {
+        if (v != v) {
+            (void)snprintf(F->msg, sizeof F->msg, "%s cannot be NaN", d->name);
+            return -1;
+        }
+        F->st.r[d->channel] = v; /* read by the program's step from its state */
+        return 0;
+    }
     return d->role == DFM_PARAM ? folded(F, d, v) : not_input(F, d);
 }
 
@@ -310,6 +318,10 @@ int df_fmu_set_int(df_fmu *F, unsigned vr, int32_t v)
     }
     if (d->role == DFM_ACT_STATUS) {
         F->hal.act_status[d->channel] = (int)v;
+        return 0;
+    }
+    if (d->role == DFM_PARAM && d->channel >= 0) {
+        F->st.i[d->channel] = v;
         return 0;
     }
     return d->role == DFM_PARAM ? folded(F, d, (double)v) : not_input(F, d);

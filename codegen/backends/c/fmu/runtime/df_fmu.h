@@ -48,7 +48,9 @@ struct df_hal {
 #define DFM_ERROR_CODE 8   /* output: the error's code */
 #define DFM_ERROR_ELEMENT 9 /* output: the diagram element that raised it */
 #define DFM_TICKS 10       /* output: ticks run */
-#define DFM_PARAM 11       /* parameter: an attribute, folded into the code (its start) */
+#define DFM_PARAM 11       /* parameter: an attribute; channel: its index in the state's r
+                            * (Real) or i (Integer), settable before initialisation; or
+                            * -1: folded into the code (only its start is accepted) */
 
 typedef struct {
     const char *name;
