@@ -98,7 +98,15 @@ def compile_program(
     docs/fmu.md "Parameters"); `dualflow gen` and `run` fold them all."""
     with blocks.frozen_heap():
         return _compile(
-            doc, language, mapping, overrides, loader, provenance, dump, measured, check,
+            doc,
+            language,
+            mapping,
+            overrides,
+            loader,
+            provenance,
+            dump,
+            measured,
+            check,
             tunable,
         )
 

@@ -8,6 +8,7 @@ Each FMU is built once for the module (four builds, two at a time)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import zipfile
@@ -27,7 +28,7 @@ from fmpy.validation import validate_fmu
 from needs import need_cc
 
 import blocks
-from codegen.backends.c.fmu import FMI_HEADERS, compile_command
+from codegen.backends.c.fmu import FIXED_NOTE, FMI_HEADERS, TUNABLE_NOTE, compile_command
 from codegen.fmu import build_fmu
 from machine import CHANNEL_NAMES, Machine, load_scenario
 
@@ -124,7 +125,13 @@ def c_traces(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, np
 class Slave:
     """One FMU instance through FMPy, FMI 2 or 3, by variable name."""
 
-    def __init__(self, built: Built, name: str, library: Path | None = None) -> None:
+    def __init__(
+        self,
+        built: Built,
+        name: str,
+        library: Path | None = None,
+        params: dict[str, float] | None = None,
+    ) -> None:
         md = read_model_description(str(built.path))
         self.fmi = 2 if md.fmiVersion.startswith("2") else 3
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -150,6 +157,8 @@ class Slave:
                 **extra,
             )
             self.fmu.instantiate()
+        if params:  # parameters: set before initialisation (instantiated mode)
+            self.set(params, {}, {})
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
         self.t = 0.0
@@ -274,6 +283,10 @@ def test_fmpy_validates(fmus: dict[tuple[str, int], Built], key: tuple[str, int]
         80000.0,
     )
     assert by["tick"].variability == "fixed"
+    # settable before initialisation (FMI's "fixed" parameter) or folded, as described
+    assert by[f"{axis}.Kp"].variability == "fixed"
+    assert TUNABLE_NOTE in (by[f"{axis}.Kp"].description or "")
+    assert FIXED_NOTE in (by[f"{axis}.T_servo"].description or "")
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS_B2B)
@@ -290,18 +303,6 @@ def test_back_to_back_one_tick(
     lp.s.close()
 
 
-def test_two_instances_one_process(fmus: dict[tuple[str, int], Built], c_traces: Any) -> None:
-    """FMI 3: two instances of the same library in one process, stepped in turn on
-    different scenarios, each give the C run's trace of its own scenario."""
-    built = fmus[("pick", 3)]
-    loops = [Loop(Slave(built, sc), sc, 1) for sc in SCENARIOS_B2B]
-    run_loops(loops)
-    for lp, sc in zip(loops, SCENARIOS_B2B, strict=True):
-        assert lp.event == 1, sc
-        assert same(lp.trace(), c_traces[sc]) == [], sc
-        lp.s.close()
-
-
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_ten_ticks_per_step(fmus: dict[tuple[str, int], Built], fmi: int) -> None:
     """Ten ticks per communication step (the inputs held over them): still done, the
@@ -312,6 +313,71 @@ def test_ten_ticks_per_step(fmus: dict[tuple[str, int], Built], fmi: int) -> Non
         assert lp.event == 1
         assert placed(lp) <= 0.001
         lp.s.close()
+
+
+# PickAndPlace's moves at half their speed (the attributes' default is 0.1 m/s)
+SLOW = {"MoveP1.v_max": 0.05, "MoveP2.v_max": 0.05}
+
+
+def peak_speed(trace: dict[str, np.ndarray], tick: float) -> float:
+    """The highest path speed of the arm (x, y), m/s."""
+    return float(np.max(np.hypot(np.diff(trace["x.pos"]), np.diff(trace["y.pos"]))) / tick)
+
+
+def test_two_instances_one_process(
+    fmus: dict[tuple[str, int], Built], c_traces: Any, tmp_path: Path
+) -> None:
+    """FMI 3: two instances of the same library in one process, stepped in turn on
+    different scenarios, one with its moves' v_max set to half before initialisation:
+    each gives the C run of its scenario and attributes bit for bit (`dualflow run --lang
+    c`, the attributes in the scenario); the slow arm peaks at half the speed and still
+    places the object at P2; the parameters read back what was set."""
+    built = fmus[("pick", 3)]
+    data = json.loads((SCENARIOS / "dx_plus10.json").read_text())
+    data["attributes"] = {k: repr(v) for k, v in SLOW.items()}
+    scenario = tmp_path / "dx_plus10_slow.json"
+    scenario.write_text(json.dumps(data))
+    trace = tmp_path / "slow.npz"
+    with ThreadPoolExecutor(1) as pool:  # the C run builds while the FMUs co-simulate
+        ref = pool.submit(
+            run_json, str(PICK), "--lang", "c", "--scenario", str(scenario), "--trace", str(trace)
+        )
+        fast, slow = Slave(built, "fast"), Slave(built, "slow", params=SLOW)
+        assert slow.reals(list(SLOW)) == list(SLOW.values())
+        assert fast.reals(list(SLOW)) == [0.1, 0.1]
+        loops = [Loop(fast, "nominal", 1), Loop(slow, "dx_plus10", 1)]
+        run_loops(loops)
+        assert ref.result()["event"] == "done"
+    for lp in loops:
+        assert lp.event == 1 and placed(lp) <= 0.001
+    assert same(loops[0].trace(), c_traces["nominal"]) == []
+    assert same(loops[1].trace(), load_trace(trace)) == []
+    v_fast, v_slow = (peak_speed(lp.trace(), fast.tick) for lp in loops)
+    assert 0.09 < v_fast < 0.12 and 0.045 < v_slow < 0.06, (v_fast, v_slow)
+    assert len(loops[1].rows) > len(loops[0].rows) + 1000  # 0.45 m at half speed: > 1 s longer
+    for lp in loops:
+        lp.s.close()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_parameters_fixed_after_initialisation(
+    fmus: dict[tuple[str, int], Built], fmi: int
+) -> None:
+    """Setting a parameter after initialisation is an error (its value stays); a period
+    (folded into the schedule) takes only its own value even before; reset restores the
+    start values."""
+    s = Slave(fmus[("pick", fmi)], "late")
+    with pytest.raises(Exception, match=r"status 3 \(error\)"):
+        s.set({"MoveP2.v_max": 0.05}, {}, {})
+    assert s.reals(["MoveP2.v_max"]) == [0.1]
+    s.close()
+    s = Slave(fmus[("pick", fmi)], "early", params={"xAxis.Kp": 50000.0, "xAxis.T_servo": 0.02})
+    assert s.reals(["xAxis.Kp"]) == [50000.0]
+    s.fmu.reset()
+    assert s.reals(["xAxis.Kp"]) == [80000.0]
+    with pytest.raises(Exception, match=r"status 3 \(error\)"):
+        s.set({"xAxis.T_servo": 0.01}, {}, {})
+    s.fmu.freeInstance()
 
 
 def test_error_safe_state_and_reset(fmus: dict[tuple[str, int], Built]) -> None:
@@ -415,7 +481,7 @@ def test_no_user_text_unescaped() -> None:
 
     from codegen import compile_program
     from codegen.backends.c import c_string
-    from codegen.backends.c.fmu import FIXED_NOTE, FmuParameter, fmu_files
+    from codegen.backends.c.fmu import FmuParameter, fmu_files
 
     hostile = 'x"</ScalarVariable><!-- */ #include <y> ??/ \\ & é'
     mapped = compile_program(blocks.load(SERVO), language="c").mapped

@@ -46,10 +46,10 @@ def doc2res(
     tunable: bool = False,
 ) -> ResProgram:
     """The elaborated program. `ctx`: the checker's context of `doc` (with `loader`), when
-    the caller checked it: what it resolved (types, interfaces, out-ports) is not
-    resolved again. `tunable`: track the program's parameters (its own attributes and those of
-the parts its diagram draws) to the primitives that read them unchanged, for the FMU
-(docs/fmu.md, "Parameters"); the program is the same, `ResProgram.tunable` names them."""
+        the caller checked it: what it resolved (types, interfaces, out-ports) is not
+        resolved again. `tunable`: track the program's parameters (its own attributes and those of
+    the parts its diagram draws) to the primitives that read them unchanged, for the FMU
+    (docs/fmu.md, "Parameters"); the program is the same, `ResProgram.tunable` names them."""
     if doc.kind != "program" or doc.body is None:
         raise CodegenError(f"{doc.name} is a library: only a program can be generated")
     return _Elaborator(doc, loader, dict(overrides or {}), ctx, tunable).run()

@@ -16,7 +16,6 @@ from blocks.model import AttributeDecl
 from .._common import CodegenError, Scalar, leaf_values, scalar_of
 from ._state import ResolveState
 
-
 _NAME = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*")
 
 
@@ -85,11 +84,7 @@ class Attributes(ResolveState):
                 lookup = get if scope is None else scope
                 m = _NAME.fullmatch(text) if self.tunable else None
                 src = lookup(m.group(1)) if m is not None else None
-                if (
-                    isinstance(src, TrackedAttr)
-                    and src.type == t
-                    and not (track and name in track)
-                ):
+                if isinstance(src, TrackedAttr) and src.type == t and not (track and name in track):
                     info = TrackedAttr(a, where, t, self._quiet_value(src), src.param, self)
                 else:
                     value = self.ctx.fold_constant(text, t, lookup)
