@@ -33,6 +33,7 @@ from .backends.c.fmu import (
     FMI_HEADERS,
     FmuParameter,
     binary_dir,
+    cfun_commands,
     compile_command,
     fmu_files,
     model_identifier,
@@ -153,11 +154,13 @@ def build_fmu(
         lib = work / binary_dir(fmi) / f"{ident}.so"
         lib.parent.mkdir(parents=True, exist_ok=True)
         cmd = compile_command(work / "sources", lib, fmi)
-        cached = _cached(files, cmd, work, ident)
+        pre = cfun_commands(work / "sources")  # imported C functions, compiled apart
+        cached = _cached(files, [*(a for c in pre for a in c), *cmd], work, ident)
         if cached is not None and cached.is_file():
             shutil.copy2(cached, lib)  # the same sources and flags: the same library
         else:
-            _compile(cmd, work, timeout_s, memory_bytes)
+            for c in [*pre, cmd]:
+                _compile(c, work, timeout_s, memory_bytes)
             if cached is not None:
                 cached.parent.mkdir(parents=True, exist_ok=True)
                 tmp_copy = cached.with_name(f"{cached.name}.tmp{os.getpid()}")

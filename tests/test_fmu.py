@@ -198,33 +198,41 @@ class Loop:
     communication step, the machine's channels recorded at every tick (after the
     commands, before the machine's step: the row of the C runner's trace)."""
 
-    def __init__(self, slave: Slave, scenario: str, n: int) -> None:
+    def __init__(
+        self,
+        slave: Slave,
+        scenario: str,
+        n: int,
+        positions: dict[str, int] = POSITIONS,
+        touch: bool = True,
+    ) -> None:
         self.s, self.n = slave, n
+        self.positions, self.touch = positions, touch
         self.sc = load_scenario(SCENARIOS / f"{scenario}.json")
         self.m = Machine(self.sc)
         self.rows: list[list[float]] = []
-        self.cmds = [f"{dev}.act.u" for dev in POSITIONS]
+        self.cmds = [f"{dev}.act.u" for dev in positions]
         self.u = [float("nan")] * 3
         self.write()
         self.event = 0
 
     def write(self) -> None:
-        for (_dev, ch), u in zip(POSITIONS.items(), self.s.reals(self.cmds), strict=True):
+        for (_dev, ch), u in zip(self.positions.items(), self.s.reals(self.cmds), strict=True):
             if u != self.u[ch]:  # as the C program: a command is written when it changes
                 self.m.write_actuator(ch, u)
                 self.u[ch] = u
 
     def advance(self) -> bool:
         """One communication step; False once the program is done or out of ticks."""
-        m, s = self.m, self.s
+        m, s, pos = self.m, self.s, self.positions
         left, right = m.read_touch(0)
         s.set(
-            {f"{d}.sensor.x": m.read_position(ch) for d, ch in POSITIONS.items()},
+            {f"{d}.sensor.x": m.read_position(ch) for d, ch in pos.items()},
             {
-                **{f"{d}.sensor.status": m.position_status(ch) for d, ch in POSITIONS.items()},
-                **{f"{d}.act.status": m.actuator_status(ch) for d, ch in POSITIONS.items()},
+                **{f"{d}.sensor.status": m.position_status(ch) for d, ch in pos.items()},
+                **{f"{d}.act.status": m.actuator_status(ch) for d, ch in pos.items()},
             },
-            {"touch.left": bool(left), "touch.right": bool(right)},
+            {"touch.left": bool(left), "touch.right": bool(right)} if self.touch else {},
         )
         s.step(self.n)
         self.write()
@@ -472,6 +480,53 @@ def test_api_endpoint(tmp_path: Path) -> None:
         assert api.post("/api/programs", json={"name": "Open"}).status_code == 201
         open_ = api.get("/api/programs/Open/generate.fmu")  # its control flow never ends
         assert open_.status_code == 422 and error_of(open_)["code"] == "check_failed"
+
+
+FILTERED = ROOT / "examples" / "three_axis_filtered.json"
+AXES = {"axis0": 0, "axis1": 1, "axis2": 2}  # ThreeAxisServo's HAL channels
+
+
+def test_imported_c_function(tmp_path: Path) -> None:
+    """ThreeAxisFiltered (its set points through the imported C function
+    `filters.sp_filter`, docs/cimport.md): the FMU carries the C source, compiled apart
+    with the imported sources' flags (a source file set of its own in
+    buildDescription.xml), validates, and co-simulated in FMPy for 1.2 s gives the trace
+    of `dualflow run --lang c` bit for bit."""
+    need_cc()
+    ticks = 1200  # the ramps and the filter's lag behind them
+    path = build_fmu(blocks.load(FILTERED), tmp_path / "ThreeAxisFiltered.fmu", fmi=3).path
+    assert validate_fmu(str(path)) == []
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        bd = z.read("sources/buildDescription.xml").decode()
+    wrappers = [n.removeprefix("sources/") for n in names if n.startswith("sources/csrc/dfc_")]
+    wrappers = [n for n in wrappers if n.endswith(".c")]
+    assert wrappers and all(f'<SourceFile name="{w}"/>' in bd for w in wrappers)
+    built = Built(path, Path(extract(str(path), str(tmp_path / "unzipped"))))
+    trace = tmp_path / "c.npz"
+    scenario = str(SCENARIOS / "three_axis_10s.json")
+    with ThreadPoolExecutor(1) as pool:  # the C run builds while the FMU co-simulates
+        ref = pool.submit(
+            run_json,
+            str(FILTERED),
+            "--lang",
+            "c",
+            "--scenario",
+            scenario,
+            "--trace",
+            str(trace),
+            "--ticks",
+            str(ticks),
+        )
+        lp = Loop(Slave(built, "filtered"), "three_axis_10s", 1, positions=AXES, touch=False)
+        while len(lp.rows) < ticks and lp.advance():
+            pass
+        assert ref.result()["event"] == "stopped"
+    assert lp.event == 0
+    c_trace = load_trace(trace)
+    assert same(lp.trace(), c_trace) == []
+    assert np.ptp(lp.trace()["x.pos"]) > 0.005  # the x axis followed its ramp (7 mm)
+    lp.s.close()
 
 
 def test_no_user_text_unescaped() -> None:

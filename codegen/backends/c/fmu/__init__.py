@@ -5,6 +5,7 @@ added is a HAL over the FMU's variables and the FMI wrapper (`runtime/`), and th
 variables' table and model description drawn from the IR (`_model.py`).
 
     fmu_files(mapped, fmi, parameters, provenance=True) -> {archive path: text}
+    cfun_commands(sources_dir) -> [[argv]]             # imported C functions, run first
     compile_command(sources_dir, out, fmi) -> [argv]   # the shared library, strict flags
     FMI_HEADERS                                        # the official FMI headers (BSD)
 
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from ...._common import CodegenError
 from ....ir.map import MappedProgram
+from ... import cfun, cfun_build
 from .. import _build
 from .._emit import CEmitter, emit_module
 from ._model import (
@@ -61,6 +63,12 @@ def fmu_files(
         raise CodegenError(f"FMI version {fmi} is not 2 or 3")
     header, source = emit_module(CEmitter(mapped.seq, mapped, provenance))
     src: dict[str, str] = {"program.h": header, "program.c": source}
+    uses = cfun.used(mapped.seq)
+    if uses:  # imported C functions: their sources, compiled apart (`cfun_commands`)
+        src.update(cfun.files(uses))
+        src["program.c"] = source.replace(
+            '#include "program.h"\n', '#include "program.h"\n#include "csrc/dfc_decls.h"\n', 1
+        )
     for name in PROGRAM_FILES:
         src[name] = (C_RUNTIME / name).read_text(encoding="utf-8")
     for name in (*FMU_FILES, "df_fmi2.c" if fmi == 2 else "df_fmi3.c"):
@@ -73,15 +81,41 @@ def fmu_files(
         files["modelDescription.xml"] = model_description_2(mapped, vs, token)
     else:
         files["modelDescription.xml"] = model_description_3(mapped, vs, token)
-        files["sources/buildDescription.xml"] = build_description(mapped)
+        files["sources/buildDescription.xml"] = build_description(
+            mapped, sorted(n for n in src if _is_wrapper(n))
+        )
     return files
+
+
+def _is_wrapper(name: str) -> bool:
+    """An imported C function's generated wrapper (`csrc/dfc_<digest>.c`), the unit its
+    source is compiled as (codegen/backends/cfun.py)."""
+    return name.startswith(f"csrc/{cfun.PREFIX}") and name.endswith(".c")
+
+
+def _wrappers(sources: Path) -> list[Path]:
+    csrc = sources / "csrc"
+    return sorted(csrc.glob(f"{cfun.PREFIX}*.c")) if csrc.is_dir() else []
+
+
+def cfun_commands(sources: Path) -> list[list[str]]:
+    """The commands compiling the imported C functions of an FMU's `sources/` (none for
+    most programs), each apart with the fixed flags of imported sources
+    (codegen/backends/cfun_build.py, as `dualflow gen`'s Makefile does), into the objects
+    `compile_command` links; run them first."""
+    return [
+        [cfun_build.CC, *cfun_build.USER_FLAGS, "-c", str(w), "-o", str(w.with_suffix(".o"))]
+        for w in _wrappers(sources)
+    ]
 
 
 def compile_command(sources: Path, out: Path, fmi: int, headers: Path = FMI_HEADERS) -> list[str]:
     """gcc with the C back end's strict flags (docs/codegen_c.md, "Build"), building the
     FMU's shared library from its `sources/`; the FMI headers as system headers (they
-    are the standard's, not ours to warn about)."""
+    are the standard's, not ours to warn about). The objects of imported C functions
+    (`cfun_commands`, run before) are linked in."""
     names = [str(sources / f) for f in source_files(fmi)]
+    names += [str(w.with_suffix(".o")) for w in _wrappers(sources)]
     return [
         _build.CC,
         *_build.STRICT,
@@ -106,6 +140,7 @@ __all__ = [
     "FmuParameter",
     "FmuVar",
     "binary_dir",
+    "cfun_commands",
     "compile_command",
     "fmu_files",
     "model_identifier",

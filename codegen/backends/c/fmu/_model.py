@@ -379,7 +379,10 @@ def model_description_3(mapped: MappedProgram, vs: list[FmuVar], token: str) -> 
     return "\n".join(out) + "\n"
 
 
-def build_description(mapped: MappedProgram) -> str:
+def build_description(mapped: MappedProgram, cfun_sources: list[str] | None = None) -> str:
+    """FMI 3's buildDescription.xml: the FMU's sources; `cfun_sources`, the wrappers of
+    imported C functions, as a set of their own (C99, no warnings, -O2 without FMA
+    contraction: codegen/backends/cfun_build.py)."""
     ident = model_identifier(mapped.seq.name)
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
@@ -391,6 +394,15 @@ def build_description(mapped: MappedProgram) -> str:
     out += [
         '      <PreprocessorDefinition name="_POSIX_C_SOURCE" value="200809L"/>',
         "    </SourceFileSet>",
+    ]
+    if cfun_sources:
+        out.append(
+            '    <SourceFileSet language="C99" compiler="gcc" '
+            'compilerOptions="-O2 -ffp-contract=off -fno-common -w">'
+        )
+        out += [f'      <SourceFile name="{_x(f)}"/>' for f in cfun_sources]
+        out.append("    </SourceFileSet>")
+    out += [
         '    <Library name="m"/>',
         '    <Library name="pthread"/>',
         "  </BuildConfiguration>",
