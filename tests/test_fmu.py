@@ -488,7 +488,7 @@ AXES = {"axis0": 0, "axis1": 1, "axis2": 2}  # ThreeAxisServo's HAL channels
 
 def test_imported_c_function(tmp_path: Path) -> None:
     """ThreeAxisFiltered (its set points through the imported C function
-    `filters.sp_filter`, docs/cimport.md): the FMU carries the C source, compiled apart
+    `filters.sp_filter`, docs/language.md §13): the FMU carries the C source, compiled apart
     with the imported sources' flags (a source file set of its own in
     buildDescription.xml), validates, and co-simulated in FMPy for 1.2 s gives the trace
     of `dualflow run --lang c` bit for bit."""
