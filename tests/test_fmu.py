@@ -482,6 +482,23 @@ def test_api_endpoint(tmp_path: Path) -> None:
         assert open_.status_code == 422 and error_of(open_)["code"] == "check_failed"
 
 
+def test_which_parameters_are_settable() -> None:
+    """The rule of docs/fmu.md "Parameters" on PickAndPlace: settable are the attributes
+    its primitives read unchanged; the periods (timers: the schedule), the attributes
+    folded into expressions or others' values and `tick` are fixed (the resolve pass's
+    tracking); `dualflow gen`'s elaboration tracks none."""
+    from codegen.doc2res import doc2res
+
+    doc = blocks.load(PICK)
+    tunable = doc2res(doc, tunable=True).tunable
+    moves = [f"{m}.{a}" for m in ("OpenF", "MoveP1", "MoveP2") for a in ("v_max", "a_max")]
+    settles = [f"{m}.t_settle" for m in ("OpenF", "MoveP1", "MoveP2")]
+    gains = [f"{d}.{k}" for d in POSITIONS for k in ("Kp", "Ki")]
+    opening = ["Grasp.a_close", "Release.v_open", "Release.a_open"]
+    assert sorted(tunable) == sorted([*moves, *settles, *gains, *opening])
+    assert doc2res(doc).tunable == set()
+
+
 FILTERED = ROOT / "examples" / "three_axis_filtered.json"
 AXES = {"axis0": 0, "axis1": 1, "axis2": 2}  # ThreeAxisServo's HAL channels
 

@@ -10,6 +10,7 @@ from blocks import AttrInfo, Document, SourceRef, function_events
 from blocks import Part as DefPart
 from blocks import expr as ex
 from blocks import types as ty
+from blocks.cimport import parse_symbol
 from blocks.model import (
     AttributeDecl,
     CompositeImpl,
@@ -154,7 +155,8 @@ class Instances(ResolveState):
             length=length,
             events=function_events(fn.events),
         )
-        if self.tunable and kind == "primitive":
+        if self.tunable and kind == "primitive" and parse_symbol(child.symbol) is None:
+            # the std bodies read their attributes (an imported C function has none)
             child.params = self._attr_params(cenv, child.attrs)
         self.parts[path] = child
         in_ports = list(fn.inputs)
