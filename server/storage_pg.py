@@ -6,15 +6,20 @@
                             write's notification, handed to the event streams
                             (server/events.py)
 
-Every write is one transaction. `commit` locks the document's row (`SELECT … FOR UPDATE`)
-and checks `base_revision` against it, so of several processes writing on one base one
-wins and the others get `StaleRevision` (409) once it committed; revision numbers are
-`latest + 1` under that lock, gap-free per document. Each accepted write sends
-`NOTIFY dualflow_revisions` in its own transaction, so the notification goes out exactly
-when the revision is visible (and never for a rolled-back one). Reads are one transaction
-each (READ COMMITTED: a stored revision never changes). Acknowledged writes are durable
-as PostgreSQL commits them (`synchronous_commit` as the server is configured, on by
-default).
+Every write is one transaction, and `create` and `commit` are one statement each, so one
+round trip to the database (the pool's connections are in autocommit: a statement is its
+own transaction). `commit` is a conditional update of the document's row
+(`UPDATE documents SET latest = base + 1 … WHERE latest = base`) whose returned row feeds
+the insert of the revision and its `NOTIFY dualflow_revisions`: the update locks the row
+until the statement committed, and a concurrent write on the same base waits for that
+lock, then finds `latest` changed and updates nothing, so of several processes writing on
+one base one wins and the others get `StaleRevision` (409) once it committed; revision
+numbers are `latest + 1` under that lock, gap-free per document. The notification is
+sent on commit, so it goes out exactly when the revision is visible (and never for a
+rolled-back one). Reads are one statement or a few, each its own transaction (READ
+COMMITTED: a stored revision never changes). Acknowledged writes are durable as PostgreSQL
+commits them (`synchronous_commit` as the server is configured, on by default): the
+answer to a statement in autocommit comes after its commit.
 """
 
 from __future__ import annotations
@@ -76,7 +81,13 @@ class PostgresStorage:
         except psycopg.OperationalError as exc:
             raise StorageError(f"cannot connect to {redacted(url)}: {exc}") from exc
         self._pool = ConnectionPool(
-            url, min_size=1, max_size=pool_size, timeout=timeout_s, open=True, name="dualflow"
+            url,
+            min_size=1,
+            max_size=pool_size,
+            timeout=timeout_s,
+            open=True,
+            name="dualflow",
+            kwargs={"autocommit": True},  # one statement, one transaction, one round trip
         )
 
     @property
@@ -89,18 +100,24 @@ class PostgresStorage:
     @contextmanager
     def _tx(self) -> Iterator[psycopg.Connection[Any]]:
         """One transaction on a pooled connection: committed on success, else rolled back."""
+        with self._pool.connection() as con, con.transaction():
+            yield con
+
+    @contextmanager
+    def _con(self) -> Iterator[psycopg.Connection[Any]]:
+        """A pooled connection in autocommit: each statement is its own transaction."""
         with self._pool.connection() as con:
             yield con
 
     def server_version(self) -> str:
-        with self._tx() as con:
+        with self._con() as con:
             row = con.execute("SHOW server_version").fetchone()
         return str(row[0]) if row else "?"
 
     # -- reading -----------------------------------------------------------------------
 
     def list_documents(self, kind: DocumentKind) -> list[DocumentSummary]:
-        with self._tx() as con:
+        with self._con() as con:
             rows = con.execute(
                 "SELECT name, latest, created_at, updated_at FROM documents"
                 ' WHERE kind = %s ORDER BY name COLLATE "C"',
@@ -118,20 +135,16 @@ class PostgresStorage:
         ]
 
     @staticmethod
-    def _latest(
-        con: psycopg.Connection[Any], kind: DocumentKind, name: str, *, lock: bool = False
-    ) -> int:
+    def _latest(con: psycopg.Connection[Any], kind: DocumentKind, name: str) -> int:
         row = con.execute(
-            "SELECT latest FROM documents WHERE kind = %s AND name = %s"
-            + (" FOR UPDATE" if lock else ""),
-            (kind, name),
+            "SELECT latest FROM documents WHERE kind = %s AND name = %s", (kind, name)
         ).fetchone()
         if row is None:
             raise NotFound(kind, name)
         return int(row[0])
 
     def latest_revision(self, kind: DocumentKind, name: str) -> int:
-        with self._tx() as con:
+        with self._con() as con:
             return self._latest(con, kind, name)
 
     _COLUMNS = "revision, created_at, change, author, comment, operations, restored_from"
@@ -154,7 +167,7 @@ class PostgresStorage:
         )
 
     def get_revision(self, kind: DocumentKind, name: str, revision: int | None = None) -> Revision:
-        with self._tx() as con:
+        with self._con() as con:
             if revision is None:
                 revision = self._latest(con, kind, name)
             row = con.execute(
@@ -183,7 +196,7 @@ class PostgresStorage:
         return Revision(meta, None, ops, replayed=count, data=tree, size=size)
 
     def get_delta(self, kind: DocumentKind, name: str, revision: int) -> str | None:
-        with self._tx() as con:
+        with self._con() as con:
             row = con.execute(
                 "SELECT delta FROM revisions WHERE kind = %s AND name = %s AND revision = %s",
                 (kind, name, revision),
@@ -191,7 +204,7 @@ class PostgresStorage:
         return None if row is None or row[0] is None else str(row[0])
 
     def store_snapshot(self, kind: DocumentKind, name: str, revision: int, document: str) -> None:
-        with self._tx() as con:
+        with self._con() as con:
             con.execute(
                 "UPDATE revisions SET document = %s WHERE kind = %s AND name = %s"
                 " AND revision = %s AND document IS NULL",
@@ -199,7 +212,7 @@ class PostgresStorage:
             )
 
     def list_revisions(self, kind: DocumentKind, name: str) -> list[RevisionMeta]:
-        with self._tx() as con:
+        with self._con() as con:
             self._latest(con, kind, name)
             rows = con.execute(
                 f"SELECT {self._COLUMNS} FROM revisions"
@@ -216,7 +229,7 @@ class PostgresStorage:
     ) -> list[RevisionChange]:
         out: list[RevisionChange] = []
         size = 0
-        with self._tx() as con:
+        with self._con() as con:
             self._latest(con, kind, name)
             rows = con.execute(
                 f"SELECT {self._COLUMNS} FROM revisions"
@@ -233,38 +246,45 @@ class PostgresStorage:
 
     # -- writing -----------------------------------------------------------------------
 
+    # The revision's columns, inserted from the row a data-modifying statement returned
+    _NEW_REVISION = (
+        "INSERT INTO revisions (kind, name, revision, created_at, change, author, comment,"
+        " operations, restored_from, document, delta)"
+        " SELECT %(kind)s, %(name)s, latest, %(now)s, %(change)s, %(author)s, %(comment)s,"
+        " %(operations)s, %(restored_from)s, %(document)s, %(delta)s FROM doc"
+        " RETURNING revision"
+    )
+    # ... and its notification, sent on commit (a plain CTE runs only when it is read)
+    _NOTIFY = " SELECT revision, pg_notify(%(channel)s, %(payload)s) FROM rev"
+
     @staticmethod
-    def _insert(
-        con: psycopg.Connection[Any],
-        kind: DocumentKind,
-        name: str,
-        revision: int,
-        new: NewRevision,
-    ) -> RevisionMeta:
+    def _params(
+        kind: DocumentKind, name: str, revision: int, new: NewRevision, now: str
+    ) -> dict[str, Any]:
         if new.document is None and (new.delta is None or revision == 1):
             raise ValueError("a new revision needs its document (or, after the first, a delta)")
-        now = _now()
         ops = json.dumps(new.operations, ensure_ascii=False) if new.operations is not None else None
-        con.execute(
-            "INSERT INTO revisions (kind, name, revision, created_at, change, author, comment,"
-            " operations, restored_from, document, delta)"
-            " VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s)",
-            (
-                kind,
-                name,
-                revision,
-                now,
-                new.change,
-                new.author,
-                new.comment,
-                ops,
-                new.restored_from,
-                new.document,
-                new.delta,
-            ),
-        )
-        payload = json.dumps({"kind": kind, "name": name, "revision": revision})
-        con.execute("SELECT pg_notify(%s, %s)", (CHANNEL, payload))  # sent on commit
+        return {
+            "kind": kind,
+            "name": name,
+            "revision": revision,
+            "base": revision - 1,
+            "now": now,
+            "change": new.change,
+            "author": new.author,
+            "comment": new.comment,
+            "operations": ops,
+            "restored_from": new.restored_from,
+            "document": new.document,
+            "delta": new.delta,
+            "channel": CHANNEL,
+            "payload": json.dumps({"kind": kind, "name": name, "revision": revision}),
+        }
+
+    @staticmethod
+    def _meta(
+        kind: DocumentKind, name: str, revision: int, new: NewRevision, now: str
+    ) -> RevisionMeta:
         return RevisionMeta(
             kind=kind,
             name=name,
@@ -278,41 +298,51 @@ class PostgresStorage:
         )
 
     def create(self, kind: DocumentKind, name: str, new: NewRevision) -> RevisionMeta:
-        with self._tx() as con:
-            now = _now()
-            # a concurrent create of the same name waits on the key, then inserts nothing
-            inserted = con.execute(
-                "INSERT INTO documents (kind, name, latest, created_at, updated_at)"
-                " VALUES (%s, %s, 1, %s, %s) ON CONFLICT (kind, name) DO NOTHING",
-                (kind, name, now, now),
-            ).rowcount
-            if inserted != 1:
+        now = _now()
+        params = self._params(kind, name, 1, new, now)
+        with self._con() as con:
+            # one statement: a concurrent create of the same name waits on the key, then
+            # inserts nothing (and so no revision and no notification)
+            row = con.execute(
+                "WITH doc AS (INSERT INTO documents (kind, name, latest, created_at, updated_at)"
+                " VALUES (%(kind)s, %(name)s, 1, %(now)s, %(now)s)"
+                " ON CONFLICT (kind, name) DO NOTHING RETURNING latest),"
+                f" rev AS ({self._NEW_REVISION})" + self._NOTIFY,
+                params,
+            ).fetchone()
+            if row is None:
                 raise AlreadyExists(kind, name, self._latest(con, kind, name))
-            return self._insert(con, kind, name, 1, new)
+        return self._meta(kind, name, 1, new, now)
 
     def commit(
         self, kind: DocumentKind, name: str, base_revision: int, new: NewRevision
     ) -> RevisionMeta:
-        with self._tx() as con:
-            current = self._latest(con, kind, name, lock=True)  # held until commit
-            if current != base_revision:
-                raise StaleRevision(kind, name, base_revision, current)
-            meta = self._insert(con, kind, name, current + 1, new)
-            con.execute(
-                "UPDATE documents SET latest = %s, updated_at = %s WHERE kind = %s AND name = %s",
-                (current + 1, meta.created_at.isoformat(), kind, name),
-            )
-            return meta
+        now = _now()
+        revision = base_revision + 1
+        params = self._params(kind, name, revision, new, now)
+        with self._con() as con:
+            # one statement, one transaction: the row's update is conditional on the base
+            # (a concurrent one waits for its lock, then sees `latest` changed and updates
+            # nothing), and the revision and its notification come from the updated row
+            row = con.execute(
+                "WITH doc AS (UPDATE documents SET latest = %(revision)s, updated_at = %(now)s"
+                " WHERE kind = %(kind)s AND name = %(name)s AND latest = %(base)s"
+                f" RETURNING latest), rev AS ({self._NEW_REVISION})" + self._NOTIFY,
+                params,
+            ).fetchone()
+            if row is None:  # nothing written: the base is stale, or there is no document
+                raise StaleRevision(kind, name, base_revision, self._latest(con, kind, name))
+        return self._meta(kind, name, revision, new, now)
 
     # -- metadata ----------------------------------------------------------------------
 
     def get_meta(self, key: str) -> str | None:
-        with self._tx() as con:
+        with self._con() as con:
             row = con.execute("SELECT value FROM meta WHERE key = %s", (key,)).fetchone()
         return None if row is None else str(row[0])
 
     def set_meta(self, key: str, value: str) -> None:
-        with self._tx() as con:
+        with self._con() as con:
             con.execute(
                 "INSERT INTO meta (key, value) VALUES (%s, %s)"
                 " ON CONFLICT (key) DO UPDATE SET value = excluded.value",
@@ -323,7 +353,7 @@ class PostgresStorage:
 
     def set_user(self, name: str, password_hash: str) -> bool:
         """Add a user or replace its password hash; whether the user is new."""
-        with self._tx() as con:
+        with self._con() as con:
             row = con.execute(
                 "INSERT INTO users (name, password, created_at) VALUES (%s, %s, %s)"
                 " ON CONFLICT (name) DO UPDATE SET password = excluded.password"
@@ -333,12 +363,12 @@ class PostgresStorage:
         return bool(row and row[0])
 
     def user_password(self, name: str) -> str | None:
-        with self._tx() as con:
+        with self._con() as con:
             row = con.execute("SELECT password FROM users WHERE name = %s", (name,)).fetchone()
         return None if row is None else str(row[0])
 
     def count_users(self) -> int:
-        with self._tx() as con:
+        with self._con() as con:
             row = con.execute("SELECT count(*) FROM users").fetchone()
         return int(row[0]) if row else 0
 
@@ -350,7 +380,7 @@ class PostgresStorage:
         label: str | None,
         expires_at: str | None,
     ) -> None:
-        with self._tx() as con:
+        with self._con() as con:
             con.execute(
                 'INSERT INTO credentials (secret, kind, "user", label, created_at, expires_at)'
                 " VALUES (%s, %s, %s, %s, %s, %s)",
@@ -359,7 +389,7 @@ class PostgresStorage:
 
     def credential_user(self, secret: str, kind: CredentialKind, now: str) -> str | None:
         """The user of an unexpired credential (`now` and `expires_at` are ISO UTC)."""
-        with self._tx() as con:
+        with self._con() as con:
             row = con.execute(
                 'SELECT "user" FROM credentials WHERE secret = %s AND kind = %s'
                 " AND (expires_at IS NULL OR expires_at > %s)",
@@ -368,7 +398,7 @@ class PostgresStorage:
         return None if row is None else str(row[0])
 
     def delete_credential(self, secret: str) -> None:
-        with self._tx() as con:
+        with self._con() as con:
             con.execute("DELETE FROM credentials WHERE secret = %s", (secret,))
 
     # -- change events -----------------------------------------------------------------

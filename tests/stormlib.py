@@ -7,9 +7,12 @@ each process, an editor's event stream on each, and what must hold afterwards.
                             stream's events exactly the revisions after its start, in order
 
 Each operation adds a variable with a name of its own (`w<writer>_<k>`), so that the final
-document shows every acknowledged one. A writer sends its operation on the revision it
-believes latest and, on 409, again on the `current_revision` the refusal names, until it
-is accepted; a writer whose server is gone stops (its last operation unacknowledged).
+document shows every acknowledged one. The writers ask for the answer as a diff
+(docs/api.md, "Large documents"): they do not draw the document, so the server's work per
+write is the edit, its check and its commit, not the whole document sent back each time.
+A writer sends its operation on the revision it believes latest and, on 409, again on the
+`current_revision` the refusal names, until it is accepted; a writer whose server is gone
+stops (its last operation unacknowledged).
 `kill=(server, after_acks)` sends SIGKILL to that server once that many operations were
 acknowledged. Used by tests/test_api_storm.py and bench/write_storm_db.py.
 """
@@ -151,7 +154,12 @@ def storm(
                 ops = [{"op": "add_variable", "view": "df1", "type": "REAL", "name": name}]
                 attempt = 0
                 while True:
-                    body = {"base_revision": base, "operations": ops, "author": f"w{i}"}
+                    body = {
+                        "base_revision": base,
+                        "operations": ops,
+                        "author": f"w{i}",
+                        "answer": "diff",  # a writer that does not draw the document
+                    }
                     try:
                         r = http.post(f"/api/programs/{program}/operations", json=body)
                     except httpx.HTTPError:
