@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from datetime import datetime
 from typing import Any
 
@@ -143,8 +144,10 @@ def _write_history(
         with target._write() as con:
             _insert_all(con, "?", kind, name, rows, *times)
         return
+    from .storage_pg import to_pg_text  # a comment or author with NUL, as it stores them
+
     with target._tx() as con:  # type: ignore[attr-defined]  # PostgresStorage
-        _insert_all(con, "%s", kind, name, rows, *times)
+        _insert_all(con, "%s", kind, name, rows, *times, text=to_pg_text)
 
 
 def _insert_all(
@@ -155,6 +158,7 @@ def _insert_all(
     rows: list[Any],
     created_at: str,
     updated_at: str,
+    text: Callable[[str | None], str | None] = lambda t: t,
 ) -> None:
     marks = ", ".join([mark] * 5)
     con.execute(
@@ -174,8 +178,8 @@ def _insert_all(
                 m.revision,
                 _iso(m.created_at),
                 m.change,
-                m.author,
-                m.comment,
+                text(m.author),
+                text(m.comment),
                 ops,
                 m.restored_from,
                 rev.document,

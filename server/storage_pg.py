@@ -70,6 +70,25 @@ def redacted(url: str) -> str:
     return f"postgresql://{user}{host}{port}/{info.get('dbname') or ''}"
 
 
+# PostgreSQL's text cannot hold NUL, which a revision's comment and author may (they are
+# free text: SQLite stores them as they came). Such a text, and one that starts with the
+# marker itself, is stored as the marker followed by its JSON form; every other text as
+# it is (so what older versions wrote reads back unchanged).
+_MARK = "\ue000"
+
+
+def to_pg_text(text: str | None) -> str | None:
+    if text is None or ("\x00" not in text and not text.startswith(_MARK)):
+        return text
+    return _MARK + json.dumps(text)
+
+
+def from_pg_text(text: str | None) -> str | None:
+    if text is None or not text.startswith(_MARK):
+        return text
+    return str(json.loads(text[1:]))
+
+
 class PostgresStorage:
     """PostgreSQL through a psycopg connection pool (`pool_size` connections at most)."""
 
@@ -160,8 +179,8 @@ class PostgresStorage:
             revision=int(revision),
             created_at=datetime.fromisoformat(created),
             change=change,
-            author=author,
-            comment=comment,
+            author=from_pg_text(author),
+            comment=from_pg_text(comment),
             operation_count=len(ops) if ops is not None else 0,
             restored_from=restored_from,
         )
@@ -271,8 +290,8 @@ class PostgresStorage:
             "base": revision - 1,
             "now": now,
             "change": new.change,
-            "author": new.author,
-            "comment": new.comment,
+            "author": to_pg_text(new.author),
+            "comment": to_pg_text(new.comment),
             "operations": ops,
             "restored_from": new.restored_from,
             "document": new.document,

@@ -108,6 +108,21 @@ def test_stale_base_is_refused_and_nothing_is_written(store: Storage) -> None:
     assert [store.get_revision("program", "P", n).document for n in (1, 2)] == ["a", "b"]
 
 
+def test_comments_and_authors_keep_every_character(store: Storage) -> None:
+    # PostgreSQL's text holds no NUL: server/storage_pg.py stores such a text in a marked
+    # JSON form; the marker itself at the start must read back too
+    texts = ["a\x00b", "\ue000", "\ue000\"x\x00\"", "\\u0000", "\x07\u2028\U0001f600", ""]
+    store.create("program", "P", _new("a", author=texts[0], comment=texts[1]))
+    for k, text in enumerate(texts[1:], start=1):
+        store.commit("program", "P", k, _new(str(k), author=text, comment=texts[k - 1]))
+    metas = store.list_revisions("program", "P")
+    assert [m.author for m in metas] == texts
+    assert [m.comment for m in metas] == [texts[1], *texts[:-1]]
+    assert store.get_revision("program", "P", 3).meta.author == texts[2]
+    changes = store.revisions_after("program", "P", 0, limit=10, max_bytes=1 << 20)
+    assert [c.meta.author for c in changes] == texts
+
+
 def test_unknown_documents_and_revisions(store: Storage) -> None:
     with pytest.raises(NotFound):
         store.get_revision("program", "Nope")
