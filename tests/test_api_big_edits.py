@@ -2,7 +2,9 @@
 large documents"): every revision stored as a delta reads back as written (history,
 restore, export, another Storage object on the file); the document cache follows writes
 made through another Storage object; a local edit answers the diff the edit of the whole
-document gives; a large document's diagnostics come from the background check.
+document gives; a large document's diagnostics come from the background check. The stored
+revisions and the second Storage object are tested on both databases (tests/conftest.py's
+`both_databases`).
 
 The documents here are small; `inline_check_max_bytes=0` makes every document "large", so
 the paths the 100,000-block program takes (bench/api_load.py) run in a second."""
@@ -33,7 +35,7 @@ from blocks import (
 from server.doccache import DocumentCache
 from server.localedit import apply_local
 from server.routers.deps import library_loader
-from server.storage import NewRevision, SqliteStorage
+from server.storage import NewRevision, open_storage, sqlite_path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 from _big import big_program, edit_batch
@@ -58,15 +60,24 @@ def _edit(api: Any, base: int, ops: list[dict[str, Any]], answer: str) -> dict[s
     return out
 
 
-def _stored_snapshots(db: Path) -> tuple[int, int]:
-    with sqlite3.connect(db) as con:
-        rows = con.execute(
-            "SELECT count(*), count(document) FROM revisions WHERE name = 'P'"
-        ).fetchone()
-    return int(rows[0]), int(rows[1])
+def _stored_snapshots(url: str) -> tuple[int, int]:
+    """Revisions of P and how many of them hold their whole document, on either database."""
+    sql = "SELECT count(*), count(document) FROM revisions WHERE name = 'P'"
+    if url.startswith("postgresql"):
+        import psycopg
+
+        with psycopg.connect(url) as pg:
+            row = pg.execute(sql).fetchone()
+    else:
+        with sqlite3.connect(sqlite_path(url)) as con:
+            row = con.execute(sql).fetchone()
+    assert row is not None
+    return int(row[0]), int(row[1])
 
 
-def test_every_revision_reads_back_as_the_replay_of_the_answers(tmp_path: Path) -> None:
+def test_every_revision_reads_back_as_the_replay_of_the_answers(
+    tmp_path: Path, both_databases: str
+) -> None:
     with client(tmp_path, inline_check_max_bytes=0) as api:
         api.app.state.documents = DocumentCache(snapshot_every=3)
         revision = _create(api)
@@ -88,7 +99,7 @@ def test_every_revision_reads_back_as_the_replay_of_the_answers(tmp_path: Path) 
             revision = out["revision"]
             expected[revision] = tree
             diffs[revision] = out["diff"]
-        total, snapshots = _stored_snapshots(tmp_path / "dualflow.db")
+        total, snapshots = _stored_snapshots(both_databases)
         assert total == 11 and 1 < snapshots < total  # deltas, and snapshots now and then
         for number, want in expected.items():
             got = api.get("/api/programs/P", params={"revision": number}).json()
@@ -103,7 +114,7 @@ def test_every_revision_reads_back_as_the_replay_of_the_answers(tmp_path: Path) 
         assert r.status_code == 200, r.text
         assert r.json()["document"] == expected[3]
         expected[revision + 1] = expected[3]
-    reopened = SqliteStorage(tmp_path / "dualflow.db")
+    reopened = open_storage(both_databases)
     try:
         for number, want in expected.items():
             assert reopened.get_revision("program", "P", number).document == canonical_text(want)
@@ -111,8 +122,10 @@ def test_every_revision_reads_back_as_the_replay_of_the_answers(tmp_path: Path) 
         reopened.close()
 
 
-def test_two_storage_objects_on_one_file_see_each_others_writes(tmp_path: Path) -> None:
-    other = SqliteStorage(tmp_path / "dualflow.db")
+def test_two_storage_objects_on_one_database_see_each_others_writes(
+    tmp_path: Path, both_databases: str
+) -> None:
+    other = open_storage(both_databases)
     try:
         with client(tmp_path, inline_check_max_bytes=0) as api:
             base = _create(api)

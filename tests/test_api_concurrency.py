@@ -1,5 +1,7 @@
-"""8 concurrent writers, 100 operations each on one program, against a real server:
-no lost update, no duplicated revision, every stale write refused with 409."""
+"""8 concurrent writers on one program, against a real server: no lost update, no
+duplicated revision, every stale write refused with 409. On both databases: 100
+operations each on SQLite, fewer on PostgreSQL (its full form is the two-process storm of
+tests/test_api_storm.py; here one process and a read before each write)."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from typing import Any
 
 import httpx
 import pytest
+import serverlib
 from serverlib import make_valid_program, running_server
 
 from blocks import check, document_from_json, has_errors, parse_operations
@@ -18,7 +21,7 @@ from blocks import check, document_from_json, has_errors, parse_operations
 pytestmark = pytest.mark.slow  # 8 writers, many edits (docs/testing.md)
 
 WRITERS = 8
-OPS_EACH = 100
+OPS_EACH = {"sqlite": 100, "postgresql": 16}  # the suite's budget (docs/testing.md)
 
 
 def _operations(writer: int, k: int, variable: str) -> list[dict[str, Any]]:
@@ -31,8 +34,10 @@ def _operations(writer: int, k: int, variable: str) -> list[dict[str, Any]]:
     return [{"op": "rename", "view": "df1", "element": variable, "name": f"w{writer}_{k}"}]
 
 
-def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
-    with running_server(tmp_path / "dualflow.db") as server:
+def test_concurrent_writers_lose_nothing(tmp_path: Path, both_databases: str) -> None:
+    ops_each = OPS_EACH["postgresql" if both_databases.startswith("postgresql") else "sqlite"]
+    db = serverlib.database(tmp_path)
+    with running_server(db, log=tmp_path / "server.log") as server:
         with httpx.Client(base_url=server.url, timeout=30.0) as http:
             result = make_valid_program(http)
             base = result["revision"]
@@ -57,7 +62,7 @@ def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
             rng = random.Random(i)
             with httpx.Client(base_url=server.url, timeout=30.0) as http:
                 barrier.wait()
-                for k in range(OPS_EACH):
+                for k in range(ops_each):
                     ops = _operations(i, k, variables[i])
                     attempt = 0
                     while True:
@@ -100,16 +105,16 @@ def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
             t.join(timeout=120)
         elapsed = time.monotonic() - started
         assert problems == []
-        assert len(acked) == WRITERS * OPS_EACH
+        assert len(acked) == WRITERS * ops_each
         # The acknowledged writes are exactly the revisions after the set-up, none missing.
-        expected = set(range(start_revision + 1, start_revision + 1 + WRITERS * OPS_EACH))
+        expected = set(range(start_revision + 1, start_revision + 1 + WRITERS * ops_each))
         assert set(acked) == expected
 
         verify_start = time.monotonic()
         with httpx.Client(base_url=server.url, timeout=30.0) as http:
             history = http.get("/api/programs/P/revisions").json()
             numbers = [h["revision"] for h in history]
-            assert numbers == list(range(1, start_revision + 1 + WRITERS * OPS_EACH))
+            assert numbers == list(range(1, start_revision + 1 + WRITERS * ops_each))
             for number, (ops, document) in sorted(acked.items()):
                 stored = http.get("/api/programs/P", params={"revision": number}).json()
                 sent = [op.model_dump(mode="json") for op in parse_operations(ops)]

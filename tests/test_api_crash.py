@@ -1,5 +1,6 @@
 """A server killed with SIGKILL in the middle of a stream of writes restarts with every
-acknowledged revision intact."""
+acknowledged revision intact, on both databases (tests/conftest.py's `both_databases`; on
+PostgreSQL, the restarted process reads what the killed one had committed)."""
 
 from __future__ import annotations
 
@@ -9,14 +10,18 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import pytest
+import serverlib
 from serverlib import ServerProcess, make_valid_program
+
+pytestmark = pytest.mark.usefixtures("both_databases")
 
 ACKS_BEFORE_KILL = 40
 
 
 def test_acknowledged_revisions_survive_sigkill(tmp_path: Path) -> None:
-    db = tmp_path / "dualflow.db"
-    server = ServerProcess(db)
+    db = serverlib.database(tmp_path)
+    server = ServerProcess(db, log=tmp_path / "server.log")
     acked: dict[int, dict[str, Any]] = {}
     enough = threading.Event()
     stop = threading.Event()
@@ -68,7 +73,7 @@ def test_acknowledged_revisions_survive_sigkill(tmp_path: Path) -> None:
         server.kill()
 
     time.sleep(0.1)
-    restarted = ServerProcess(db)
+    restarted = ServerProcess(db, log=tmp_path / "server.log")
     try:
         with httpx.Client(base_url=restarted.url, timeout=10.0) as http:
             latest = http.get("/api/programs/P").json()["revision"]
