@@ -1,5 +1,7 @@
 """Host and Origin checks, authentication, and the 3D view's viser server behind the
-proxy (docs/security.md; server/guard.py, server/auth.py, server/view3d/scene.py).
+proxy (docs/security.md; server/guard.py, server/auth.py, server/view3d/scene.py). What
+is stored (accounts, tokens, sessions, authors) is tested on both databases
+(tests/conftest.py's `database_url`); the Host, Origin and route-by-route checks on one.
 
 Routes are iterated from the app itself, so a route added later is covered too."""
 
@@ -24,7 +26,7 @@ from server.app import create_app
 from server.auth import add_user, new_token
 from server.guard import allowed_hosts
 from server.settings import Settings
-from server.storage import SqliteStorage
+from server.storage import SqliteStorage, open_storage
 
 FOREIGN_HOST = "attacker.example"
 FOREIGN_ORIGIN = "http://evil.example"
@@ -220,14 +222,25 @@ def test_the_viser_websocket_only_through_the_checked_proxy(live: ServerProcess)
 # Authentication
 
 
-@pytest.fixture
-def authed(tmp_path: Path) -> Iterator[tuple[TestClient, str]]:
-    """An app with auth on, a user alice (password `correct horse`) and her token."""
-    app = _app(tmp_path, auth=True)
+def _with_alice(app: Any) -> Iterator[tuple[TestClient, str]]:
     add_user(app.state.storage, "alice", "correct horse")
     token = new_token(app.state.storage, "alice", "tests")
     with TestClient(app, base_url=f"http://{LOCAL}") as c:
         yield c, token
+
+
+@pytest.fixture
+def authed(tmp_path: Path) -> Iterator[tuple[TestClient, str]]:
+    """An app with auth on, a user alice (password `correct horse`) and her token."""
+    yield from _with_alice(_app(tmp_path, auth=True))
+
+
+@pytest.fixture
+def authed_db(database_url: str) -> Iterator[tuple[TestClient, str]]:
+    """The same on each database (accounts, tokens and sessions are stored: the tests of
+    what they do run on both; the route-by-route refusals need one)."""
+    settings = Settings(database=database_url, examples_dir=None, auth=True)
+    yield from _with_alice(create_app(settings))
 
 
 def test_every_route_without_credentials_answers_401(authed: tuple[TestClient, str]) -> None:
@@ -259,9 +272,9 @@ def test_every_route_without_credentials_answers_401(authed: tuple[TestClient, s
 
 
 def test_login_sets_a_strict_httponly_session_cookie_and_logout_ends_it(
-    authed: tuple[TestClient, str],
+    authed_db: tuple[TestClient, str],
 ) -> None:
-    c, _ = authed
+    c, _ = authed_db
     for user, password in (("alice", "wrong password"), ("bob", "correct horse")):
         r = c.post("/api/auth/login", json={"user": user, "password": password})
         assert r.status_code == 401 and serverlib.error_of(r)["code"] == "login_failed"
@@ -284,8 +297,10 @@ def test_login_sets_a_strict_httponly_session_cookie_and_logout_ends_it(
     )
 
 
-def test_the_authenticated_user_is_the_revisions_author(authed: tuple[TestClient, str]) -> None:
-    c, token = authed
+def test_the_authenticated_user_is_the_revisions_author(
+    authed_db: tuple[TestClient, str],
+) -> None:
+    c, token = authed_db
     c.headers["Authorization"] = f"Bearer {token}"
     r = c.post("/api/programs", json={"name": "A", "author": "mallory"})
     assert r.status_code == 201
@@ -313,8 +328,8 @@ def test_with_auth_off_the_author_is_as_given(local: TestClient) -> None:
     assert r.status_code == 409
 
 
-def test_passwords_are_stored_as_argon2id_hashes_and_tokens_as_digests(tmp_path: Path) -> None:
-    storage = SqliteStorage(tmp_path / "a.db")
+def test_passwords_are_stored_as_argon2id_hashes_and_tokens_as_digests(database_url: str) -> None:
+    storage = open_storage(database_url)
     assert add_user(storage, "alice", "correct horse") is True
     assert add_user(storage, "alice", "battery staple") is False  # a new password
     token = new_token(storage, "alice")
@@ -324,11 +339,16 @@ def test_passwords_are_stored_as_argon2id_hashes_and_tokens_as_digests(tmp_path:
         add_user(storage, "1bob", "long enough")
     with pytest.raises(ValueError, match="no user"):
         new_token(storage, "carol")
-    con = storage._connection()
+    if isinstance(storage, SqliteStorage):
+        con: Any = storage._connection()
+    else:
+        con = storage._pool.getconn()  # type: ignore[attr-defined]  # PostgresStorage
     (stored,) = con.execute("SELECT password FROM users").fetchone()
     assert stored.startswith("$argon2id$") and "battery" not in stored
     secrets = [row[0] for row in con.execute("SELECT secret FROM credentials")]
     assert token not in secrets and len(secrets) == 1 and len(secrets[0]) == 64
+    if not isinstance(storage, SqliteStorage):
+        storage._pool.putconn(con)  # type: ignore[attr-defined]
     storage.close()
 
 
