@@ -2,7 +2,10 @@
 probe of the issue answered with a 4xx naming the field and rule, job directories removed
 on every failure, a hostile-document corpus through every operation of the OpenAPI, the
 CPU pool's refusal, the run queue's place taken before any compile, process groups killed
-on cancel. Real app, real child processes, real gcc (docs/api.md "Bounds")."""
+on cancel. Real app, real child processes, real gcc (docs/api.md "Bounds"). The tests whose input is
+stored (control characters in a comment, hostile values in valid requests, the values per
+body) run on both databases (tests/conftest.py's `both_databases`): PostgreSQL's text
+holds no NUL, for one."""
 
 from __future__ import annotations
 
@@ -110,9 +113,7 @@ def test_mapping_files_only_from_the_mappings_dir(tmp_path: Path, job_tmp: Path)
     )
     (mappings / "huge.json").write_text(json.dumps({"processors": 10_000_000, "tasks": []}))
     (mappings / "broken.json").write_text("{")
-    app = create_app(
-        settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, mappings_dir=str(mappings))
-    )
+    app = create_app(settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, mappings_dir=str(mappings)))
     with TestClient(app) as c:
         for name in ("two", "two.json"):
             r = c.post("/api/programs/PickAndPlace/generate", json={"mapping": name})
@@ -172,9 +173,7 @@ def _nested(depth: int) -> Any:
 
 
 @pytest.mark.parametrize("op", ["add_constant", "update_constant"])
-def test_deeply_nested_constant_values_are_refused(
-    api: TestClient, job_tmp: Path, op: str
-) -> None:
+def test_deeply_nested_constant_values_are_refused(api: TestClient, job_tmp: Path, op: str) -> None:
     rev = _latest(api)
     item = {"op": op, "view": "df1", "type": "real", "value": _nested(400)}
     if op == "update_constant":
@@ -189,7 +188,7 @@ def test_deeply_nested_constant_values_are_refused(
     assert _jobs_left(job_tmp) == []
 
 
-def test_text_must_be_unicode(api: TestClient) -> None:
+def test_text_must_be_unicode(both_databases: str, api: TestClient) -> None:
     rev = _latest(api)
     for text in ("\\ud800", "a\\udfffb", "\\ud800\\ud800"):
         raw = f'{{"base_revision": {rev}, "operations": [], "comment": "{text}"}}'
@@ -210,7 +209,7 @@ def test_text_must_be_unicode(api: TestClient) -> None:
     assert revisions[-1]["comment"] == comment
 
 
-def test_values_per_body_are_bounded(tmp_path: Path) -> None:
+def test_values_per_body_are_bounded(tmp_path: Path, both_databases: str) -> None:
     with TestClient(create_app(settings(tmp_path, max_json_values=1000))) as c:
         make_valid_program(c)
         ops = [{"op": "add_constant", "view": "df1", "type": "real", "value": [0] * 2000}]
@@ -438,9 +437,7 @@ def test_cancel_answers_cancelled_and_kills_the_process_group(
 def test_cpu_heavy_requests_beyond_the_pool_are_refused_and_reads_go_on(
     tmp_path: Path,
 ) -> None:
-    app = create_app(
-        settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, cpu_workers=1, cpu_queue=1)
-    )
+    app = create_app(settings(tmp_path, examples_dir=DEFAULT_EXAMPLES, cpu_workers=1, cpu_queue=1))
     with TestClient(app) as c:
         pool = app.state.cpu_pool
         pool.admit()  # one running …
@@ -547,7 +544,10 @@ def test_hostile_documents_through_every_endpoint(api: TestClient, job_tmp: Path
 
 
 @pytest.mark.slow
-def test_hostile_values_inside_valid_requests(tmp_path: Path, job_tmp: Path) -> None:
+def test_hostile_values_inside_valid_requests(
+    tmp_path: Path, both_databases: str, job_tmp: Path
+) -> None:
+    cpu = not both_databases.startswith("postgresql")  # what reads no storage: on one
     with TestClient(create_app(settings(tmp_path))) as c:
         make_valid_program(c)
         rev = 3
@@ -565,10 +565,11 @@ def test_hostile_values_inside_valid_requests(tmp_path: Path, job_tmp: Path) -> 
             assert r.status_code < 500, r.text[:300]
             if r.status_code == 200:
                 rev = r.json()["revision"]
-                assert c.get("/api/programs/P").status_code == 200
-                assert c.get("/api/programs/P/check").status_code == 200
-                assert c.get("/api/programs/P/drawing.svg").status_code < 500
-                assert c.post("/api/programs/P/generate", json={}).status_code < 500
+                assert c.get("/api/programs/P").json()["revision"] == rev
+                if cpu:
+                    assert c.get("/api/programs/P/check").status_code == 200
+                    assert c.get("/api/programs/P/drawing.svg").status_code < 500
+                    assert c.post("/api/programs/P/generate", json={}).status_code < 500
         many = [{"op": "batch", "ops": []}] * 10_001
         r = c.post("/api/programs/P/operations", json={"base_revision": rev, "operations": many})
         _refused(r, 422, "invalid_request")
