@@ -1,4 +1,6 @@
-"""Generation and runs over HTTP: the real app, real child processes (server/jobs.py)."""
+"""Generation and runs over HTTP: the real app, real child processes (server/jobs.py). A
+run and the refusals read the program and record the run's owner in the database: those
+two tests run on both databases (one PostgreSQL app for the module, `api_db`)."""
 
 from __future__ import annotations
 
@@ -27,6 +29,23 @@ def api(tmp_path: Path) -> Iterator[TestClient]:
     app = create_app(settings(tmp_path, examples_dir=DEFAULT_EXAMPLES))  # seeds PickAndPlace
     with TestClient(app) as c:
         yield c
+
+
+@pytest.fixture(scope="module")
+def pg_api(pg_cluster: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+    url = pg_cluster.new_database()
+    where = tmp_path_factory.mktemp("pg")
+    app = create_app(settings(where, database=url, examples_dir=DEFAULT_EXAMPLES))
+    with TestClient(app) as c:
+        yield c
+    pg_cluster.drop_database(url)
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def api_db(request: pytest.FixtureRequest) -> TestClient:
+    """`api` on SQLite, then the module's app on PostgreSQL."""
+    api: TestClient = request.getfixturevalue("api" if request.param == "sqlite" else "pg_api")
+    return api
 
 
 def _sse(lines: Iterator[str]) -> Iterator[dict[str, Any]]:
@@ -82,7 +101,8 @@ def test_generate_files_and_zip(api: TestClient) -> None:
         assert any(n.endswith("/program.py") for n in names)
 
 
-def test_bad_inputs_are_structured(api: TestClient) -> None:
+def test_bad_inputs_are_structured(api_db: TestClient) -> None:
+    api = api_db
     cases: list[tuple[str, dict[str, Any], int, str]] = [
         ("/api/programs/Nope/generate", {}, 404, "not_found"),
         ("/api/programs/PickAndPlace/generate", {"language": "cobol"}, 422, "unknown_language"),
@@ -114,7 +134,8 @@ def test_scenarios_listed(api: TestClient) -> None:
     assert {"nominal", "no_object", "dx_plus5"} <= names
 
 
-def test_nominal_run_streams_progress_then_outcome(api: TestClient) -> None:
+def test_nominal_run_streams_progress_then_outcome(api_db: TestClient) -> None:
+    api = api_db
     r = api.post(
         "/api/runs",
         json={
