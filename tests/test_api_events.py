@@ -198,6 +198,7 @@ def test_an_applied_operation_arrives_as_its_revision(tmp_path: Path) -> None:
             assert imported.data["operation_count"] == 0
 
 
+@both
 def test_a_large_documents_diagnostics_arrive_after_its_revision(tmp_path: Path) -> None:
     # every document is "large" here: its edits are answered before it is checked
     # (docs/api.md, "Large documents"), and the check's result follows on the stream
