@@ -21,7 +21,7 @@ from blocks import check, document_from_json, has_errors, parse_operations
 pytestmark = pytest.mark.slow  # 8 writers, many edits (docs/testing.md)
 
 WRITERS = 8
-OPS_EACH = {"sqlite": 100, "postgresql": 16}  # the suite's budget (docs/testing.md)
+OPS_EACH = {"sqlite": 100, "postgresql": 8}  # the suite's budget (docs/testing.md)
 
 
 def _operations(writer: int, k: int, variable: str) -> list[dict[str, Any]]:

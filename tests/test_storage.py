@@ -111,7 +111,7 @@ def test_stale_base_is_refused_and_nothing_is_written(store: Storage) -> None:
 def test_comments_and_authors_keep_every_character(store: Storage) -> None:
     # PostgreSQL's text holds no NUL: server/storage_pg.py stores such a text in a marked
     # JSON form; the marker itself at the start must read back too
-    texts = ["a\x00b", "\ue000", "\ue000\"x\x00\"", "\\u0000", "\x07\u2028\U0001f600", ""]
+    texts = ["a\x00b", "\ue000", '\ue000"x\x00"', "\\u0000", "\x07\u2028\U0001f600", ""]
     store.create("program", "P", _new("a", author=texts[0], comment=texts[1]))
     for k, text in enumerate(texts[1:], start=1):
         store.commit("program", "P", k, _new(str(k), author=text, comment=texts[k - 1]))
