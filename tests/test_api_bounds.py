@@ -9,11 +9,13 @@ holds no NUL, for one."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
 import tempfile
 import time
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -574,3 +576,50 @@ def test_hostile_values_inside_valid_requests(
         r = c.post("/api/programs/P/operations", json={"base_revision": rev, "operations": many})
         _refused(r, 422, "invalid_request")
     assert _jobs_left(job_tmp) == []
+
+
+def _without_timings(answer: dict[str, Any]) -> dict[str, Any]:
+    return {**answer, "passes": [p["pass"] for p in answer["passes"]]}
+
+
+def test_generation_in_child_processes_answers_as_in_process(tmp_path: Path) -> None:
+    # server/genpool.py: `dualflow serve` generates in child processes that open the
+    # database themselves; every answer (and every refusal, in its order) is the same.
+    gen = "/api/programs/PickAndPlace/generate"
+    with (
+        TestClient(create_app(settings(tmp_path / "here", examples_dir=DEFAULT_EXAMPLES))) as here,
+        TestClient(
+            create_app(
+                settings(tmp_path / "pool", examples_dir=DEFAULT_EXAMPLES, generate_processes=1)
+            )
+        ) as pool,
+    ):
+        assert here.app.state.generate_pool is None and pool.app.state.generate_pool is not None
+        for c in (here, pool):
+            make_valid_program(c, "Fine")
+            assert c.post("/api/programs", json={"name": "Empty"}).status_code == 201
+        body = {"language": "python", "mapping": "multi:2"}
+        a, b = here.post(gen, json=body), pool.post(gen, json=body)
+        assert a.status_code == b.status_code == 200
+        assert _without_timings(a.json()) == _without_timings(b.json())
+        zips = [c.get("/api/programs/Fine/generate.zip") for c in (here, pool)]
+        assert zips[0].status_code == zips[1].status_code == 200
+        assert zips[0].headers["content-disposition"] == zips[1].headers["content-disposition"]
+        listed = [
+            {i.filename: z.read(i) for i in z.infolist()}
+            for z in (zipfile.ZipFile(io.BytesIO(r.content)) for r in zips)
+        ]
+        assert listed[0] == listed[1] and listed[0]
+        refusals: list[tuple[str, dict[str, Any]]] = [
+            ("/api/programs/Nope/generate", {"language": "cobol"}),  # 404 before the language
+            (gen, {"revision": 999}),
+            (gen, {"language": "cobol", "mapping": "nofile"}),  # the mapping first
+            (gen, {"language": "cobol"}),
+            ("/api/programs/Empty/generate", {}),  # fails its check
+        ]
+        for url, req in refusals:
+            r1, r2 = here.post(url, json=req), pool.post(url, json=req)
+            assert r1.status_code == r2.status_code and r1.status_code in (404, 422), r1.text
+            assert error_of(r1) == error_of(r2), (url, req)
+        ok = pool.post("/api/programs/Fine/generate", json={})
+        assert ok.status_code == 200 and ok.json()["revision"] >= 2
