@@ -2,7 +2,10 @@
 probe of the issue answered with a 4xx naming the field and rule, job directories removed
 on every failure, a hostile-document corpus through every operation of the OpenAPI, the
 CPU pool's refusal, the run queue's place taken before any compile, process groups killed
-on cancel. Real app, real child processes, real gcc (docs/api.md "Bounds")."""
+on cancel. Real app, real child processes, real gcc (docs/api.md "Bounds"). The tests whose input is
+stored (control characters in a comment, hostile values in valid requests, the values per
+body) run on both databases (tests/conftest.py's `both_databases`): PostgreSQL's text
+holds no NUL, for one."""
 
 from __future__ import annotations
 
@@ -187,7 +190,7 @@ def test_deeply_nested_constant_values_are_refused(api: TestClient, job_tmp: Pat
     assert _jobs_left(job_tmp) == []
 
 
-def test_text_must_be_unicode(api: TestClient) -> None:
+def test_text_must_be_unicode(both_databases: str, api: TestClient) -> None:
     rev = _latest(api)
     for text in ("\\ud800", "a\\udfffb", "\\ud800\\ud800"):
         raw = f'{{"base_revision": {rev}, "operations": [], "comment": "{text}"}}'
@@ -208,7 +211,7 @@ def test_text_must_be_unicode(api: TestClient) -> None:
     assert revisions[-1]["comment"] == comment
 
 
-def test_values_per_body_are_bounded(tmp_path: Path) -> None:
+def test_values_per_body_are_bounded(tmp_path: Path, both_databases: str) -> None:
     with TestClient(create_app(settings(tmp_path, max_json_values=1000))) as c:
         make_valid_program(c)
         ops = [{"op": "add_constant", "view": "df1", "type": "real", "value": [0] * 2000}]
@@ -543,7 +546,10 @@ def test_hostile_documents_through_every_endpoint(api: TestClient, job_tmp: Path
 
 
 @pytest.mark.slow
-def test_hostile_values_inside_valid_requests(tmp_path: Path, job_tmp: Path) -> None:
+def test_hostile_values_inside_valid_requests(
+    tmp_path: Path, both_databases: str, job_tmp: Path
+) -> None:
+    cpu = not both_databases.startswith("postgresql")  # what reads no storage: on one
     with TestClient(create_app(settings(tmp_path))) as c:
         make_valid_program(c)
         rev = 3
@@ -561,10 +567,11 @@ def test_hostile_values_inside_valid_requests(tmp_path: Path, job_tmp: Path) -> 
             assert r.status_code < 500, r.text[:300]
             if r.status_code == 200:
                 rev = r.json()["revision"]
-                assert c.get("/api/programs/P").status_code == 200
-                assert c.get("/api/programs/P/check").status_code == 200
-                assert c.get("/api/programs/P/drawing.svg").status_code < 500
-                assert c.post("/api/programs/P/generate", json={}).status_code < 500
+                assert c.get("/api/programs/P").json()["revision"] == rev
+                if cpu:
+                    assert c.get("/api/programs/P/check").status_code == 200
+                    assert c.get("/api/programs/P/drawing.svg").status_code < 500
+                    assert c.post("/api/programs/P/generate", json={}).status_code < 500
         many = [{"op": "batch", "ops": []}] * 10_001
         r = c.post("/api/programs/P/operations", json={"base_revision": rev, "operations": many})
         _refused(r, 422, "invalid_request")
