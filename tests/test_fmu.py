@@ -8,6 +8,7 @@ Each FMU is built once for the module (four builds, two at a time)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import zipfile
@@ -27,7 +28,7 @@ from fmpy.validation import validate_fmu
 from needs import need_cc
 
 import blocks
-from codegen.backends.c.fmu import FMI_HEADERS, compile_command
+from codegen.backends.c.fmu import FIXED_NOTE, FMI_HEADERS, TUNABLE_NOTE, compile_command
 from codegen.fmu import build_fmu
 from machine import CHANNEL_NAMES, Machine, load_scenario
 
@@ -124,7 +125,13 @@ def c_traces(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, np
 class Slave:
     """One FMU instance through FMPy, FMI 2 or 3, by variable name."""
 
-    def __init__(self, built: Built, name: str, library: Path | None = None) -> None:
+    def __init__(
+        self,
+        built: Built,
+        name: str,
+        library: Path | None = None,
+        params: dict[str, float] | None = None,
+    ) -> None:
         md = read_model_description(str(built.path))
         self.fmi = 2 if md.fmiVersion.startswith("2") else 3
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -150,6 +157,8 @@ class Slave:
                 **extra,
             )
             self.fmu.instantiate()
+        if params:  # parameters: set before initialisation (instantiated mode)
+            self.set(params, {}, {})
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
         self.t = 0.0
@@ -189,33 +198,41 @@ class Loop:
     communication step, the machine's channels recorded at every tick (after the
     commands, before the machine's step: the row of the C runner's trace)."""
 
-    def __init__(self, slave: Slave, scenario: str, n: int) -> None:
+    def __init__(
+        self,
+        slave: Slave,
+        scenario: str,
+        n: int,
+        positions: dict[str, int] = POSITIONS,
+        touch: bool = True,
+    ) -> None:
         self.s, self.n = slave, n
+        self.positions, self.touch = positions, touch
         self.sc = load_scenario(SCENARIOS / f"{scenario}.json")
         self.m = Machine(self.sc)
         self.rows: list[list[float]] = []
-        self.cmds = [f"{dev}.act.u" for dev in POSITIONS]
+        self.cmds = [f"{dev}.act.u" for dev in positions]
         self.u = [float("nan")] * 3
         self.write()
         self.event = 0
 
     def write(self) -> None:
-        for (_dev, ch), u in zip(POSITIONS.items(), self.s.reals(self.cmds), strict=True):
+        for (_dev, ch), u in zip(self.positions.items(), self.s.reals(self.cmds), strict=True):
             if u != self.u[ch]:  # as the C program: a command is written when it changes
                 self.m.write_actuator(ch, u)
                 self.u[ch] = u
 
     def advance(self) -> bool:
         """One communication step; False once the program is done or out of ticks."""
-        m, s = self.m, self.s
+        m, s, pos = self.m, self.s, self.positions
         left, right = m.read_touch(0)
         s.set(
-            {f"{d}.sensor.x": m.read_position(ch) for d, ch in POSITIONS.items()},
+            {f"{d}.sensor.x": m.read_position(ch) for d, ch in pos.items()},
             {
-                **{f"{d}.sensor.status": m.position_status(ch) for d, ch in POSITIONS.items()},
-                **{f"{d}.act.status": m.actuator_status(ch) for d, ch in POSITIONS.items()},
+                **{f"{d}.sensor.status": m.position_status(ch) for d, ch in pos.items()},
+                **{f"{d}.act.status": m.actuator_status(ch) for d, ch in pos.items()},
             },
-            {"touch.left": bool(left), "touch.right": bool(right)},
+            {"touch.left": bool(left), "touch.right": bool(right)} if self.touch else {},
         )
         s.step(self.n)
         self.write()
@@ -274,6 +291,10 @@ def test_fmpy_validates(fmus: dict[tuple[str, int], Built], key: tuple[str, int]
         80000.0,
     )
     assert by["tick"].variability == "fixed"
+    # settable before initialisation (FMI's "fixed" parameter) or folded, as described
+    assert by[f"{axis}.Kp"].variability == "fixed"
+    assert TUNABLE_NOTE in (by[f"{axis}.Kp"].description or "")
+    assert FIXED_NOTE in (by[f"{axis}.T_servo"].description or "")
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS_B2B)
@@ -290,18 +311,6 @@ def test_back_to_back_one_tick(
     lp.s.close()
 
 
-def test_two_instances_one_process(fmus: dict[tuple[str, int], Built], c_traces: Any) -> None:
-    """FMI 3: two instances of the same library in one process, stepped in turn on
-    different scenarios, each give the C run's trace of its own scenario."""
-    built = fmus[("pick", 3)]
-    loops = [Loop(Slave(built, sc), sc, 1) for sc in SCENARIOS_B2B]
-    run_loops(loops)
-    for lp, sc in zip(loops, SCENARIOS_B2B, strict=True):
-        assert lp.event == 1, sc
-        assert same(lp.trace(), c_traces[sc]) == [], sc
-        lp.s.close()
-
-
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_ten_ticks_per_step(fmus: dict[tuple[str, int], Built], fmi: int) -> None:
     """Ten ticks per communication step (the inputs held over them): still done, the
@@ -312,6 +321,71 @@ def test_ten_ticks_per_step(fmus: dict[tuple[str, int], Built], fmi: int) -> Non
         assert lp.event == 1
         assert placed(lp) <= 0.001
         lp.s.close()
+
+
+# PickAndPlace's moves at half their speed (the attributes' default is 0.1 m/s)
+SLOW = {"MoveP1.v_max": 0.05, "MoveP2.v_max": 0.05}
+
+
+def peak_speed(trace: dict[str, np.ndarray], tick: float) -> float:
+    """The highest path speed of the arm (x, y), m/s."""
+    return float(np.max(np.hypot(np.diff(trace["x.pos"]), np.diff(trace["y.pos"]))) / tick)
+
+
+def test_two_instances_one_process(
+    fmus: dict[tuple[str, int], Built], c_traces: Any, tmp_path: Path
+) -> None:
+    """FMI 3: two instances of the same library in one process, stepped in turn on
+    different scenarios, one with its moves' v_max set to half before initialisation:
+    each gives the C run of its scenario and attributes bit for bit (`dualflow run --lang
+    c`, the attributes in the scenario); the slow arm peaks at half the speed and still
+    places the object at P2; the parameters read back what was set."""
+    built = fmus[("pick", 3)]
+    data = json.loads((SCENARIOS / "dx_plus10.json").read_text())
+    data["attributes"] = {k: repr(v) for k, v in SLOW.items()}
+    scenario = tmp_path / "dx_plus10_slow.json"
+    scenario.write_text(json.dumps(data))
+    trace = tmp_path / "slow.npz"
+    with ThreadPoolExecutor(1) as pool:  # the C run builds while the FMUs co-simulate
+        ref = pool.submit(
+            run_json, str(PICK), "--lang", "c", "--scenario", str(scenario), "--trace", str(trace)
+        )
+        fast, slow = Slave(built, "fast"), Slave(built, "slow", params=SLOW)
+        assert slow.reals(list(SLOW)) == list(SLOW.values())
+        assert fast.reals(list(SLOW)) == [0.1, 0.1]
+        loops = [Loop(fast, "nominal", 1), Loop(slow, "dx_plus10", 1)]
+        run_loops(loops)
+        assert ref.result()["event"] == "done"
+    for lp in loops:
+        assert lp.event == 1 and placed(lp) <= 0.001
+    assert same(loops[0].trace(), c_traces["nominal"]) == []
+    assert same(loops[1].trace(), load_trace(trace)) == []
+    v_fast, v_slow = (peak_speed(lp.trace(), fast.tick) for lp in loops)
+    assert 0.09 < v_fast < 0.12 and 0.045 < v_slow < 0.06, (v_fast, v_slow)
+    assert len(loops[1].rows) > len(loops[0].rows) + 1000  # 0.45 m at half speed: > 1 s longer
+    for lp in loops:
+        lp.s.close()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_parameters_fixed_after_initialisation(
+    fmus: dict[tuple[str, int], Built], fmi: int
+) -> None:
+    """Setting a parameter after initialisation is an error (its value stays); a period
+    (folded into the schedule) takes only its own value even before; reset restores the
+    start values."""
+    s = Slave(fmus[("pick", fmi)], "late")
+    with pytest.raises(Exception, match=r"status 3 \(error\)"):
+        s.set({"MoveP2.v_max": 0.05}, {}, {})
+    assert s.reals(["MoveP2.v_max"]) == [0.1]
+    s.close()
+    s = Slave(fmus[("pick", fmi)], "early", params={"xAxis.Kp": 50000.0, "xAxis.T_servo": 0.02})
+    assert s.reals(["xAxis.Kp"]) == [50000.0]
+    s.fmu.reset()
+    assert s.reals(["xAxis.Kp"]) == [80000.0]
+    with pytest.raises(Exception, match=r"status 3 \(error\)"):
+        s.set({"xAxis.T_servo": 0.01}, {}, {})
+    s.fmu.freeInstance()
 
 
 def test_error_safe_state_and_reset(fmus: dict[tuple[str, int], Built]) -> None:
@@ -408,6 +482,70 @@ def test_api_endpoint(tmp_path: Path) -> None:
         assert open_.status_code == 422 and error_of(open_)["code"] == "check_failed"
 
 
+def test_which_parameters_are_settable() -> None:
+    """The rule of docs/fmu.md "Parameters" on PickAndPlace: settable are the attributes
+    its primitives read unchanged; the periods (timers: the schedule), the attributes
+    folded into expressions or others' values and `tick` are fixed (the resolve pass's
+    tracking); `dualflow gen`'s elaboration tracks none."""
+    from codegen.doc2res import doc2res
+
+    doc = blocks.load(PICK)
+    tunable = doc2res(doc, tunable=True).tunable
+    moves = [f"{m}.{a}" for m in ("OpenF", "MoveP1", "MoveP2") for a in ("v_max", "a_max")]
+    settles = [f"{m}.t_settle" for m in ("OpenF", "MoveP1", "MoveP2")]
+    gains = [f"{d}.{k}" for d in POSITIONS for k in ("Kp", "Ki")]
+    opening = ["Grasp.a_close", "Release.v_open", "Release.a_open"]
+    assert sorted(tunable) == sorted([*moves, *settles, *gains, *opening])
+    assert doc2res(doc).tunable == set()
+
+
+FILTERED = ROOT / "examples" / "three_axis_filtered.json"
+AXES = {"axis0": 0, "axis1": 1, "axis2": 2}  # ThreeAxisServo's HAL channels
+
+
+def test_imported_c_function(tmp_path: Path) -> None:
+    """ThreeAxisFiltered (its set points through the imported C function
+    `filters.sp_filter`, docs/language.md §13): the FMU carries the C source, compiled apart
+    with the imported sources' flags (a source file set of its own in
+    buildDescription.xml), validates, and co-simulated in FMPy for 1.2 s gives the trace
+    of `dualflow run --lang c` bit for bit."""
+    need_cc()
+    ticks = 1200  # the ramps and the filter's lag behind them
+    path = build_fmu(blocks.load(FILTERED), tmp_path / "ThreeAxisFiltered.fmu", fmi=3).path
+    assert validate_fmu(str(path)) == []
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        bd = z.read("sources/buildDescription.xml").decode()
+    wrappers = [n.removeprefix("sources/") for n in names if n.startswith("sources/csrc/dfc_")]
+    wrappers = [n for n in wrappers if n.endswith(".c")]
+    assert wrappers and all(f'<SourceFile name="{w}"/>' in bd for w in wrappers)
+    built = Built(path, Path(extract(str(path), str(tmp_path / "unzipped"))))
+    trace = tmp_path / "c.npz"
+    scenario = str(SCENARIOS / "three_axis_10s.json")
+    with ThreadPoolExecutor(1) as pool:  # the C run builds while the FMU co-simulates
+        ref = pool.submit(
+            run_json,
+            str(FILTERED),
+            "--lang",
+            "c",
+            "--scenario",
+            scenario,
+            "--trace",
+            str(trace),
+            "--ticks",
+            str(ticks),
+        )
+        lp = Loop(Slave(built, "filtered"), "three_axis_10s", 1, positions=AXES, touch=False)
+        while len(lp.rows) < ticks and lp.advance():
+            pass
+        assert ref.result()["event"] == "stopped"
+    assert lp.event == 0
+    c_trace = load_trace(trace)
+    assert same(lp.trace(), c_trace) == []
+    assert np.ptp(lp.trace()["x.pos"]) > 0.005  # the x axis followed its ramp (7 mm)
+    lp.s.close()
+
+
 def test_no_user_text_unescaped() -> None:
     """Names and descriptions reach modelDescription.xml escaped (it parses, and reads
     back the same text) and the C table only as escaped string literals."""
@@ -426,7 +564,7 @@ def test_no_user_text_unescaped() -> None:
         names = [v.get("name") for v in root.iter() if v.get("name") == hostile]
         assert names == [hostile]
         descs = [v.get("description") for v in root.iter() if v.get("name") == hostile]
-        assert descs == [hostile + "\n"]  # the control character dropped
+        assert descs == [f"{hostile}\n; {FIXED_NOTE}"]  # the control character dropped
         table = files["sources/df_fmu_model.c"]
         assert c_string(hostile) in table  # every quote, backslash, ? and non-ASCII byte
         assert 'x"<' not in table and "??/" not in table and "\\ &" not in table

@@ -10,6 +10,7 @@ from blocks import AttrInfo, Document, SourceRef, function_events
 from blocks import Part as DefPart
 from blocks import expr as ex
 from blocks import types as ty
+from blocks.cimport import parse_symbol
 from blocks.model import (
     AttributeDecl,
     CompositeImpl,
@@ -105,7 +106,7 @@ class Instances(ResolveState):
             if text is None:
                 raise CodegenError(f"{path}: attribute {a.name!r} has no value: set it")
             decls.append((a, text, scope))
-        return self._fold(decls, owner, base, path)
+        return self._fold(decls, owner, base, path, self._param_track(path, decl))
 
     def _instance(
         self,
@@ -154,6 +155,9 @@ class Instances(ResolveState):
             length=length,
             events=function_events(fn.events),
         )
+        if self.tunable and kind == "primitive" and parse_symbol(child.symbol) is None:
+            # the std bodies read their attributes (an imported C function has none)
+            child.params = self._attr_params(cenv, child.attrs)
         self.parts[path] = child
         in_ports = list(fn.inputs)
         out_ports_ = list(fn.outputs)
