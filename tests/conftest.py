@@ -176,21 +176,34 @@ def _long(item: pytest.Item) -> bool:
     return item.get_closest_marker("slow") is not None or bool(browser)
 
 
-# The longest modules by their measured seconds (a full run, 2026-12-17), longest first:
+# The longest modules by their measured seconds (a clean clone's `make test`, 2026-12-17),
+# longest first (the Makefile's --no-loadscope-reorder keeps this order):
 # a worker that takes one of these late would finish alone (longest-first scheduling).
 LONGEST = (
     "tests/test_codegen_c_runs.py",
     "tests/test_run_pick_and_place.py",
-    "tests/test_web_collab.py",
-    "tests/test_web_rebuild.py",
     "tests/test_api_concurrency.py",
-    "tests/test_web_view3d.py",
-    "tests/test_codegen_names.py",
-    "tests/test_api_schemathesis.py",
     "tests/test_codegen_c.py",
+    "tests/test_web_collab.py",
+    "tests/test_api_bounds.py",
     "tests/test_programs.py",
+    "tests/test_web_view3d.py",
+    "tests/test_api_schemathesis.py",
     "tests/test_security.py",
+    "tests/test_bench_smoke.py",
+    "tests/test_fmu.py",
+    "tests/test_web_rebuild.py",
     "tests/test_ops_properties.py",
+    "tests/test_api.py",
+    "tests/test_api_events.py",
+    "tests/test_codegen_names.py",
+    "tests/test_view3d_browser.py",
+    "tests/test_plant_c.py",
+    "tests/test_cli.py",
+    "tests/test_web_habits.py",
+    "tests/test_api_crash.py",
+    "tests/test_api_storm.py",
+    "tests/test_sweeps.py",
 )
 
 
