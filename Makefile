@@ -54,10 +54,10 @@ run: $(VENV)/stamp web/dist/index.html
 # Bytecode under var/pycache even where the environment says PYTHONDONTWRITEBYTECODE (some
 # container images do): the suite starts hundreds of Python processes (servers, `dualflow`
 # commands, generated programs), and each would otherwise compile the project's sources anew.
-# Three workers on two cores: a quarter of the cores' time was idle with two (waits on
-# servers, browsers and child processes). --no-loadscope-reorder keeps tests/conftest.py's
-# order (longest modules first) instead of xdist's by number of tests.
-JOBS ?= 3
+# Two workers on the two cores (three were slower: 819 s against 690 s of pytest, the
+# work is CPU-bound). --no-loadscope-reorder keeps tests/conftest.py's order (longest
+# modules first) instead of xdist's by number of tests.
+JOBS ?= 2
 PYTEST = PYTHONDONTWRITEBYTECODE= PYTHONPYCACHEPREFIX=$(CURDIR)/var/pycache \
 	DUALFLOW_TESTS=require $(PY) -m pytest -n $(JOBS) --dist loadscope --no-loadscope-reorder
 test: $(VENV)/stamp web/dist/index.html tools
